@@ -1,0 +1,43 @@
+"""ament_python package definition: installs what `ros2 run` and `ros2 launch` look up."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'friction_osc_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    python_requires='>=3.10',
+    # ROS packages (rclpy, message packages) are not listed here: on a ROS install they come
+    # from apt/rosdep (package.xml). The `wheels` extra is the PyPI route for machines without
+    # ROS, where ROS 2 Jazzy is installed from wheels.
+    install_requires=['numpy', 'scipy', 'matplotlib', 'mcap', 'mcap-ros2-support', 'PyYAML',
+                      'tqdm'],
+    extras_require={
+        'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'ruff',
+                 'colcon-common-extensions'],
+    },
+    zip_safe=True,
+    maintainer='friction_osc_ros maintainers',
+    maintainer_email='friction-osc@example.org',
+    description='Dry-friction oscillator with moving base as a ROS 2 plant and workbench.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim_node = friction_osc_ros.ros.sim_node:main',
+            'demo_controller = friction_osc_ros.ros.demo_controller:main',
+            'replay_node = friction_osc_ros.ros.replay_node:main',
+            'phase_portrait = friction_osc_ros.plotting.cli:main',
+            'friction_osc_figures = friction_osc_ros.figures:main',
+        ],
+    },
+)
