@@ -1,0 +1,22 @@
+"""The oscillator's dynamics: parameters, friction laws, steppable engines, closed forms.
+
+Pure numpy/scipy (no ROS). Typical use::
+
+    from friction_osc_ros.dynamics import OscillatorParams, simulate, closed_form
+    p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+    traj = simulate(p, duration=100.0, method='event')
+    closed_form.steady_stick_duration(p)
+"""
+from . import closed_form
+from .engine import Advance, Event, HybridEngine, Mode, Samples
+from .event import EventEngine
+from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law
+from .params import FRICTION_LAWS, OscillatorParams, UNITS
+from .simulate import ENGINES, make_engine, simulate, Trajectory
+from .switch import SwitchEngine
+
+__all__ = [
+    'Advance', 'closed_form', 'CoulombLaw', 'ENGINES', 'Event', 'EventEngine', 'ExponentialLaw',
+    'FRICTION_LAWS', 'FrictionLaw', 'HybridEngine', 'make_engine', 'make_law', 'Mode',
+    'OscillatorParams', 'Samples', 'simulate', 'SwitchEngine', 'Trajectory', 'UNITS',
+]

@@ -1,0 +1,417 @@
+"""Steppable hybrid engine: modes, guards, event location, sampling (shared by both engines).
+
+Time inside an engine is the paper's non-dimensional t = omega tau; states are x [m] and
+y = dx/dt [m] (physical velocity x' = omega y). Everything that crosses the public API is SI.
+"""
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+import enum
+import math
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .friction import FrictionLaw, make_law
+from .params import OscillatorParams
+
+#: Root-finding tolerance on event times (non-dimensional), close to machine precision.
+ROOT_XTOL = 1e-15
+ROOT_RTOL = 4.0 * np.finfo(float).eps
+#: A guard whose value comes within this many units of `scale` of zero at a local extremum counts
+#: as a grazing contact (an event) rather than a near miss.
+GRAZE_RELATIVE = 1e-12
+#: Zero-length mode changes allowed in a row before the engine declares a chattering state.
+MAX_INSTANT_SWITCHES = 8
+#: Samples used to find where a guard that starts on its boundary turns back.
+_ARGMAX_SAMPLES = 9
+
+
+class Mode(enum.Enum):
+    """Regular paths of motion (section 2.3); slip sign is that of v_rel = v0 - x'."""
+
+    STICK = 'stick'
+    SLIP_POS = 'slip+'
+    SLIP_NEG = 'slip-'
+    TRANSITION_POS = 'transition+'
+    TRANSITION_NEG = 'transition-'
+
+
+@dataclass(frozen=True)
+class Event:
+    """A stick/slip transition: time [s], kind ('stick' or 'slip'), position [m], x' [m/s]."""
+
+    t: float
+    kind: str
+    x: float
+    v: float
+
+
+@dataclass
+class Samples:
+    """Sampled motion: t [s], x [m], v = x' [m/s], friction [N], stick (bool)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    friction: np.ndarray
+    stick: np.ndarray
+
+
+@dataclass
+class Advance:
+    """What one `advance_to` call produced."""
+
+    samples: Samples
+    events: list[Event]
+
+
+Dense = Callable[[float], tuple[float, float, float, float]]
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A mode-boundary crossing, declared as an object (scipy's event semantics).
+
+    `value(t, x, y, dx, dy)` is positive inside the current mode; the event is its first zero
+    (a crossing, or a grazing touch). `rate` is d(value)/dt. `target` gives the next mode.
+    """
+
+    name: str
+    value: Callable[[float, float, float, float, float], float]
+    rate: Callable[[float, float, float, float, float], float]
+    target: Callable[[float, float, float], Mode]
+
+
+@dataclass
+class _Inputs:
+    V: float    # base velocity / omega [m]
+    f_c: float  # external force / k [m]
+
+
+@dataclass
+class _Collector:
+    dt: Optional[float]  # sample spacing, non-dimensional; None: the solver's own points
+    next_index: int
+    t: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    y: list = field(default_factory=list)
+    lam: list = field(default_factory=list)
+    stick: list = field(default_factory=list)
+
+
+class HybridEngine(ABC):
+    """Holds the state and advances it to any target time under piecewise-constant inputs.
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        The model. Its `base_velocity` is the initial belt speed.
+    x0 : float
+        Initial position [m].
+    xdot0 : float
+        Initial velocity x' [m/s].
+    t0 : float
+        Initial time [s].
+    """
+
+    def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
+                 t0: float = 0.0) -> None:
+        for name, value in (('x0', x0), ('xdot0', xdot0), ('t0', t0)):
+            if not math.isfinite(value):
+                raise ValueError(f'`{name}` must be finite, got {value!r}.')
+        self.params = params
+        self.law: FrictionLaw = make_law(params)
+        p = params
+        self._omega = p.omega
+        self._k = p.stiffness
+        self._a = p.kinetic_deflection
+        self._b = p.static_deflection
+        self._u_s = p.u_s
+        self._eta = p.eta
+        self._scale = max(p.u0, abs(p.base_velocity) / p.omega, abs(p.u_s), 1e-9)
+        self._graze = GRAZE_RELATIVE * self._scale
+        self._inputs = _Inputs(V=p.base_velocity / p.omega, f_c=0.0)
+        self._t = t0 * self._omega
+        self._x = float(x0)
+        self._y = xdot0 / self._omega
+        self._mode = self._classify()
+        self._enter(self._mode)
+
+    # ----------------------------------------------------------------- public state
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self._t / self._omega
+
+    @property
+    def x(self) -> float:
+        """Current position [m]."""
+        return self._x
+
+    @property
+    def v(self) -> float:
+        """Current velocity x' [m/s]."""
+        return self._y * self._omega
+
+    @property
+    def mode(self) -> Mode:
+        """Current regular path of motion."""
+        return self._mode
+
+    @property
+    def stick(self) -> bool:
+        """True while the mass sticks to the belt."""
+        return self._mode is Mode.STICK
+
+    @property
+    def friction(self) -> float:
+        """Current friction force [N], positive along the belt's motion."""
+        return self._k * self._friction_over_k(self._mode, self._t, self._x, self._y)
+
+    @property
+    def base_velocity(self) -> float:
+        """Current belt speed v0 [m/s]."""
+        return self._inputs.V * self._omega
+
+    @property
+    def external_force(self) -> float:
+        """Current external force command F_c [N]."""
+        return self._inputs.f_c * self._k
+
+    def applied_force(self) -> float:
+        """Spring, drive and command force on the mass [N] (F_a k of MODEL.md)."""
+        return self._k * self._applied(self._t, self._x)
+
+    def advance_to(self, t: float, base_velocity: Optional[float] = None,
+                   external_force: Optional[float] = None,
+                   sample_dt: Optional[float] = None) -> Advance:
+        """Advance to time `t` [s] with inputs held constant from now on.
+
+        Parameters
+        ----------
+        t : float
+            Target time [s], not before the current time.
+        base_velocity : float, optional
+            Belt speed v0 [m/s] from now on; None keeps the current one.
+        external_force : float, optional
+            Force command F_c [N] added to the harmonic drive; None keeps the current one.
+        sample_dt : float, optional
+            Sample on the grid k * sample_dt [s]; None returns the solver's own points.
+
+        Returns
+        -------
+        Advance
+            Samples in (current time, t] and the stick/slip events, in order.
+
+        Raises
+        ------
+        ValueError
+            For non-finite or backward arguments; the state is left unchanged.
+        """
+        for name, value in (('t', t), ('base_velocity', base_velocity),
+                            ('external_force', external_force), ('sample_dt', sample_dt)):
+            if value is not None and not math.isfinite(value):
+                raise ValueError(f'`{name}` must be finite, got {value!r}.')
+        if sample_dt is not None and sample_dt <= 0:
+            raise ValueError(f'`sample_dt` must be positive, got {sample_dt!r}.')
+        target = t * self._omega
+        if target < self._t - 1e-12 * max(1.0, abs(self._t)):
+            raise ValueError(f'`t` ({t!r} s) lies before the current time ({self.t!r} s).')
+        events: list[Event] = []
+        self._set_inputs(base_velocity, external_force, events)
+        dt = None if sample_dt is None else sample_dt * self._omega
+        first = None if dt is None else math.floor(self._t / dt + 1e-9) + 1
+        out = _Collector(dt, first)
+        instant = 0
+        while self._t < target:
+            dense, t_end = self._next_piece(target)
+            hit = self._first_event(dense, self._t, t_end)
+            t_stop = t_end if hit is None else hit[0]
+            self._collect(out, dense, t_stop)
+            instant = instant + 1 if t_stop == self._t else 0
+            if instant > MAX_INSTANT_SWITCHES:
+                raise FloatingPointError(f'mode chattering at t={self.t!r} s')
+            x, y, _, _ = dense(t_stop)
+            self._commit(t_stop, x, y)
+            if hit is not None:
+                self._switch(hit[1].target(t_stop, x, y), events)
+        if dt is None:
+            self._collect_point(out, self._t)
+        return Advance(self._samples(out), events)
+
+    # ----------------------------------------------------------------- model terms
+    def _applied(self, t: float, x: float) -> float:
+        """Applied force over k: spring, drive and command, F_a = -x + u_s cos(eta t) + f_c."""
+        return -x + self._u_s * math.cos(self._eta * t) + self._inputs.f_c
+
+    def _applied_rate(self, t: float, y: float) -> float:
+        return -y - self._u_s * self._eta * math.sin(self._eta * t)
+
+    def _slip_friction(self, sign: int, y: float) -> float:
+        """Slip friction over k with the sign of the mode (eq. 4 / eq. 8)."""
+        speed = abs(self._inputs.V - y) * self._omega
+        return sign * self.law.slip_magnitude(speed)
+
+    def _classify(self) -> Mode:
+        """Mode of the current state from the state alone (start, reset, input change)."""
+        return self._classify_state(self._t, self._x, self._y)
+
+    # ----------------------------------------------------------------- engine specifics
+    @abstractmethod
+    def _classify_state(self, t: float, x: float, y: float) -> Mode:
+        """Mode that the state (t, x, y) starts in."""
+
+    @abstractmethod
+    def _next_piece(self, target: float) -> tuple[Dense, float]:
+        """Smooth motion in the current mode from now to at most `target`: (dense, t_end)."""
+
+    @abstractmethod
+    def _guards(self, mode: Mode) -> tuple[Guard, ...]:
+        """Boundaries of `mode`."""
+
+    @abstractmethod
+    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+        """Friction force over k in `mode` at (t, x, y)."""
+
+    def _commit(self, t: float, x: float, y: float) -> None:
+        self._t, self._x, self._y = t, x, y
+
+    def _enter(self, mode: Mode) -> None:
+        """Hook: `mode` begins at the current state (engines drop cached motion here)."""
+
+    # ----------------------------------------------------------------- mechanics
+    def _set_inputs(self, base_velocity: Optional[float], external_force: Optional[float],
+                    events: list[Event]) -> None:
+        V = self._inputs.V if base_velocity is None else base_velocity / self._omega
+        f_c = self._inputs.f_c if external_force is None else external_force / self._k
+        if V == self._inputs.V and f_c == self._inputs.f_c:
+            return
+        self._inputs = _Inputs(V, f_c)
+        self._switch(self._classify(), events, force=True)
+
+    def _switch(self, mode: Mode, events: list[Event], force: bool = False) -> None:
+        was_stick = self._mode is Mode.STICK
+        if mode is not self._mode or force:
+            self._enter(mode)
+        self._mode = mode
+        if was_stick != (mode is Mode.STICK):
+            events.append(Event(self.t, 'stick' if mode is Mode.STICK else 'slip',
+                                self._x, self.v))
+
+    def _first_event(self, dense: Dense, ta: float, tb: float
+                     ) -> Optional[tuple[float, Guard]]:
+        """Earliest guard zero in [ta, tb]: sign change, or a grazing extremum."""
+        if tb <= ta:
+            return None
+        best: Optional[tuple[float, Guard]] = None
+        sa = (ta,) + dense(ta)
+        sb = (tb,) + dense(tb)
+        for guard in self._guards(self._mode):
+            root = self._guard_root(guard, dense, sa, sb)
+            if root is not None and (best is None or root < best[0]):
+                best = (root, guard)
+        return best
+
+    def _guard_root(self, guard: Guard, dense: Dense, sa: tuple, sb: tuple
+                    ) -> Optional[float]:
+        """Time of the guard's first zero in [ta, tb], or None.
+
+        A guard that starts on its boundary (a mode just begun) fires at once only if the motion
+        heads out of the mode; one that leaves inward and returns within the piece fires at its
+        return. A local minimum within `GRAZE_RELATIVE` of zero is a grazing contact.
+        """
+        ta, tb = sa[0], sb[0]
+        va, vb = guard.value(*sa), guard.value(*sb)
+        ra, rb = guard.rate(*sa), guard.rate(*sb)
+        tol = self._graze
+
+        def value(t: float) -> float:
+            return guard.value(t, *dense(t))
+
+        if va <= tol:
+            if ra < -tol:
+                return ta
+            if vb > 0:
+                return None
+            ts = np.linspace(ta, tb, _ARGMAX_SAMPLES)[1:-1]
+            vs = [value(t) for t in ts]
+            i = int(np.argmax(vs))
+            if vs[i] > 0:
+                return brentq(value, ts[i], tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+            return ta
+        if vb <= 0:
+            return brentq(value, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+        if vb <= tol and rb <= tol:
+            return tb
+        if not (ra < 0 < rb):
+            return None
+
+        def rate(t: float) -> float:
+            return guard.rate(t, *dense(t))
+
+        tm = brentq(rate, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+        vm = value(tm)
+        if vm > tol:
+            return None
+        if vm < 0:
+            return brentq(value, ta, tm, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+        return tm
+
+    # ----------------------------------------------------------------- sampling
+    def _collect(self, out: _Collector, dense: Dense, t_stop: float) -> None:
+        if out.dt is None:
+            if t_stop > self._t:
+                x, y, _, _ = dense(t_stop)
+                self._append(out, t_stop, x, y)
+            return
+        while out.next_index * out.dt <= t_stop:
+            ts = out.next_index * out.dt
+            x, y, _, _ = dense(ts)
+            self._append(out, ts, x, y)
+            out.next_index += 1
+
+    def _collect_point(self, out: _Collector, t: float) -> None:
+        if not out.t or out.t[-1] != t:
+            self._append(out, t, self._x, self._y)
+
+    def _append(self, out: _Collector, t: float, x: float, y: float) -> None:
+        out.t.append(t)
+        out.x.append(x)
+        out.y.append(y)
+        out.lam.append(self._friction_over_k(self._mode, t, x, y))
+        out.stick.append(self._mode is Mode.STICK)
+
+    def _samples(self, out: _Collector) -> Samples:
+        w, k = self._omega, self._k
+        return Samples(t=np.asarray(out.t) / w, x=np.asarray(out.x), v=np.asarray(out.y) * w,
+                       friction=np.asarray(out.lam) * k, stick=np.asarray(out.stick, dtype=bool))
+
+
+class RkMotion:
+    """Adaptive Dormand-Prince motion of one mode's vector field, with FSAL reuse."""
+
+    def __init__(self, rtol: float, atol: float, max_step: float) -> None:
+        from .rk import Dopri5
+        self.stepper = Dopri5(rtol=rtol, atol=atol, max_step=max_step)
+        self._f0: Optional[tuple[float, float]] = None
+        self._last = None
+
+    def forget(self) -> None:
+        """The vector field or the state changed: do not reuse the last stage."""
+        self._f0 = None
+        self._last = None
+
+    def piece(self, field: Callable[[float, float, float], tuple[float, float]], t: float,
+              x: float, y: float, t_bound: float) -> tuple[Dense, float]:
+        """One accepted step from (t, x, y) towards `t_bound`."""
+        if self._f0 is None:
+            self._f0 = field(t, x, y)
+        step = self.stepper.step(field, t, x, y, t_bound, *self._f0)
+        self._last = (step, field)
+        return step, step.t_new
+
+    def committed(self, t: float, x: float, y: float) -> None:
+        """The engine kept the state (t, x, y): reuse f there if it is the step's end."""
+        step, field = self._last
+        self._f0 = step.f_new if t == step.t_new else field(t, x, y)

@@ -1,0 +1,145 @@
+"""Event-driven engine without a stick band (the reference the switch model converges to).
+
+Stick (v_rel = 0) is solved exactly: the mass rides the belt. Slip is solved in closed form for
+Coulomb's law (eq. 3 with eq. 4, harmonic drive and resonance eta = 1 included) and integrated
+with adaptive Dormand-Prince 5(4) for the exponential law (eq. 8). Transition times are roots of
+the guards (v_rel = 0, |F_a| = mu_s u0, eqs. 5-6), bracketed on pieces short against the
+fastest oscillation, grazing contacts included.
+"""
+import math
+from typing import Optional
+
+from .engine import Dense, Guard, HybridEngine, Mode, RkMotion
+from .params import OscillatorParams
+
+#: Piece length (non-dimensional time) is this over max(1, eta): at most one extremum of a
+#: guard per piece, so sign changes and grazing minima are bracketed.
+SCAN_FRACTION = 0.5
+#: Below this |1 - eta^2| the drive is treated as exactly resonant (t sin t particular solution).
+RESONANCE_EPS = 1e-9
+
+
+class EventEngine(HybridEngine):
+    """Event-driven engine: exact for Coulomb's law, `rtol`-accurate for the exponential law.
+
+    Parameters
+    ----------
+    params, x0, xdot0, t0
+        As `HybridEngine`.
+    rtol : float
+        Relative tolerance of the exponential law's slip integration.
+    """
+
+    def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
+                 t0: float = 0.0, rtol: float = 1e-12) -> None:
+        self._h_scan = SCAN_FRACTION / max(1.0, params.eta)
+        self._rk = RkMotion(rtol=rtol, atol=rtol * max(params.u0, 1e-9), max_step=self._h_scan)
+        self._segment: Optional[Dense] = None
+        super().__init__(params, x0, xdot0, t0)
+        self._guard_table = {
+            Mode.SLIP_POS: (Guard('v_rel=0', lambda t, x, y, dx, dy: self._inputs.V - y,
+                                  lambda t, x, y, dx, dy: -dy, self._at_zero_velocity),),
+            Mode.SLIP_NEG: (Guard('v_rel=0', lambda t, x, y, dx, dy: y - self._inputs.V,
+                                  lambda t, x, y, dx, dy: dy, self._at_zero_velocity),),
+            Mode.STICK: (
+                Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._b - self._applied(t, x),
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y: Mode.SLIP_NEG),
+                Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: self._b + self._applied(t, x),
+                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y: Mode.SLIP_POS)),
+        }
+
+    def _classify_state(self, t: float, x: float, y: float) -> Mode:
+        w = self._inputs.V - y
+        if abs(w) <= self._graze:
+            return self._at_zero_velocity(t, x, y)
+        return Mode.SLIP_POS if w > 0 else Mode.SLIP_NEG
+
+    def _at_zero_velocity(self, t: float, x: float, y: float) -> Mode:
+        """v_rel = 0: stick if the applied force is within the static limit (eq. 5-6)."""
+        force = self._applied(t, x)
+        if abs(force) <= self._b:
+            return Mode.STICK
+        return Mode.SLIP_NEG if force > 0 else Mode.SLIP_POS
+
+    def _guards(self, mode: Mode) -> tuple[Guard, ...]:
+        return self._guard_table[mode]
+
+    def _enter(self, mode: Mode) -> None:
+        self._segment = None
+        self._rk.forget()
+        if mode is Mode.STICK:
+            self._y = self._inputs.V  # exactly on the belt
+
+    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+        if mode is Mode.STICK:
+            return -self._applied(t, x)  # eq. 5: static friction balances the applied force
+        return self._slip_friction(1 if mode is Mode.SLIP_POS else -1, y)
+
+    def _commit(self, t: float, x: float, y: float) -> None:
+        super()._commit(t, x, y)
+        if self._mode is not Mode.STICK and self.params.friction_law == 'exponential':
+            self._rk.committed(t, x, y)
+
+    def _next_piece(self, target: float) -> tuple[Dense, float]:
+        if self._mode is Mode.STICK:
+            if self._segment is None:
+                self._segment = _stick_motion(self._t, self._x, self._inputs.V)
+            span = math.inf if self._u_s == 0.0 else self._h_scan
+            return self._segment, min(target, self._t + span)
+        sign = 1 if self._mode is Mode.SLIP_POS else -1
+        if self.params.friction_law == 'exponential':
+            return self._rk.piece(self._slip_field(sign), self._t, self._x, self._y, target)
+        if self._segment is None:
+            self._segment = self._coulomb_slip(sign)
+        return self._segment, min(target, self._t + self._h_scan)
+
+    def _slip_field(self, sign: int):
+        V, f_c, u_s, eta, w = self._inputs.V, self._inputs.f_c, self._u_s, self._eta, self._omega
+        law = self.law
+
+        def field(t: float, x: float, y: float) -> tuple[float, float]:
+            lam = sign * law.slip_magnitude(abs(V - y) * w)
+            return y, -x + lam + u_s * math.cos(eta * t) + f_c
+
+        return field
+
+    def _coulomb_slip(self, sign: int) -> Dense:
+        """Closed-form slip of eq. (3)-(4) from the current state (resonance included)."""
+        t0, x0, y0 = self._t, self._x, self._y
+        c = sign * self._a + self._inputs.f_c
+        u_s, eta = self._u_s, self._eta
+        resonant = abs(1.0 - eta * eta) < RESONANCE_EPS
+        if resonant:
+            half = 0.5 * u_s
+            p0, dp0 = 0.0, half * math.sin(t0)
+        else:
+            gain = u_s / (1.0 - eta * eta)
+            p0, dp0 = gain * math.cos(eta * t0), -gain * eta * math.sin(eta * t0)
+        A, B = x0 - c - p0, y0 - dp0
+
+        def motion(t: float) -> tuple[float, float, float, float]:
+            tau = t - t0
+            ct, st = math.cos(tau), math.sin(tau)
+            if resonant:
+                sn, cn = math.sin(t), math.cos(t)
+                p = half * tau * sn
+                dp = half * (sn + tau * cn)
+            else:
+                p = gain * math.cos(eta * t)
+                dp = -gain * eta * math.sin(eta * t)
+            x = c + A * ct + B * st + p
+            y = -A * st + B * ct + dp
+            return x, y, y, -x + c + u_s * math.cos(eta * t)
+
+        return motion
+
+
+def _stick_motion(t0: float, x0: float, V: float) -> Dense:
+    """Exact stick: the mass moves with the belt, x = x0 + V (t - t0), y = V."""
+
+    def motion(t: float) -> tuple[float, float, float, float]:
+        return x0 + V * (t - t0), V, V, 0.0
+
+    return motion

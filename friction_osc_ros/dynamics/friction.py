@@ -1,0 +1,67 @@
+"""Friction laws (section 2.2): slip force at a relative velocity and the static limit.
+
+All forces are expressed as spring deflections lambda/k [m] (the paper's form); the engines
+multiply by k on output. Relative velocity v_rel = v0 - x' [m/s] is the belt's velocity relative
+to the mass; friction acts along it.
+"""
+from dataclasses import dataclass
+import math
+from typing import Protocol
+
+from .params import OscillatorParams
+
+
+class FrictionLaw(Protocol):
+    """A friction characteristic: slip force and static limit, both over k [m]."""
+
+    static_limit: float
+
+    def slip_magnitude(self, speed: float) -> float:
+        """|lambda|/k [m] in slip at relative speed `speed` = |v_rel| > 0 [m/s]."""
+
+    def slip_slope(self, speed: float) -> float:
+        """d|lambda|/d|v_rel| / k [m s/m], for Jacobians and grazing tests."""
+
+
+@dataclass(frozen=True)
+class CoulombLaw:
+    """Coulomb's law (eq. 4): lambda/k = mu_k u0 sgn(v_rel), static limit mu_s u0 (eq. 6)."""
+
+    kinetic: float
+    static_limit: float
+
+    def slip_magnitude(self, speed: float) -> float:
+        """Return mu_k u0 whatever the speed."""
+        return self.kinetic
+
+    def slip_slope(self, speed: float) -> float:
+        """Return 0: Coulomb friction does not depend on the speed."""
+        return 0.0
+
+
+@dataclass(frozen=True)
+class ExponentialLaw:
+    """Negative-slope law (eq. 8 with the physical + sign, MODEL.md section 1).
+
+    lambda/k = u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)] sgn(v_rel).
+    """
+
+    kinetic: float
+    static_limit: float
+    decay: float
+
+    def slip_magnitude(self, speed: float) -> float:
+        """Return u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)]."""
+        return self.kinetic + (self.static_limit - self.kinetic) * math.exp(-self.decay * speed)
+
+    def slip_slope(self, speed: float) -> float:
+        """Return -delta u0 (mu_s - mu_k) exp(-delta |v_rel|) (the negative slope)."""
+        return -self.decay * (self.static_limit - self.kinetic) * math.exp(-self.decay * speed)
+
+
+def make_law(params: OscillatorParams) -> FrictionLaw:
+    """Build the friction law named by ``params.friction_law``."""
+    a, b = params.kinetic_deflection, params.static_deflection
+    if params.friction_law == 'coulomb':
+        return CoulombLaw(kinetic=a, static_limit=b)
+    return ExponentialLaw(kinetic=a, static_limit=b, decay=params.decay)

@@ -1,0 +1,123 @@
+"""Physical parameters of the oscillator (SI) and the paper's non-dimensional groups."""
+from dataclasses import asdict, dataclass, fields, replace
+import math
+from typing import Any
+
+FRICTION_LAWS = ('coulomb', 'exponential')
+
+#: Units of every field, for logs and parameter descriptors.
+UNITS = {
+    'mass': 'kg', 'stiffness': 'N/m', 'normal_force': 'N', 'mu_static': '1', 'mu_kinetic': '1',
+    'friction_law': '', 'decay': 's/m', 'stick_band': 'm/s', 'base_velocity': 'm/s',
+    'drive_amplitude': 'N', 'drive_frequency': 'rad/s',
+}
+
+
+@dataclass(frozen=True)
+class OscillatorParams:
+    """Mass-spring oscillator on a belt with dry friction and a harmonic drive.
+
+    Parameters
+    ----------
+    mass : float
+        m [kg], > 0.
+    stiffness : float
+        k [N/m], > 0.
+    normal_force : float
+        Fn [N], >= 0.
+    mu_static, mu_kinetic : float
+        Static and kinetic friction coefficients, ``mu_static >= mu_kinetic >= 0``.
+    friction_law : {'coulomb', 'exponential'}
+        Coulomb's law (eq. 4) or the negative-slope exponential law (eq. 8, sign corrected).
+    decay : float
+        delta [s/m] of the exponential law, >= 0.
+    stick_band : float
+        vbar [m/s], the half width of the switch model's stick band, > 0.
+    base_velocity : float
+        v0 [m/s], belt speed.
+    drive_amplitude : float
+        F0 [N] of the harmonic force F0 cos(Omega tau).
+    drive_frequency : float
+        Omega [rad/s], >= 0.
+    """
+
+    mass: float = 1.0
+    stiffness: float = 1.0
+    normal_force: float = 1.0
+    mu_static: float = 1.0
+    mu_kinetic: float = 0.8
+    friction_law: str = 'coulomb'
+    decay: float = 1.0
+    stick_band: float = 1e-4
+    base_velocity: float = 0.5
+    drive_amplitude: float = 0.0
+    drive_frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == 'friction_law':
+                if value not in FRICTION_LAWS:
+                    raise ValueError(f'`friction_law` must be one of {FRICTION_LAWS}, '
+                                     f'got {value!r}.')
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f'`{f.name}` must be a real number, got {value!r}.')
+            if not math.isfinite(value):
+                raise ValueError(f'`{f.name}` must be finite, got {value!r}.')
+            object.__setattr__(self, f.name, float(value))
+        _require(self.mass > 0, 'mass', 'must be positive', self.mass)
+        _require(self.stiffness > 0, 'stiffness', 'must be positive', self.stiffness)
+        _require(self.normal_force >= 0, 'normal_force', 'must be >= 0', self.normal_force)
+        _require(self.mu_static >= 0, 'mu_static', 'must be >= 0', self.mu_static)
+        _require(self.mu_kinetic >= 0, 'mu_kinetic', 'must be >= 0', self.mu_kinetic)
+        _require(self.mu_kinetic <= self.mu_static, 'mu_kinetic',
+                 f'must not exceed `mu_static` ({self.mu_static})', self.mu_kinetic)
+        _require(self.decay >= 0, 'decay', 'must be >= 0', self.decay)
+        _require(self.stick_band > 0, 'stick_band', 'must be positive', self.stick_band)
+        _require(self.drive_frequency >= 0, 'drive_frequency', 'must be >= 0',
+                 self.drive_frequency)
+
+    # Derived quantities of section 2 (the paper's notation).
+    @property
+    def omega(self) -> float:
+        """Natural frequency omega = sqrt(k/m) [rad/s]."""
+        return math.sqrt(self.stiffness / self.mass)
+
+    @property
+    def u0(self) -> float:
+        """Static deflection under the normal force, u0 = Fn/k [m]."""
+        return self.normal_force / self.stiffness
+
+    @property
+    def u_s(self) -> float:
+        """Static deflection under the drive amplitude, u_s = F0/k [m]."""
+        return self.drive_amplitude / self.stiffness
+
+    @property
+    def eta(self) -> float:
+        """Frequency ratio eta = Omega/omega [1]."""
+        return self.drive_frequency / self.omega
+
+    @property
+    def kinetic_deflection(self) -> float:
+        """a = mu_k u0 [m], centre of the slip circles (eq. 9-11)."""
+        return self.mu_kinetic * self.u0
+
+    @property
+    def static_deflection(self) -> float:
+        """b = mu_s u0 [m], the breakaway spring deflection (eq. 6)."""
+        return self.mu_static * self.u0
+
+    def replace(self, **changes: Any) -> 'OscillatorParams':
+        """Return a validated copy with `changes` applied."""
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Return the fields as a plain dict (for logs and YAML)."""
+        return asdict(self)
+
+
+def _require(condition: bool, name: str, message: str, value: float) -> None:
+    if not condition:
+        raise ValueError(f'`{name}` {message}, got {value!r}.')

@@ -1,0 +1,91 @@
+"""`simulate`: a whole trajectory from one of the steppable engines."""
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .engine import Event, HybridEngine
+from .event import EventEngine
+from .params import OscillatorParams
+from .switch import SwitchEngine
+
+ENGINES = {'switch': SwitchEngine, 'event': EventEngine}
+
+
+@dataclass
+class Trajectory:
+    """A simulated response, SI units.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time [s].
+    x : ndarray, shape (n,)
+        Position [m].
+    v : ndarray, shape (n,)
+        Velocity x' [m/s].
+    friction : ndarray, shape (n,)
+        Friction force [N], positive along the belt's motion.
+    stick : ndarray of bool, shape (n,)
+        True where the mass sticks.
+    events : list of Event
+        Stick/slip transitions, in order.
+    params : OscillatorParams
+        The model that produced it.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    friction: np.ndarray
+    stick: np.ndarray
+    events: list[Event] = field(default_factory=list)
+    params: Optional[OscillatorParams] = None
+
+
+def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
+                method: str = 'switch', **options: float) -> HybridEngine:
+    """Build the steppable engine `method` ('switch' or 'event') at (x0, xdot0), t = 0."""
+    try:
+        engine_class = ENGINES[method]
+    except KeyError:
+        raise ValueError(f'`method` must be one of {sorted(ENGINES)}, got {method!r}.') from None
+    return engine_class(params, x0=x0, xdot0=xdot0, **options)
+
+
+def simulate(params: OscillatorParams, duration: float, x0: float = 0.0, xdot0: float = 0.0,
+             method: str = 'switch', sample_dt: Optional[float] = 0.01,
+             **options: float) -> Trajectory:
+    """Simulate `duration` seconds from (x0 [m], xdot0 [m/s]) at constant inputs.
+
+    Parameters
+    ----------
+    params : OscillatorParams
+        The model.
+    duration : float
+        Length of the simulation [s], > 0.
+    x0, xdot0 : float
+        Initial position [m] and velocity [m/s].
+    method : {'switch', 'event'}
+        The switch model (the paper's, with its stick band) or the band-free event engine.
+    sample_dt : float or None
+        Output spacing [s]; None returns the solver's own points (steps and events).
+    **options
+        Passed to the engine (e.g. ``rtol``).
+
+    Returns
+    -------
+    Trajectory
+        Samples including t = 0, and the stick/slip events.
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f'`duration` must be positive and finite, got {duration!r}.')
+    engine = make_engine(params, x0, xdot0, method, **options)
+    start = (engine.t, engine.x, engine.v, engine.friction, engine.stick)
+    step = engine.advance_to(duration, sample_dt=sample_dt)
+    s = step.samples
+    return Trajectory(t=np.concatenate(([start[0]], s.t)), x=np.concatenate(([start[1]], s.x)),
+                      v=np.concatenate(([start[2]], s.v)),
+                      friction=np.concatenate(([start[3]], s.friction)),
+                      stick=np.concatenate(([start[4]], s.stick)), events=step.events,
+                      params=params)

@@ -1,0 +1,138 @@
+"""Switch model (Leine et al. 1998, as the paper's section 2.3 uses it; MODEL.md section 2).
+
+|v_rel| <= vbar counts as stick. Modes and vector fields (non-dimensional time, w = v_rel/omega):
+slip+/- : x' = y, y' = -x + lambda(v_rel)/k + u_s cos(eta t) + f_c
+stick   : x' = y, y' = w                       (holds the state on the band)
+transition+/-: x' = y, y' = F_a -+ mu_s u0      (static friction opposing F_a)
+Mode boundaries are located as signed events w = +vbar, w = -vbar, F_a = +-mu_s u0, on the dense
+output of an adaptive Dormand-Prince 5(4) integration whose tolerance is far below vbar.
+"""
+import math
+
+from .engine import Dense, Guard, HybridEngine, Mode, RkMotion
+from .params import OscillatorParams
+
+#: Largest step, non-dimensional, over max(1, eta) (keeps guard extrema bracketed).
+MAX_STEP_FRACTION = 0.5
+#: The absolute tolerance on the velocity is at most this fraction of the band half width.
+BAND_TOLERANCE_FRACTION = 1e-3
+
+
+class SwitchEngine(HybridEngine):
+    """Switch-model engine (the paper's method and the node's default).
+
+    Parameters
+    ----------
+    params, x0, xdot0, t0
+        As `HybridEngine`.
+    rtol : float
+        Relative tolerance of the integration; the absolute tolerance is the smaller of
+        ``rtol * scale`` and ``1e-3 * vbar / omega``.
+    """
+
+    def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
+                 t0: float = 0.0, rtol: float = 1e-10) -> None:
+        band = params.stick_band / params.omega
+        scale = max(params.u0, abs(params.base_velocity) / params.omega, abs(params.u_s), 1e-9)
+        atol = min(rtol * scale, BAND_TOLERANCE_FRACTION * band)
+        self._band = band
+        self._rk = RkMotion(rtol=rtol, atol=atol,
+                            max_step=MAX_STEP_FRACTION / max(1.0, params.eta))
+        self._field = None
+        super().__init__(params, x0, xdot0, t0)
+
+        def w(y: float) -> float:
+            return self._inputs.V - y
+
+        exit_up = Guard('v_rel=+vbar', lambda t, x, y, dx, dy: band - w(y),
+                        lambda t, x, y, dx, dy: dy, lambda t, x, y: Mode.SLIP_POS)
+        exit_down = Guard('v_rel=-vbar', lambda t, x, y, dx, dy: w(y) + band,
+                          lambda t, x, y, dx, dy: -dy, lambda t, x, y: Mode.SLIP_NEG)
+        self._guard_table = {
+            Mode.SLIP_POS: (Guard('v_rel=+vbar', lambda t, x, y, dx, dy: w(y) - band,
+                                  lambda t, x, y, dx, dy: -dy, self._in_band),),
+            Mode.SLIP_NEG: (Guard('v_rel=-vbar', lambda t, x, y, dx, dy: -w(y) - band,
+                                  lambda t, x, y, dx, dy: dy, self._in_band),),
+            Mode.STICK: (
+                exit_up, exit_down,
+                Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._b - self._applied(t, x),
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y: Mode.TRANSITION_POS),
+                Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: self._b + self._applied(t, x),
+                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y: Mode.TRANSITION_NEG)),
+            Mode.TRANSITION_POS: (
+                exit_up, exit_down,
+                Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._applied(t, x) - self._b,
+                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y: Mode.STICK)),
+            Mode.TRANSITION_NEG: (
+                exit_up, exit_down,
+                Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: -self._applied(t, x) - self._b,
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y: Mode.STICK)),
+        }
+
+    def _classify_state(self, t: float, x: float, y: float) -> Mode:
+        w = self._inputs.V - y
+        if w > self._band:
+            return Mode.SLIP_POS
+        if w < -self._band:
+            return Mode.SLIP_NEG
+        return self._in_band(t, x, y)
+
+    def _in_band(self, t: float, x: float, y: float) -> Mode:
+        force = self._applied(t, x)
+        if abs(force) <= self._b:
+            return Mode.STICK
+        return Mode.TRANSITION_POS if force > 0 else Mode.TRANSITION_NEG
+
+    def _guards(self, mode: Mode) -> tuple[Guard, ...]:
+        return self._guard_table[mode]
+
+    def _enter(self, mode: Mode) -> None:
+        self._rk.forget()
+        self._field = None
+
+    def _commit(self, t: float, x: float, y: float) -> None:
+        super()._commit(t, x, y)
+        self._rk.committed(t, x, y)
+
+    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+        if mode is Mode.SLIP_POS:
+            return self._slip_friction(1, y)
+        if mode is Mode.SLIP_NEG:
+            return self._slip_friction(-1, y)
+        if mode is Mode.STICK:
+            return (self._inputs.V - y) - self._applied(t, x)  # y' - F_a of the stick field
+        return -self._b if mode is Mode.TRANSITION_POS else self._b
+
+    def _next_piece(self, target: float) -> tuple[Dense, float]:
+        if self._field is None:
+            self._field = self._vector_field(self._mode)
+        return self._rk.piece(self._field, self._t, self._x, self._y, target)
+
+    def _vector_field(self, mode: Mode):
+        V, f_c, u_s, eta, omega = (self._inputs.V, self._inputs.f_c, self._u_s, self._eta,
+                                   self._omega)
+        law, b = self.law, self._b
+        if mode in (Mode.SLIP_POS, Mode.SLIP_NEG):
+            sign = 1 if mode is Mode.SLIP_POS else -1
+
+            def slip(t: float, x: float, y: float) -> tuple[float, float]:
+                lam = sign * law.slip_magnitude(abs(V - y) * omega)
+                return y, -x + lam + u_s * math.cos(eta * t) + f_c
+
+            return slip
+        if mode is Mode.STICK:
+
+            def stick(t: float, x: float, y: float) -> tuple[float, float]:
+                return y, V - y
+
+            return stick
+        limit = b if mode is Mode.TRANSITION_POS else -b
+
+        def transition(t: float, x: float, y: float) -> tuple[float, float]:
+            return y, -x + u_s * math.cos(eta * t) + f_c - limit
+
+        return transition
