@@ -93,11 +93,17 @@ class _Inputs:
 class _Collector:
     dt: Optional[float]  # sample spacing, non-dimensional; None: the solver's own points
     next_index: int
-    t: list = field(default_factory=list)
-    x: list = field(default_factory=list)
-    y: list = field(default_factory=list)
-    lam: list = field(default_factory=list)
-    stick: list = field(default_factory=list)
+    chunks: list = field(default_factory=list)  # (t, x, y, lambda/k, stick) arrays per piece
+
+
+def cos(value):
+    """cos for a float (math, fast) or an array (numpy)."""
+    return math.cos(value) if type(value) is float else np.cos(value)
+
+
+def sin(value):
+    """sin for a float (math, fast) or an array (numpy)."""
+    return math.sin(value) if type(value) is float else np.sin(value)
 
 
 class HybridEngine(ABC):
@@ -243,15 +249,26 @@ class HybridEngine(ABC):
     # ----------------------------------------------------------------- model terms
     def _applied(self, t: float, x: float) -> float:
         """Applied force over k: spring, drive and command, F_a = -x + u_s cos(eta t) + f_c."""
-        return -x + self._u_s * math.cos(self._eta * t) + self._inputs.f_c
+        return -x + self._u_s * cos(self._eta * t) + self._inputs.f_c
 
     def _applied_rate(self, t: float, y: float) -> float:
-        return -y - self._u_s * self._eta * math.sin(self._eta * t)
+        return -y - self._u_s * self._eta * sin(self._eta * t)
 
     def _slip_friction(self, sign: int, y: float) -> float:
         """Slip friction over k with the sign of the mode (eq. 4 / eq. 8)."""
         speed = abs(self._inputs.V - y) * self._omega
-        return sign * self.law.slip_magnitude(speed)
+        return sign * self.law.slip_magnitude(speed)  # numpy-broadcast when y is an array
+
+    def _slip_field(self, sign: int) -> Callable[[float, float, float], tuple[float, float]]:
+        """Vector field of slip with the sign of v_rel fixed (eq. 3 with eq. 4 or 8)."""
+        V, f_c, u_s, eta, w = self._inputs.V, self._inputs.f_c, self._u_s, self._eta, self._omega
+        law = self.law
+
+        def field(t: float, x: float, y: float) -> tuple[float, float]:
+            lam = sign * law.slip_magnitude(abs(V - y) * w)
+            return y, -x + lam + u_s * math.cos(eta * t) + f_c
+
+        return field
 
     def _classify(self) -> Mode:
         """Mode of the current state from the state alone (start, reset, input change)."""
@@ -277,8 +294,9 @@ class HybridEngine(ABC):
     def _commit(self, t: float, x: float, y: float) -> None:
         self._t, self._x, self._y = t, x, y
 
+    @abstractmethod
     def _enter(self, mode: Mode) -> None:
-        """Hook: `mode` begins at the current state (engines drop cached motion here)."""
+        """`mode` begins at the current state (engines drop cached motion here)."""
 
     # ----------------------------------------------------------------- mechanics
     def _set_inputs(self, base_velocity: Optional[float], external_force: Optional[float],
@@ -329,16 +347,22 @@ class HybridEngine(ABC):
         def value(t: float) -> float:
             return guard.value(t, *dense(t))
 
+        def rate(t: float) -> float:
+            return guard.rate(t, *dense(t))
+
         if va <= tol:
             if ra < -tol:
                 return ta
             if vb > 0:
                 return None
-            ts = np.linspace(ta, tb, _ARGMAX_SAMPLES)[1:-1]
-            vs = [value(t) for t in ts]
-            i = int(np.argmax(vs))
-            if vs[i] > 0:
-                return brentq(value, ts[i], tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+            # Left inward and came back within the piece: the root after the maximum.
+            if ra > 0 > rb:
+                tm = brentq(rate, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
+            else:  # flat start (zero rate, e.g. breakaway under the exponential law)
+                ts = np.linspace(ta, tb, _ARGMAX_SAMPLES)[1:-1]
+                tm = ts[int(np.argmax([value(t) for t in ts]))]
+            if value(tm) > 0:
+                return brentq(value, tm, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
             return ta
         if vb <= 0:
             return brentq(value, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
@@ -346,10 +370,6 @@ class HybridEngine(ABC):
             return tb
         if not (ra < 0 < rb):
             return None
-
-        def rate(t: float) -> float:
-            return guard.rate(t, *dense(t))
-
         tm = brentq(rate, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
         vm = value(tm)
         if vm > tol:
@@ -362,56 +382,30 @@ class HybridEngine(ABC):
     def _collect(self, out: _Collector, dense: Dense, t_stop: float) -> None:
         if out.dt is None:
             if t_stop > self._t:
-                x, y, _, _ = dense(t_stop)
-                self._append(out, t_stop, x, y)
+                self._append(out, np.array([t_stop]), dense)
             return
-        while out.next_index * out.dt <= t_stop:
-            ts = out.next_index * out.dt
-            x, y, _, _ = dense(ts)
-            self._append(out, ts, x, y)
-            out.next_index += 1
+        last = math.floor(t_stop / out.dt + 1e-9)
+        if last * out.dt > t_stop:
+            last -= 1
+        if last >= out.next_index:
+            self._append(out, np.arange(out.next_index, last + 1) * out.dt, dense)
+            out.next_index = last + 1
 
     def _collect_point(self, out: _Collector, t: float) -> None:
-        if not out.t or out.t[-1] != t:
-            self._append(out, t, self._x, self._y)
+        if not out.chunks or out.chunks[-1][0][-1] != t:
+            self._append(out, np.array([t]), lambda _: (self._x, self._y, 0.0, 0.0))
 
-    def _append(self, out: _Collector, t: float, x: float, y: float) -> None:
-        out.t.append(t)
-        out.x.append(x)
-        out.y.append(y)
-        out.lam.append(self._friction_over_k(self._mode, t, x, y))
-        out.stick.append(self._mode is Mode.STICK)
+    def _append(self, out: _Collector, ts: np.ndarray, dense: Dense) -> None:
+        x, y, _, _ = dense(ts)
+        shape = ts.shape
+        x, y = np.broadcast_to(x, shape), np.broadcast_to(y, shape)
+        lam = np.broadcast_to(self._friction_over_k(self._mode, ts, x, y), shape)
+        out.chunks.append((ts, x, y, lam, np.full(shape, self._mode is Mode.STICK)))
 
     def _samples(self, out: _Collector) -> Samples:
         w, k = self._omega, self._k
-        return Samples(t=np.asarray(out.t) / w, x=np.asarray(out.x), v=np.asarray(out.y) * w,
-                       friction=np.asarray(out.lam) * k, stick=np.asarray(out.stick, dtype=bool))
-
-
-class RkMotion:
-    """Adaptive Dormand-Prince motion of one mode's vector field, with FSAL reuse."""
-
-    def __init__(self, rtol: float, atol: float, max_step: float) -> None:
-        from .rk import Dopri5
-        self.stepper = Dopri5(rtol=rtol, atol=atol, max_step=max_step)
-        self._f0: Optional[tuple[float, float]] = None
-        self._last = None
-
-    def forget(self) -> None:
-        """The vector field or the state changed: do not reuse the last stage."""
-        self._f0 = None
-        self._last = None
-
-    def piece(self, field: Callable[[float, float, float], tuple[float, float]], t: float,
-              x: float, y: float, t_bound: float) -> tuple[Dense, float]:
-        """One accepted step from (t, x, y) towards `t_bound`."""
-        if self._f0 is None:
-            self._f0 = field(t, x, y)
-        step = self.stepper.step(field, t, x, y, t_bound, *self._f0)
-        self._last = (step, field)
-        return step, step.t_new
-
-    def committed(self, t: float, x: float, y: float) -> None:
-        """The engine kept the state (t, x, y): reuse f there if it is the step's end."""
-        step, field = self._last
-        self._f0 = step.f_new if t == step.t_new else field(t, x, y)
+        if not out.chunks:
+            empty = np.empty(0)
+            return Samples(empty, empty, empty, empty, np.empty(0, dtype=bool))
+        t, x, y, lam, stick = (np.concatenate(c) for c in zip(*out.chunks, strict=True))
+        return Samples(t=t / w, x=x.astype(float), v=y * w, friction=lam * k, stick=stick)

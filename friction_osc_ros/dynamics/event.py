@@ -9,8 +9,9 @@ fastest oscillation, grazing contacts included.
 import math
 from typing import Optional
 
-from .engine import Dense, Guard, HybridEngine, Mode, RkMotion
+from .engine import cos, Dense, Guard, HybridEngine, Mode, sin
 from .params import OscillatorParams
+from .rk import RkMotion
 
 #: Piece length (non-dimensional time) is this over max(1, eta): at most one extremum of a
 #: guard per piece, so sign changes and grazing minima are bracketed.
@@ -95,16 +96,6 @@ class EventEngine(HybridEngine):
             self._segment = self._coulomb_slip(sign)
         return self._segment, min(target, self._t + self._h_scan)
 
-    def _slip_field(self, sign: int):
-        V, f_c, u_s, eta, w = self._inputs.V, self._inputs.f_c, self._u_s, self._eta, self._omega
-        law = self.law
-
-        def field(t: float, x: float, y: float) -> tuple[float, float]:
-            lam = sign * law.slip_magnitude(abs(V - y) * w)
-            return y, -x + lam + u_s * math.cos(eta * t) + f_c
-
-        return field
-
     def _coulomb_slip(self, sign: int) -> Dense:
         """Closed-form slip of eq. (3)-(4) from the current state (resonance included)."""
         t0, x0, y0 = self._t, self._x, self._y
@@ -121,17 +112,17 @@ class EventEngine(HybridEngine):
 
         def motion(t: float) -> tuple[float, float, float, float]:
             tau = t - t0
-            ct, st = math.cos(tau), math.sin(tau)
+            ct, st = cos(tau), sin(tau)
             if resonant:
-                sn, cn = math.sin(t), math.cos(t)
+                sn, cn = sin(t), cos(t)
                 p = half * tau * sn
                 dp = half * (sn + tau * cn)
             else:
-                p = gain * math.cos(eta * t)
-                dp = -gain * eta * math.sin(eta * t)
+                p = gain * cos(eta * t)
+                dp = -gain * eta * sin(eta * t)
             x = c + A * ct + B * st + p
             y = -A * st + B * ct + dp
-            return x, y, y, -x + c + u_s * math.cos(eta * t)
+            return x, y, y, -x + c + u_s * cos(eta * t)
 
         return motion
 

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import math
 from typing import Protocol
 
+import numpy as np
+
 from .params import OscillatorParams
 
 
@@ -52,11 +54,16 @@ class ExponentialLaw:
 
     def slip_magnitude(self, speed: float) -> float:
         """Return u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)]."""
-        return self.kinetic + (self.static_limit - self.kinetic) * math.exp(-self.decay * speed)
+        return self.kinetic + (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
 
     def slip_slope(self, speed: float) -> float:
         """Return -delta u0 (mu_s - mu_k) exp(-delta |v_rel|) (the negative slope)."""
-        return -self.decay * (self.static_limit - self.kinetic) * math.exp(-self.decay * speed)
+        return -self.decay * (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
+
+
+def _exp(value):
+    """exp for a float (math, fast) or an array (numpy, for sampled output)."""
+    return math.exp(value) if type(value) is float else np.exp(value)
 
 
 def make_law(params: OscillatorParams) -> FrictionLaw:

@@ -6,7 +6,7 @@ the one `solve_ivp(method='RK45')` uses; the stepping is written with plain floa
 """
 from dataclasses import dataclass
 import math
-from typing import Callable
+from typing import Callable, Optional
 
 from scipy.integrate._ivp.rk import RK45
 
@@ -129,3 +129,31 @@ def _project(k: list[float]) -> tuple[float, float, float, float]:
         for j in range(4):
             q[j] += ki * row[j]
     return q[0], q[1], q[2], q[3]
+
+
+class RkMotion:
+    """Adaptive Dormand-Prince motion along one mode's vector field, reusing f (FSAL)."""
+
+    def __init__(self, rtol: float, atol: float, max_step: float) -> None:
+        self.stepper = Dopri5(rtol=rtol, atol=atol, max_step=max_step)
+        self._f0: Optional[tuple[float, float]] = None
+        self._last: Optional[tuple[DenseStep, VectorField]] = None
+
+    def forget(self) -> None:
+        """The vector field or the state changed: do not reuse the last stage."""
+        self._f0 = None
+        self._last = None
+
+    def piece(self, field: VectorField, t: float, x: float, y: float,
+              t_bound: float) -> tuple[DenseStep, float]:
+        """One accepted step from (t, x, y) towards `t_bound`: (dense step, its end)."""
+        if self._f0 is None:
+            self._f0 = field(t, x, y)
+        step = self.stepper.step(field, t, x, y, t_bound, *self._f0)
+        self._last = (step, field)
+        return step, step.t_new
+
+    def committed(self, t: float, x: float, y: float) -> None:
+        """The engine kept the state (t, x, y): reuse the last stage if it is the step's end."""
+        step, field = self._last
+        self._f0 = step.f_new if t == step.t_new else field(t, x, y)

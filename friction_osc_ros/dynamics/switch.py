@@ -9,8 +9,9 @@ output of an adaptive Dormand-Prince 5(4) integration whose tolerance is far bel
 """
 import math
 
-from .engine import Dense, Guard, HybridEngine, Mode, RkMotion
+from .engine import Dense, Guard, HybridEngine, Mode
 from .params import OscillatorParams
+from .rk import RkMotion
 
 #: Largest step, non-dimensional, over max(1, eta) (keeps guard extrema bracketed).
 MAX_STEP_FRACTION = 0.5
@@ -113,17 +114,9 @@ class SwitchEngine(HybridEngine):
         return self._rk.piece(self._field, self._t, self._x, self._y, target)
 
     def _vector_field(self, mode: Mode):
-        V, f_c, u_s, eta, omega = (self._inputs.V, self._inputs.f_c, self._u_s, self._eta,
-                                   self._omega)
-        law, b = self.law, self._b
+        V, f_c, u_s, eta, b = self._inputs.V, self._inputs.f_c, self._u_s, self._eta, self._b
         if mode in (Mode.SLIP_POS, Mode.SLIP_NEG):
-            sign = 1 if mode is Mode.SLIP_POS else -1
-
-            def slip(t: float, x: float, y: float) -> tuple[float, float]:
-                lam = sign * law.slip_magnitude(abs(V - y) * omega)
-                return y, -x + lam + u_s * math.cos(eta * t) + f_c
-
-            return slip
+            return self._slip_field(1 if mode is Mode.SLIP_POS else -1)
         if mode is Mode.STICK:
 
             def stick(t: float, x: float, y: float) -> tuple[float, float]:

@@ -1,0 +1,112 @@
+"""A straightforward `scipy.integrate.solve_ivp` implementation of both models.
+
+Independent of the engines (its own vector fields, terminal events restarted at each mode change);
+it is the baseline of benchmarks/bench_dynamics.py and a cross-check in the tests. Slow by design:
+solve_ivp's per-step overhead dominates for a 2-state system.
+"""
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .friction import make_law
+from .params import OscillatorParams
+
+
+@dataclass
+class ReferenceResult:
+    """Stick/slip event times [s] and kinds, and the final state (x [m], x' [m/s])."""
+
+    times: list[float]
+    kinds: list[str]
+    x: float
+    v: float
+
+
+def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
+                       xdot0: float = 0.0, band: bool = True, method: str = 'RK45',
+                       rtol: float = 1e-10, atol: float = 1e-12) -> ReferenceResult:
+    """Integrate the switch model (`band=True`) or the band-free model with solve_ivp.
+
+    Non-dimensional time as in the paper; events are signed (v_rel -+ vbar, F_a -+ mu_s u0).
+    """
+    omega, law = p.omega, make_law(p)
+    V, b, u_s, eta = p.base_velocity / omega, p.static_deflection, p.u_s, p.eta
+    vbar = p.stick_band / omega if band else 0.0
+    t, state, t_end = 0.0, np.array([x0, xdot0 / omega]), duration * omega
+    times: list[float] = []
+    kinds: list[str] = []
+
+    def applied(t, s):
+        return -s[0] + u_s * math.cos(eta * t)
+
+    def mode_of(t, s):
+        w = V - s[1]
+        if w > vbar and (band or w > 0):
+            return 'slip+'
+        if w < -vbar and (band or w < 0):
+            return 'slip-'
+        f = applied(t, s)
+        return 'stick' if abs(f) <= b else ('trans+' if f > 0 else 'trans-')
+
+    def field(mode):
+        if mode in ('slip+', 'slip-'):
+            sign = 1.0 if mode == 'slip+' else -1.0
+            return lambda t, s: [s[1], applied(t, s)
+                                 + sign * law.slip_magnitude(abs(V - s[1]) * omega)]
+        if mode == 'stick':
+            return (lambda t, s: [s[1], V - s[1]]) if band else (lambda t, s: [V, 0.0])
+        limit = b if mode == 'trans+' else -b
+        return lambda t, s: [s[1], applied(t, s) - limit]
+
+    def event(fun, direction):
+        def e(t, s):
+            return fun(t, s)
+        e.terminal, e.direction = True, direction
+        return e
+
+    mode = mode_of(t, state)
+    if not band and mode.startswith('trans'):
+        mode = 'slip-' if mode == 'trans+' else 'slip+'
+    while t < t_end:
+        if mode in ('slip+', 'slip-'):
+            sign = 1.0 if mode == 'slip+' else -1.0
+            events = [event(lambda t, s, c=sign: c * (V - s[1]) - vbar, -1)]
+            targets = [None]
+        else:
+            toward = {'stick': (1, -1), 'trans+': (-1, 0), 'trans-': (0, 1)}[mode]
+            events = [event(lambda t, s: applied(t, s) - b, toward[0]),
+                      event(lambda t, s: applied(t, s) + b, toward[1])]
+            targets = {'stick': ['trans+', 'trans-'], 'trans+': ['stick', 'trans+'],
+                       'trans-': ['trans-', 'stick']}[mode]
+            if mode != 'stick':  # F_a crossing the other limit is not a boundary of trans+/-
+                keep = 0 if mode == 'trans+' else 1
+                events, targets = [events[keep]], [targets[keep]]
+            if band:
+                events += [event(lambda t, s: V - s[1] - vbar, 1),
+                           event(lambda t, s: V - s[1] + vbar, -1)]
+                targets += ['slip+', 'slip-']
+        sol = solve_ivp(field(mode), (t, t_end), state, method=method, rtol=rtol, atol=atol,
+                        events=events, max_step=0.5 / max(1.0, eta))
+        fired = [i for i, te in enumerate(sol.t_events) if len(te)]
+        if not fired:
+            t, state = t_end, sol.y[:, -1]
+            break
+        i = min(fired, key=lambda i: sol.t_events[i][0])
+        t, state = sol.t_events[i][0], sol.y_events[i][0].copy()
+        was_stick = mode == 'stick'
+        if mode in ('slip+', 'slip-'):
+            f = applied(t, state)
+            mode = 'stick' if abs(f) <= b else (('trans+' if f > 0 else 'trans-') if band
+                                                else ('slip-' if f > 0 else 'slip+'))
+            if not band and mode == 'stick':
+                state[1] = V
+        else:
+            mode = targets[i]
+            if not band and mode.startswith('trans'):
+                mode = 'slip-' if mode == 'trans+' else 'slip+'
+        if was_stick != (mode == 'stick'):
+            times.append(t / omega)
+            kinds.append('stick' if mode == 'stick' else 'slip')
+    return ReferenceResult(times, kinds, float(state[0]), float(state[1] * omega))
