@@ -4,8 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from friction_osc_ros.dynamics import (closed_form, EventEngine, make_engine, Mode,
-                                       OscillatorParams, simulate, SwitchEngine)
+from friction_osc_ros.dynamics import (
+    closed_form,
+    EventEngine,
+    make_engine,
+    Mode,
+    OscillatorParams,
+    simulate,
+    SwitchEngine,
+)
 from friction_osc_ros.dynamics.reference import simulate_solve_ivp
 
 BASE = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)

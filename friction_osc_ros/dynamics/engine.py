@@ -58,12 +58,21 @@ class Samples:
     stick: np.ndarray
 
 
-@dataclass
 class Advance:
-    """What one `advance_to` call produced."""
+    """What one `advance_to` call produced: `samples` (built on first access) and `events`."""
 
-    samples: Samples
-    events: list[Event]
+    def __init__(self, collector: '_Collector', events: list[Event], omega: float,
+                 k: float) -> None:
+        self.events = events
+        self._collector, self._omega, self._k = collector, omega, k
+        self._samples: Optional[Samples] = None
+
+    @property
+    def samples(self) -> Samples:
+        """Samples in (previous time, target], SI units."""
+        if self._samples is None:
+            self._samples = self._collector.build(self._omega, self._k)
+        return self._samples
 
 
 Dense = Callable[[float], tuple[float, float, float, float]]
@@ -94,6 +103,18 @@ class _Collector:
     dt: Optional[float]  # sample spacing, non-dimensional; None: the solver's own points
     next_index: int
     chunks: list = field(default_factory=list)  # (t, x, y, lambda/k, stick) arrays per piece
+    rows: list = field(default_factory=list)    # (t, x, y, lambda/k, stick) solver points
+
+    def build(self, omega: float, k: float) -> Samples:
+        chunks = list(self.chunks)
+        if self.rows:
+            chunks.append(tuple(np.array(column) for column in zip(*self.rows, strict=True)))
+        if not chunks:
+            empty = np.empty(0)
+            return Samples(empty, empty, empty, empty, np.empty(0, dtype=bool))
+        t, x, y, lam, stick = (np.concatenate(c) for c in zip(*chunks, strict=True))
+        return Samples(t=t / omega, x=x.astype(float), v=y * omega, friction=lam * k,
+                       stick=stick.astype(bool))
 
 
 def cos(value):
@@ -244,7 +265,7 @@ class HybridEngine(ABC):
                 self._switch(hit[1].target(t_stop, x, y), events)
         if dt is None:
             self._collect_point(out, self._t)
-        return Advance(self._samples(out), events)
+        return Advance(out, events, self._omega, self._k)
 
     # ----------------------------------------------------------------- model terms
     def _applied(self, t: float, x: float) -> float:
@@ -382,30 +403,25 @@ class HybridEngine(ABC):
     def _collect(self, out: _Collector, dense: Dense, t_stop: float) -> None:
         if out.dt is None:
             if t_stop > self._t:
-                self._append(out, np.array([t_stop]), dense)
+                x, y, _, _ = dense(t_stop)
+                self._append_row(out, t_stop, x, y)
             return
         last = math.floor(t_stop / out.dt + 1e-9)
         if last * out.dt > t_stop:
             last -= 1
         if last >= out.next_index:
-            self._append(out, np.arange(out.next_index, last + 1) * out.dt, dense)
+            ts = np.arange(out.next_index, last + 1) * out.dt
+            x, y, _, _ = dense(ts)
+            shape = ts.shape
+            x, y = np.broadcast_to(x, shape), np.broadcast_to(y, shape)
+            lam = np.broadcast_to(self._friction_over_k(self._mode, ts, x, y), shape)
+            out.chunks.append((ts, x, y, lam, np.full(shape, self._mode is Mode.STICK)))
             out.next_index = last + 1
 
     def _collect_point(self, out: _Collector, t: float) -> None:
-        if not out.chunks or out.chunks[-1][0][-1] != t:
-            self._append(out, np.array([t]), lambda _: (self._x, self._y, 0.0, 0.0))
+        if not out.rows or out.rows[-1][0] != t:
+            self._append_row(out, t, self._x, self._y)
 
-    def _append(self, out: _Collector, ts: np.ndarray, dense: Dense) -> None:
-        x, y, _, _ = dense(ts)
-        shape = ts.shape
-        x, y = np.broadcast_to(x, shape), np.broadcast_to(y, shape)
-        lam = np.broadcast_to(self._friction_over_k(self._mode, ts, x, y), shape)
-        out.chunks.append((ts, x, y, lam, np.full(shape, self._mode is Mode.STICK)))
-
-    def _samples(self, out: _Collector) -> Samples:
-        w, k = self._omega, self._k
-        if not out.chunks:
-            empty = np.empty(0)
-            return Samples(empty, empty, empty, empty, np.empty(0, dtype=bool))
-        t, x, y, lam, stick = (np.concatenate(c) for c in zip(*out.chunks, strict=True))
-        return Samples(t=t / w, x=x.astype(float), v=y * w, friction=lam * k, stick=stick)
+    def _append_row(self, out: _Collector, t: float, x: float, y: float) -> None:
+        out.rows.append((t, x, y, self._friction_over_k(self._mode, t, x, y),
+                         self._mode is Mode.STICK))

@@ -4,7 +4,6 @@ The Butcher tableau, error weights and dense-output matrix are scipy's (`RK45`),
 the one `solve_ivp(method='RK45')` uses; the stepping is written with plain floats because for a
 2-state system numpy's per-call overhead dominates (see benchmarks/bench_dynamics.py: about 10x).
 """
-from dataclasses import dataclass
 import math
 from typing import Callable, Optional
 
@@ -25,29 +24,41 @@ MAX_FACTOR = 10.0
 _ERROR_EXPONENT = -1.0 / (RK45.error_estimator_order + 1)
 
 
-@dataclass
 class DenseStep:
-    """One accepted step [t_old, t_new] with its quartic interpolant (scipy's RkDenseOutput)."""
+    """One accepted step [t_old, t_new] with its quartic interpolant (scipy's RkDenseOutput).
 
-    t_old: float
-    h: float
-    x_old: float
-    y_old: float
-    qx: tuple[float, float, float, float]
-    qy: tuple[float, float, float, float]
-    f_new: tuple[float, float]  # f at the step's end (first stage of the next step)
+    The interpolant's coefficients are computed on the first evaluation strictly inside the
+    step; the ends return the step's own states and slopes.
+    """
+
+    __slots__ = ('t_old', 'h', 't_new', '_start', '_end', '_kx', '_ky', '_q')
+
+    def __init__(self, t_old: float, h: float, start: tuple, end: tuple, kx: list,
+                 ky: list) -> None:
+        self.t_old, self.h, self.t_new = t_old, h, t_old + h
+        self._start, self._end = start, end  # (x, y, dx, dy) at the ends
+        self._kx, self._ky = kx, ky
+        self._q = None
 
     @property
-    def t_new(self) -> float:
-        """End time of the step."""
-        return self.t_old + self.h
+    def f_new(self) -> tuple[float, float]:
+        """f at the step's end (first stage of the next step)."""
+        return self._end[2], self._end[3]
 
     def __call__(self, t: float) -> tuple[float, float, float, float]:
-        """Return (x, y, dx/dt, dy/dt) of the interpolant at `t`."""
+        """Return (x, y, dx/dt, dy/dt) of the interpolant at `t` (float or array)."""
+        if type(t) is float:
+            if t == self.t_new:
+                return self._end
+            if t == self.t_old:
+                return self._start
+        if self._q is None:
+            self._q = (_project(self._kx), _project(self._ky))
+        qx, qy = self._q
         s = (t - self.t_old) / self.h
-        qx, qy = self.qx, self.qy
-        x = self.x_old + self.h * s * (qx[0] + s * (qx[1] + s * (qx[2] + s * qx[3])))
-        y = self.y_old + self.h * s * (qy[0] + s * (qy[1] + s * (qy[2] + s * qy[3])))
+        x0, y0 = self._start[0], self._start[1]
+        x = x0 + self.h * s * (qx[0] + s * (qx[1] + s * (qx[2] + s * qx[3])))
+        y = y0 + self.h * s * (qy[0] + s * (qy[1] + s * (qy[2] + s * qy[3])))
         dx = qx[0] + s * (2.0 * qx[1] + s * (3.0 * qx[2] + s * 4.0 * qx[3]))
         dy = qy[0] + s * (2.0 * qy[1] + s * (3.0 * qy[2] + s * 4.0 * qy[3]))
         return x, y, dx, dy
@@ -114,9 +125,8 @@ class Dopri5:
                     self.h = max(self.h, h)
                 else:
                     self.h = min(self.max_step, h * factor)
-                qx = _project(kx)
-                qy = _project(ky)
-                return DenseStep(t, h, x, y, qx, qy, (kx[_N_STAGES], ky[_N_STAGES]))
+                return DenseStep(t, h, (x, y, fx0, fy0),
+                                 (x_new, y_new, kx[_N_STAGES], ky[_N_STAGES]), kx, ky)
             h *= max(MIN_FACTOR, SAFETY * err ** _ERROR_EXPONENT)
             if h < 1e-15 * max(1.0, abs(t)):
                 raise FloatingPointError(f'step size underflow at t={t!r}')

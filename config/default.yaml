@@ -1,0 +1,31 @@
+# Default parameters of sim_node (node friction_oscillator); SI units.
+# Mirrors the declared defaults (tests/test_config.py checks that they agree).
+friction_oscillator:
+  ros__parameters:
+    mass: 1.0  # kg
+    stiffness: 1.0  # N/m
+    normal_force: 1.0  # N
+    mu_static: 1.0
+    mu_kinetic: 0.8
+    friction_law: 'coulomb'
+    decay: 1.0  # s/m
+    stick_band: 0.0001  # m/s
+    base_velocity: 0.5  # m/s
+    drive_amplitude: 0.0  # N
+    drive_frequency: 0.0  # rad/s
+    initial_position: 0.0  # m
+    initial_velocity: 0.0  # m/s
+    engine: 'switch'
+    rate: 1000.0  # Hz
+    step_size: 0.001  # s
+    time_mode: 'realtime'
+    real_time_factor: 1.0
+    wait_for_command: false
+    command_wait_timeout: 1.0  # s
+    start_paused: false
+    command_timeout: 0.5  # s
+    max_base_velocity: 10.0  # m/s
+    max_force: 1000.0  # N
+    joint_name: 'mass'
+    record: false
+    record_path: ''

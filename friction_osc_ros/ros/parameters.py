@@ -1,0 +1,133 @@
+"""The node's parameters: declared with descriptors (description, unit, range), validated together.
+
+Defaults here are the ones in config/default.yaml (a test checks that they agree).
+"""
+from dataclasses import dataclass
+import math
+from typing import Any, Optional
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+
+from ..dynamics import OscillatorParams
+from ..dynamics.params import FRICTION_LAWS, UNITS
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter."""
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ''
+    low: Optional[float] = None
+    high: Optional[float] = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ParameterDescriptor rclpy enforces (type, range, read_only)."""
+        text = f'{self.description} [{self.unit}]' if self.unit else self.description
+        constraints = ''
+        if self.choices:
+            constraints = 'one of: ' + ', '.join(self.choices)
+        elif self.low is not None:
+            constraints = f'{self.low} <= value <= {self.high} {self.unit}'.rstrip()
+        descriptor = ParameterDescriptor(name=self.name, description=text,
+                                         additional_constraints=constraints,
+                                         read_only=self.read_only)
+        if self.low is not None:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(self.low), to_value=float(self.high), step=0.0)]
+        return descriptor
+
+
+_PHYSICS = OscillatorParams()
+SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('mass', _PHYSICS.mass, 'Mass m', UNITS['mass'], 1e-6, 1e6),
+    ParamSpec('stiffness', _PHYSICS.stiffness, 'Spring stiffness k', UNITS['stiffness'],
+              1e-6, 1e9),
+    ParamSpec('normal_force', _PHYSICS.normal_force, 'Normal force Fn', UNITS['normal_force'],
+              0.0, 1e9),
+    ParamSpec('mu_static', _PHYSICS.mu_static, 'Static friction coefficient mu_s', '', 0.0, 10.0),
+    ParamSpec('mu_kinetic', _PHYSICS.mu_kinetic,
+              'Kinetic friction coefficient mu_k (<= mu_static)', '', 0.0, 10.0),
+    ParamSpec('friction_law', _PHYSICS.friction_law,
+              "Friction law: 'coulomb' (eq. 4) or 'exponential' (eq. 8)", choices=FRICTION_LAWS),
+    ParamSpec('decay', _PHYSICS.decay, 'Decay delta of the exponential law', UNITS['decay'],
+              0.0, 1e6),
+    ParamSpec('stick_band', _PHYSICS.stick_band, 'Stick band vbar of the switch model',
+              UNITS['stick_band'], 1e-9, 1.0),
+    ParamSpec('base_velocity', _PHYSICS.base_velocity,
+              'Belt speed v0 (the base_velocity topic overrides it at run time)',
+              UNITS['base_velocity'], -100.0, 100.0),
+    ParamSpec('drive_amplitude', _PHYSICS.drive_amplitude, 'Harmonic drive amplitude F0',
+              UNITS['drive_amplitude'], -1e9, 1e9),
+    ParamSpec('drive_frequency', _PHYSICS.drive_frequency, 'Harmonic drive frequency Omega',
+              UNITS['drive_frequency'], 0.0, 1e4),
+    ParamSpec('initial_position', 0.0, 'Initial position x0 (used at start and reset)', 'm',
+              -1e6, 1e6),
+    ParamSpec('initial_velocity', 0.0, 'Initial velocity x0 (used at start and reset)', 'm/s',
+              -1e3, 1e3),
+    ParamSpec('engine', 'switch', "Engine: 'switch' (switch model) or 'event' (band-free)",
+              choices=('switch', 'event'), read_only=True),
+    ParamSpec('rate', 1000.0, 'State publication rate in realtime mode', 'Hz', 1.0, 10000.0,
+              read_only=True),
+    ParamSpec('step_size', 0.001, 'Simulated time per step in lockstep mode', 's', 1e-6, 1.0,
+              read_only=True),
+    ParamSpec('time_mode', 'realtime',
+              "'realtime' (wall clock x real_time_factor) or 'lockstep' (simulated, /clock)",
+              choices=('realtime', 'lockstep'), read_only=True),
+    ParamSpec('real_time_factor', 1.0, 'Simulated seconds per wall second (realtime mode)', '',
+              0.01, 100.0),
+    ParamSpec('wait_for_command', False,
+              'Lockstep: advance to step k+1 only after a force command answers state k',
+              read_only=True),
+    ParamSpec('command_wait_timeout', 1.0,
+              'Lockstep with wait_for_command: wall time to wait for a command (counted)', 's',
+              0.0, 60.0),
+    ParamSpec('start_paused', False, 'Start paused (advance with ~/step or ~/pause false)',
+              read_only=True),
+    ParamSpec('command_timeout', 0.5,
+              'Force command falls back to 0 after this much simulated time without one '
+              '(0 disables)', 's', 0.0, 3600.0),
+    ParamSpec('max_base_velocity', 10.0, 'Base velocity commands beyond this are rejected',
+              'm/s', 0.0, 100.0),
+    ParamSpec('max_force', 1000.0, 'Force commands beyond this are rejected', 'N', 0.0, 1e9),
+    ParamSpec('joint_name', 'mass', 'Joint name in joint_states (and frame_id of friction)',
+              read_only=True),
+    ParamSpec('record', False, 'Record everything published and received to MCAP',
+              read_only=True),
+    ParamSpec('record_path', '',
+              "MCAP file to write ('' = bags/friction_oscillator_<time>.mcap); never overwritten",
+              read_only=True),
+)
+SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
+PHYSICS_FIELDS = tuple(f for f in OscillatorParams.__dataclass_fields__)
+
+
+def units() -> dict[str, str]:
+    """Unit of every parameter (for the recorded metadata)."""
+    return {spec.name: spec.unit for spec in SPECS}
+
+
+def check(values: dict[str, Any]) -> Optional[str]:
+    """Reason the full parameter set `values` is invalid, or None."""
+    for name, value in values.items():
+        spec = SPEC_BY_NAME.get(name)
+        if spec is None:
+            continue
+        if spec.choices and value not in spec.choices:
+            return f'`{name}` must be one of {spec.choices}, got {value!r}'
+        if isinstance(value, float) and not math.isfinite(value):
+            return f'`{name}` must be finite, got {value!r}'
+    try:
+        physics(values)
+    except ValueError as error:
+        return str(error)
+    return None
+
+
+def physics(values: dict[str, Any]) -> OscillatorParams:
+    """The model named by the parameter set `values` (validated)."""
+    return OscillatorParams(**{name: values[name] for name in PHYSICS_FIELDS})

@@ -1,0 +1,173 @@
+"""MCAP recording in rosbag2's layout (storage plugin mcap, Jazzy), off the real-time loop.
+
+The loop hands messages to a queue; a writer thread serializes them with rclpy's own CDR
+serializer and writes them with the `mcap` library (zstd chunks). Chunks are closed at least every
+`FLUSH_PERIOD` seconds, so a killed process leaves a file readable up to its last chunk; `close()`
+drains the queue and writes the summary, statistics and rosbag2's metadata record.
+"""
+from dataclasses import dataclass
+import json
+import os
+import queue
+import threading
+import time
+from typing import Any, Optional
+
+from mcap.writer import CompressionType, Writer
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+import yaml
+
+from .msgdefs import message_definition, type_hash, type_name_of
+from .qos import offered_qos_yaml
+
+#: At most this much recorded time is lost if the process is killed.
+FLUSH_PERIOD = 0.5
+#: Upper bound on a chunk's uncompressed size.
+CHUNK_SIZE = 1 << 20
+ROSBAG2_LIBRARY = 'friction_osc_ros (mcap python, rosbag2 storage layout)'
+_STOP = object()
+
+
+@dataclass
+class _Channel:
+    id: int
+    topic: str
+    type_name: str
+    qos_yaml: str
+    count: int = 0
+
+
+class McapRecorder:
+    """Writes a rosbag2-compatible MCAP file; `write` is cheap and thread-safe.
+
+    Parameters
+    ----------
+    path : str
+        File to create; an existing file is never overwritten.
+    metadata : dict of str to dict of str to str
+        MCAP metadata records written at the start (e.g. the simulation parameters).
+    """
+
+    def __init__(self, path: str, metadata: Optional[dict[str, dict[str, str]]] = None) -> None:
+        directory = os.path.dirname(os.path.abspath(path))
+        os.makedirs(directory, exist_ok=True)
+        self.path = path
+        self._file = open(path, 'xb')  # 'x': refuse to overwrite
+        self._writer = Writer(self._file, chunk_size=CHUNK_SIZE,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile='ros2', library=ROSBAG2_LIBRARY)
+        for name, data in (metadata or {}).items():
+            self._writer.add_metadata(name, data)
+        self._writer.flush()
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, _Channel] = {}
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._first_ns: Optional[int] = None
+        self._last_ns = 0
+        self.dropped = 0
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
+        self._thread.start()
+
+    def add_topic(self, topic: str, message_class: type, qos: QoSProfile) -> None:
+        """Declare a channel (absolute topic name) before writing to it."""
+        type_name = type_name_of(message_class)
+        with self._lock:
+            if topic in self._channels:
+                return
+            if type_name not in self._schemas:
+                self._schemas[type_name] = self._writer.register_schema(
+                    name=type_name, encoding='ros2msg',
+                    data=message_definition(type_name).encode())
+            qos_yaml = offered_qos_yaml(qos)
+            channel_id = self._writer.register_channel(
+                topic=topic, message_encoding='cdr', schema_id=self._schemas[type_name],
+                metadata={'offered_qos_profiles': qos_yaml,
+                          'topic_type_hash': type_hash(type_name)})
+            self._channels[topic] = _Channel(channel_id, topic, type_name, qos_yaml)
+
+    def write(self, topic: str, message: Any, stamp_ns: int) -> None:
+        """Queue `message` on `topic` with log_time = publish_time = `stamp_ns`."""
+        if self._closed:
+            self.dropped += 1
+            return
+        self._queue.put((topic, message, stamp_ns))
+
+    def close(self) -> None:
+        """Drain the queue, write the summary and rosbag2's metadata record, close the file."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(_STOP)
+        self._thread.join()
+        with self._lock:
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata()})
+            self._writer.finish()
+        self._file.close()
+
+    def _run(self) -> None:
+        next_flush = time.monotonic() + FLUSH_PERIOD
+        while True:
+            try:
+                item = self._queue.get(timeout=FLUSH_PERIOD)
+            except queue.Empty:
+                item = None
+            if item is _STOP:
+                return
+            if item is not None:
+                self._write_now(*item)
+            now = time.monotonic()
+            if now >= next_flush:
+                with self._lock:
+                    self._writer.flush()
+                next_flush = now + FLUSH_PERIOD
+
+    def _write_now(self, topic: str, message: Any, stamp_ns: int) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            self.dropped += 1
+            return
+        data = serialize_message(message)
+        with self._lock:
+            self._writer.add_message(channel_id=channel.id, log_time=stamp_ns, data=data,
+                                     publish_time=stamp_ns, sequence=channel.count)
+        channel.count += 1
+        if self._first_ns is None or stamp_ns < self._first_ns:
+            self._first_ns = stamp_ns
+        self._last_ns = max(self._last_ns, stamp_ns)
+
+    def _bag_metadata(self) -> str:
+        """rosbag2's BagMetadata (version 9) as YAML, as the mcap storage plugin stores it."""
+        start = self._first_ns or 0
+        topics = [{'topic_metadata': {'name': c.topic, 'type': c.type_name,
+                                      'serialization_format': 'cdr',
+                                      'offered_qos_profiles': c.qos_yaml,
+                                      'type_description_hash': type_hash(c.type_name)},
+                   'message_count': c.count} for c in self._channels.values()]
+        meta = {'rosbag2_bagfile_information': {
+            'version': 9, 'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': max(self._last_ns - start, 0)},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(c.count for c in self._channels.values()),
+            'topics_with_message_count': topics, 'compression_format': '',
+            'compression_mode': '', 'relative_file_paths': [os.path.basename(self.path)],
+            'files': [{'path': os.path.basename(self.path),
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': max(self._last_ns - start, 0)},
+                       'message_count': sum(c.count for c in self._channels.values())}],
+            'custom_data': {}, 'ros_distro': 'jazzy'}}
+        return yaml.safe_dump(meta, sort_keys=False)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic so far."""
+        return {c.topic: c.count for c in self._channels.values()}
+
+
+def parameters_metadata(values: dict[str, Any], units: dict[str, str],
+                        extra: dict[str, str]) -> dict[str, str]:
+    """The `friction_osc_ros` metadata record: parameters (JSON), units (JSON), extras."""
+    return {'parameters': json.dumps(values, sort_keys=True),
+            'units': json.dumps(units, sort_keys=True), **extra}
