@@ -1,0 +1,60 @@
+"""demo_controller: a controller under test that suppresses stick-slip by active damping.
+
+Subscribes to joint_states, publishes force_command = -damping * x' (+ an optional offset), i.e.
+viscous damping of the mass's motion: the stick-slip oscillation decays into steady sliding at
+x = mu_k Fn / k, where v_rel = v0 never reaches zero (inside Gamma_s, eq. 9). Run it with
+use_sim_time:=true against a lockstep plant with wait_for_command:=true for a deterministic loop.
+"""
+import math
+from typing import Any, Optional
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from .qos import topic_qos
+
+
+class DemoController(Node):
+    """Velocity feedback F = -damping x' on the plant's joint_states."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('demo_controller', **kwargs)
+        self.declare_parameter('damping', 0.8, ParameterDescriptor(
+            description='Viscous gain on the mass velocity [N s/m]',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)]))
+        self.declare_parameter('enabled', True, ParameterDescriptor(
+            description='Publish zero force when false (the open-loop baseline)'))
+        self._pub = self.create_publisher(Float64, 'force_command', topic_qos())
+        self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos())
+
+    def _on_state(self, msg: JointState) -> None:
+        if not msg.velocity:
+            return
+        v = msg.velocity[0]
+        force = 0.0
+        if self.get_parameter('enabled').value and math.isfinite(v):
+            force = -self.get_parameter('damping').value * v
+        self._pub.publish(Float64(data=force))
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    """Entry point of `ros2 run friction_osc_ros demo_controller`."""
+    rclpy.init(args=args)
+    node = DemoController()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,165 @@
+"""sim_node over real DDS: a probe node in this process, the plant in a subprocess."""
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from rosprobe import Plant, stamp
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from friction_osc_ros.dynamics import closed_form, OscillatorParams
+
+
+def test_joint_states_at_rate_with_monotonic_stamps(launch, probe):
+    launch(rate=200.0, joint_name='slider')
+    plant = Plant(probe)
+    plant.wait_ready()
+    plant.states.clear()
+    start = time.monotonic()
+    plant.spin_for(2.0)
+    elapsed = time.monotonic() - start
+    rate = len(plant.states) / elapsed
+    assert 0.7 * 200 < rate < 1.2 * 200
+    stamps = [stamp(m) for m in plant.states]
+    assert np.all(np.diff(stamps) > 0)
+    for m in plant.states:
+        assert m.name == ['slider'] and len(m.position) == len(m.velocity) == len(m.effort) == 1
+        assert all(math.isfinite(v) for v in (*m.position, *m.velocity, *m.effort))
+
+
+def test_base_velocity_step_and_force_command_with_timeout(launch, probe):
+    launch(base_velocity=0.0, command_timeout=0.3, rate=500.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    # Fixed base, mass at rest and stuck: a force below the static limit (1 N) is balanced.
+    plant.force.publish(Float64(data=0.5))
+    assert plant.wait(lambda: abs(plant.states[-1].effort[0] + 0.5) < 1e-9, 5.0)
+    assert plant.sticks[-1]
+    # ... and released after command_timeout (0.3 s of simulated time).
+    assert plant.wait(lambda: abs(plant.states[-1].effort[0]) < 1e-9, 5.0)
+    # A belt speed step: the stuck mass rides the belt at the new speed.
+    plant.base_velocity.publish(Float64(data=0.3))
+    # (switch model, the default engine: within the stick band vbar = 1e-4 m/s)
+    assert plant.wait(lambda: abs(plant.states[-1].velocity[0] - 0.3) <= 1e-4, 5.0)
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_steady_stick_slip_matches_closed_form(launch, probe, mode):
+    p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+    extra = {'real_time_factor': 20.0} if mode == 'realtime' else {}
+    launch(engine='event', time_mode=mode, **extra)
+    plant = Plant(probe)
+    plant.wait_ready()
+    assert plant.wait(lambda: sum(e.name == ['stick'] for e in plant.events) >= 6, 60.0)
+    times = [(e.name[0], stamp(e)) for e in plant.events]
+    if mode == 'realtime':
+        times = [(k, t - stamp(plant.states[0])) for k, t in times]
+    pairs = [(a[1], b[1]) for a, b in zip(times, times[1:], strict=False)
+             if a[0] == 'stick' and b[0] == 'slip']
+    sticks = [t for k, t in times if k == 'stick']
+    tol = 1e-6 if mode == 'lockstep' else 1e-3  # realtime: within the 1 ms sampling period
+    assert pairs[-1][1] - pairs[-1][0] == pytest.approx(closed_form.steady_stick_duration(p),
+                                                         abs=tol)
+    assert sticks[-1] - sticks[-2] == pytest.approx(closed_form.steady_period(p, 0, 0), abs=tol)
+
+
+def test_parameters_valid_invalid_and_read_only(launch, probe):
+    launch(time_mode='lockstep')
+    plant = Plant(probe)
+    plant.wait_ready()
+    assert plant.set_parameter('mu_kinetic', 0.6).successful
+    assert plant.get_parameter('mu_kinetic') == 0.6
+    for name, value, reason in [('mu_kinetic', 1.5, 'mu_kinetic'), ('mass', -1.0, 'mass'),
+                                ('mass', math.nan, 'mass'), ('mass', 'heavy', ''),
+                                ('friction_law', 'stribeck', 'friction_law'),
+                                ('engine', 'event', 'read-only'),
+                                ('stick_band', math.inf, 'stick_band')]:
+        result = plant.set_parameter(name, value)
+        assert not result.successful, (name, value)
+        assert reason.lower() in result.reason.lower(), result.reason
+    assert plant.get_parameter('mass') == 1.0
+    count = len(plant.states)
+    plant.spin_for(0.5)
+    assert len(plant.states) > count  # still running
+
+
+def test_pause_step_and_reset(launch, probe):
+    launch(time_mode='lockstep', start_paused=True, step_size=0.002)
+    plant = Plant(probe)
+    plant.wait_ready(paused=True)
+    plant.spin_for(0.5)
+    assert plant.states == [] or stamp(plant.states[-1]) == 0.0
+    for _ in range(5):
+        assert plant.call(Trigger, '/friction_oscillator/step', Trigger.Request()).success
+    plant.spin_for(0.3)
+    assert stamp(plant.states[-1]) == pytest.approx(0.010, abs=1e-12)
+    assert plant.call(SetBool, '/friction_oscillator/pause', SetBool.Request(data=False)).success
+    assert plant.wait(lambda: stamp(plant.states[-1]) > 1.0, 20.0)
+    assert not plant.call(Trigger, '/friction_oscillator/step', Trigger.Request()).success
+    assert plant.call(SetBool, '/friction_oscillator/pause', SetBool.Request(data=True)).success
+    assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
+    plant.spin_for(0.3)
+    assert stamp(plant.states[-1]) == 0.0 and plant.states[-1].position[0] == 0.0
+
+
+def scripted_run(launch, probe, steps=1500):
+    """Lockstep plant waiting for each command; the probe answers state k with u(k)."""
+    node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=5.0)
+    plant = Plant(probe)
+    answered = []
+
+    def answer(msg):
+        k = round(stamp(msg) / 0.001)
+        if k not in answered:
+            answered.append(k)
+            plant.force.publish(Float64(data=0.6 * math.sin(0.01 * k)))
+
+    probe.create_subscription(JointState, 'joint_states', answer, 1000)
+    assert plant.wait(lambda: plant.force.get_subscription_count() > 0, 20.0)
+    assert plant.wait(lambda: len(plant.states) >= steps, 120.0)
+    node.stop()
+    return [(stamp(m), m.position[0], m.velocity[0], m.effort[0]) for m in plant.states[:steps]]
+
+
+def test_lockstep_is_deterministic(launch, probe):
+    first = scripted_run(launch, probe)
+    second = scripted_run(launch, probe)
+    assert first == second
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signals_end_the_node_cleanly(launch, probe, sig):
+    node = launch()
+    plant = Plant(probe)
+    plant.wait_ready()
+    start = time.monotonic()
+    node.signal(sig)
+    rc = node.proc.wait(10)
+    assert rc == 0, node.output()
+    assert time.monotonic() - start < 2.0
+
+
+def test_bad_commands_are_rejected_and_floods_do_not_stall(launch, probe):
+    launch(rate=500.0, max_force=100.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    for value in (math.nan, math.inf, -math.inf, 1e12):
+        plant.force.publish(Float64(data=value))
+        plant.base_velocity.publish(Float64(data=value))
+    plant.states.clear()
+    start = time.monotonic()
+    sent = 0
+    while time.monotonic() - start < 1.0:  # ~10 kHz of valid commands
+        for _ in range(10):
+            plant.force.publish(Float64(data=0.1))
+            sent += 1
+        plant.probe.spin(0.0005)
+    plant.spin_for(1.5)
+    assert len(plant.states) > 0.4 * 500 * 1.0
+    assert all(math.isfinite(m.position[0]) and math.isfinite(m.velocity[0])
+               for m in plant.states)
+    assert plant.wait(lambda: plant.diagnostic('friction_oscillator: loop',
+                                               'rejected_commands') == '8', 5.0)
