@@ -92,8 +92,8 @@ def rclpy_context():
 @pytest.fixture
 def probe(rclpy_context):
     """A probe node in this process with a helper to spin it."""
-    from rclpy.executors import SingleThreadedExecutor
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     node = rclpy.create_node(f'probe_{os.getpid()}_{time.monotonic_ns()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -1,12 +1,12 @@
 """Probe-side helpers: subscribe and collect, call services and parameters of the plant."""
 import time
 
+from conftest import wait_for
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
-from conftest import wait_for
 from friction_osc_ros.ros.qos import topic_qos
 
 NODE = '/friction_oscillator'

@@ -11,6 +11,7 @@ Services: ~/reset (Trigger), ~/pause (SetBool), ~/step (Trigger).
 The loop runs in its own thread on a steady clock; the executor thread only receives commands,
 parameters and service calls and hands them over. No physics here: `friction_osc_ros.dynamics`.
 """
+import collections
 from dataclasses import dataclass
 import datetime
 import math
@@ -100,7 +101,7 @@ class FrictionOscillatorNode(Node):
         self._base_velocity = s.base_velocity
         self._force = 0.0
         self._force_time = 0.0
-        self._command_count = 0
+        self._answers: collections.deque = collections.deque()  # wait_for_command: FIFO
         self._requests: queue.SimpleQueue = queue.SimpleQueue()
         self._paused = s.start_paused
         self._running = True
@@ -157,10 +158,12 @@ class FrictionOscillatorNode(Node):
         self._record(self._sub_force.topic_name, msg)
         accepted = self._accept(msg.data, self._settings.max_force, 'force_command')
         with self._command_lock:
-            if accepted:
+            if self._settings.wait_for_command:
+                # Each command answers one state, in order (a rejected one keeps the force).
+                self._answers.append(float(msg.data) if accepted else None)
+            elif accepted:
                 self._force = float(msg.data)
                 self._force_time = self._engine.t
-            self._command_count += 1
             self._command_lock.notify_all()
 
     # ------------------------------------------------------------------ services
@@ -263,20 +266,18 @@ class FrictionOscillatorNode(Node):
                 with self._command_lock:
                     self._command_lock.wait(0.05)
                 continue
-            with self._command_lock:
-                seen = self._command_count
-            self._step(self._engine.t + self._settings.step_size)
             if self._settings.wait_for_command:
-                self._wait_for_command(seen)
-            else:
+                self._wait_for_command()
+            self._step(self._engine.t + self._settings.step_size)
+            if not self._settings.wait_for_command:
                 time.sleep(0)  # free-running: let the executor thread take the GIL
 
-    def _wait_for_command(self, seen: int) -> None:
-        """PX4-style lockstep: hold until a command answers the state just published."""
+    def _wait_for_command(self) -> None:
+        """PX4-style lockstep: hold until a command answers the state last published."""
         self.stats['command_waits'] += 1
         deadline = time.monotonic() + self._settings.command_wait_timeout
         with self._command_lock:
-            while self._command_count == seen and self._running:
+            while not self._answers and self._running:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     self.stats['command_wait_timeouts'] += 1
@@ -290,6 +291,10 @@ class FrictionOscillatorNode(Node):
         self._apply_pending_settings()
         s, engine = self._settings, self._engine
         with self._command_lock:
+            if self._answers:
+                answer = self._answers.popleft()
+                if answer is not None:
+                    self._force, self._force_time = answer, engine.t
             base_velocity, force = self._base_velocity, self._force
             if s.command_timeout > 0 and engine.t - self._force_time > s.command_timeout:
                 force = 0.0

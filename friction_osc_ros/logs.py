@@ -1,0 +1,247 @@
+"""Reading our MCAP logs (and any rosbag2 MCAP with our topics) into numpy arrays, without ROS.
+
+Reads with the `mcap` library: the summary first (indexed, fast), and, when the file is damaged or
+has no summary (a killed recorder), a forward scan that keeps every complete record before the
+damage and says so in `warnings`. JointState payloads are decoded by a small CDR reader (about 5x
+faster than generic decoding; see benchmarks/bench_logs.py), Bool by its one data byte.
+"""
+from dataclasses import dataclass, field
+import json
+import math
+import struct
+from typing import Callable, Iterable, Optional
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+import numpy as np
+
+from .dynamics import Event, OscillatorParams
+
+STATE_TOPIC = 'joint_states'
+TIME_BASES = ('log', 'header')
+_UINT32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_DOUBLE = struct.Struct('<d')
+
+
+class LogError(Exception):
+    """A log that cannot be read at all (one-line message)."""
+
+
+@dataclass
+class LogData:
+    """States, events and the producing parameters of one log (SI units).
+
+    `t` is in seconds from the time origin (the recorder's, or the first message).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    friction: np.ndarray
+    stick: np.ndarray
+    events: list[Event]
+    params: Optional[OscillatorParams]
+    metadata: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
+    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
+    base = 4  # encapsulation header
+    sec, nsec = _STAMP.unpack_from(data, base)
+    o = base + 8
+    (n,) = _UINT32.unpack_from(data, o)  # frame_id, length with the terminating NUL
+    o += 4 + n
+    o = base + (o - base + 3) // 4 * 4
+    (count,) = _UINT32.unpack_from(data, o)
+    o += 4
+    for _ in range(count):
+        o = base + (o - base + 3) // 4 * 4
+        (n,) = _UINT32.unpack_from(data, o)
+        o += 4 + n
+    values = []
+    for _ in range(3):
+        o = base + (o - base + 3) // 4 * 4
+        (count,) = _UINT32.unpack_from(data, o)
+        o += 4
+        if count:
+            o = base + (o - base + 7) // 8 * 8
+            values.append(_DOUBLE.unpack_from(data, o)[0])
+            o += 8 * count
+        else:
+            values.append(math.nan)
+    return sec * 1_000_000_000 + nsec, values[0], values[1], values[2]
+
+
+def _topic_name(topic: str) -> str:
+    return topic.rsplit('/', 1)[-1]
+
+
+def _iter_records(path: str, warnings: list[str], progress: Optional[Callable]) -> Iterable:
+    """(channel topic, schema name, log_time, data) of every readable message."""
+    try:
+        f = open(path, 'rb')
+    except OSError as error:
+        raise LogError(f'cannot open {path}: {error.strerror}') from None
+    with f:
+        head = f.read(8)
+        if head[:5] != b'\x89MCAP':
+            raise LogError(f'{path} is not an MCAP file')
+        f.seek(0)
+        try:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                raise McapError('no summary')
+            total = summary.statistics.message_count if summary.statistics else None
+            if progress:
+                progress(total)
+            wanted = [c.topic for c in summary.channels.values()
+                      if _topic_name(c.topic) in (STATE_TOPIC, 'stick', 'events')]
+            for schema, channel, message in reader.iter_messages(topics=wanted,
+                                                                 log_time_order=False):
+                yield channel.topic, schema.name if schema else '', message.log_time, \
+                    message.data
+            return
+        except (McapError, EOFError, struct.error, ValueError, KeyError) as error:
+            warnings.append(f'{path}: no usable summary ({error}); scanning the file')
+        f.seek(0)
+        if progress:
+            progress(None)
+        channels, schemas = {}, {}
+        try:
+            for record in StreamReader(f, validate_crcs=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, record.schema_id)
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    topic, sid = channels[record.channel_id]
+                    yield topic, schemas.get(sid, ''), record.log_time, record.data
+        except Exception as error:  # a damaged tail: keep every complete record before it
+            warnings.append(f'{path}: damaged after the last complete record ({error})')
+
+
+def read_metadata(path: str) -> dict:
+    """The `friction_osc_ros` metadata record of a log ({} if absent or unreadable)."""
+    try:
+        with open(path, 'rb') as f:
+            for record in make_reader(f).iter_metadata():
+                if record.name == 'friction_osc_ros':
+                    return dict(record.metadata)
+    except Exception:  # metadata is optional: a damaged summary simply has none
+        return {}
+    return {}
+
+
+def params_from_metadata(metadata: dict) -> Optional[OscillatorParams]:
+    """The OscillatorParams recorded in the metadata, or None."""
+    if 'parameters' not in metadata:
+        return None
+    values = json.loads(metadata['parameters'])
+    names = OscillatorParams.__dataclass_fields__
+    return OscillatorParams(**{k: v for k, v in values.items() if k in names})
+
+
+def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
+             end: Optional[float] = None, progress: Optional[Callable] = None) -> LogData:
+    """Read states (joint_states), stick flags and events of a log.
+
+    Parameters
+    ----------
+    path : str
+        MCAP file.
+    time_base : {'log', 'header'}
+        Message log time, or the header stamp of each message.
+    start, end : float, optional
+        Time window [s] relative to the time origin.
+    progress : callable, optional
+        Called with the total message count (None if unknown), then with each chunk of
+        progress as ``progress(n)`` messages read.
+
+    Raises
+    ------
+    LogError
+        Not an MCAP file, unreadable, or without any joint_states message.
+    """
+    if time_base not in TIME_BASES:
+        raise ValueError(f'`time_base` must be one of {TIME_BASES}, got {time_base!r}.')
+    warnings: list[str] = []
+    metadata = read_metadata(path)
+    stamps, x, v, eff = [], [], [], []
+    stick_t, stick_v = [], []
+    events: list[tuple[int, str, float, float]] = []
+    unparseable: set[str] = set()
+    count = 0
+    for topic, schema, log_time, data in _iter_records(path, warnings, progress):
+        count += 1
+        if progress and count % 100_000 == 0:
+            progress(100_000)
+        name = _topic_name(topic)
+        try:
+            if name == STATE_TOPIC and schema == 'sensor_msgs/msg/JointState':
+                ns, p0, v0, e0 = parse_joint_state(data)
+                stamps.append(log_time if time_base == 'log' else ns)
+                x.append(p0)
+                v.append(v0)
+                eff.append(e0)
+            elif name == 'stick' and schema == 'std_msgs/msg/Bool':
+                stick_t.append(log_time)
+                stick_v.append(data[4] != 0)
+            elif name == 'events' and schema == 'sensor_msgs/msg/JointState':
+                ns, p0, v0, _ = parse_joint_state(data)
+                kind = _first_name(data)
+                events.append((log_time if time_base == 'log' else ns, kind, p0, v0))
+        except (struct.error, IndexError, UnicodeDecodeError):
+            if topic not in unparseable:
+                unparseable.add(topic)
+                warnings.append(f'{topic}: a message could not be parsed (skipped)')
+    if not stamps:
+        raise LogError(f'{path}: no {STATE_TOPIC} messages (is this a friction_osc_ros log?)')
+    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind='stable')
+    stamps_ns = np.asarray(stamps, dtype=np.int64)[order]
+    origin = int(metadata.get('time_origin_ns', stamps_ns[0]))
+    t = (stamps_ns - origin) * 1e-9
+    xs, vs, fs = (np.asarray(a)[order] for a in (x, v, eff))
+    stick = _stick_at(stamps_ns, np.asarray(stick_t, dtype=np.int64), np.asarray(stick_v))
+    mask = np.ones(len(t), dtype=bool)
+    if start is not None:
+        mask &= t >= start
+    if end is not None:
+        mask &= t <= end
+    ev = [Event((ns - origin) * 1e-9, kind, p0, v0) for ns, kind, p0, v0 in sorted(events)]
+    ev = [e for e in ev if (start is None or e.t >= start) and (end is None or e.t <= end)]
+    if not mask.any():
+        raise LogError(f'{path}: no states in the time window [{start}, {end}] s')
+    return LogData(t[mask], xs[mask], vs[mask], fs[mask], stick[mask], ev,
+                   params_from_metadata(metadata), metadata, warnings)
+
+
+def _first_name(data: bytes) -> str:
+    base = 4
+    o = base + 8
+    (n,) = _UINT32.unpack_from(data, o)
+    o += 4 + n
+    o = base + (o - base + 3) // 4 * 4
+    (count,) = _UINT32.unpack_from(data, o)
+    if not count:
+        return ''
+    o += 4
+    (n,) = _UINT32.unpack_from(data, o)
+    return data[o + 4:o + 4 + n - 1].decode()
+
+
+def _stick_at(stamps: np.ndarray, stick_t: np.ndarray, stick_v: np.ndarray) -> np.ndarray:
+    """Stick flag at each state stamp (the last /stick message at or before it)."""
+    if len(stick_t) == 0:
+        return np.zeros(len(stamps), dtype=bool)
+    order = np.argsort(stick_t, kind='stable')
+    stick_t, stick_v = stick_t[order], stick_v[order]
+    idx = np.searchsorted(stick_t, stamps, side='right') - 1
+    out = np.zeros(len(stamps), dtype=bool)
+    valid = idx >= 0
+    out[valid] = stick_v[idx[valid]]
+    return out

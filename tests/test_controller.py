@@ -1,0 +1,42 @@
+"""Controller testing end to end: plant + demo_controller in lockstep, from the recorded state."""
+from conftest import wait_for
+
+from friction_osc_ros.logs import load_log
+
+
+def run_closed_loop(launch, tmp_path, name, enabled, steps=9000):
+    path = tmp_path / f'{name}.mcap'
+    plant = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
+                   record=True, record_path=str(path))
+    controller = launch('friction_osc_ros.ros.demo_controller', use_sim_time=True,
+                        enabled=enabled, damping=0.8)
+
+    def done():
+        try:
+            import shutil
+            shutil.copy(path, str(path) + '.peek')
+            return load_log(str(path) + '.peek').t[-1] >= steps * 1e-3
+        except Exception:
+            return False
+
+    assert wait_for(done, 180.0, period=0.5), plant.output() + controller.output()
+    assert plant.stop() == 0
+    controller.stop()
+    return load_log(str(path))
+
+
+def test_demo_controller_suppresses_stick_slip(launch, tmp_path):
+    open_loop = run_closed_loop(launch, tmp_path, 'open', enabled=False)
+    closed = run_closed_loop(launch, tmp_path, 'closed', enabled=True)
+    t_open, t_closed = open_loop.t, closed.t
+    window_open = t_open > 6.0
+    window_closed = t_closed > 6.0
+    # Without control: steady stick-slip (the limit cycle sticks 0.8 s of every 7.1 s).
+    assert open_loop.stick[window_open].mean() > 0.08
+    assert sum(e.kind == 'stick' for e in open_loop.events) >= 2
+    # With velocity feedback: one breakaway, then steady sliding without any stick.
+    assert not closed.stick[window_closed].any()
+    assert sum(e.kind == 'stick' for e in closed.events if e.t > 6.0) == 0
+    amplitude_open = open_loop.x[window_open].max() - open_loop.x[window_open].min()
+    amplitude_closed = closed.x[window_closed].max() - closed.x[window_closed].min()
+    assert amplitude_closed < 0.2 * amplitude_open

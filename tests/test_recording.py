@@ -1,0 +1,255 @@
+"""MCAP recording: three independent readers, signals, damage, replay, the plot tool."""
+import math
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import wait_for
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from rosprobe import Plant, stamp
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from friction_osc_ros.logs import load_log
+from friction_osc_ros.ros.msgdefs import message_definition
+
+STATE_TOPICS = ('/joint_states', '/friction', '/stick', '/clock')
+
+
+def record_lockstep(launch, probe, path, seconds=2.0, **params):
+    node = launch(time_mode='lockstep', record=True, record_path=str(path), **params)
+    plant = Plant(probe)
+    plant.wait_ready()
+    for value in (0.2, math.nan, 0.4):
+        plant.force.publish(Float64(data=value))
+    plant.base_velocity.publish(Float64(data=0.45))
+    plant.spin_for(seconds)
+    assert node.stop() == 0, node.output()
+    return plant, node
+
+
+def read_mcap(path):
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        decoded = {}
+        for schema, channel, message, msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append((message, msg, schema))
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return summary, decoded, metadata
+
+
+def test_recording_opens_in_three_readers_with_exact_values(launch, probe, tmp_path):
+    path = tmp_path / 'run.mcap'
+    plant, node = record_lockstep(launch, probe, path)
+    summary, decoded, metadata = read_mcap(path)
+    assert summary is not None and summary.statistics.message_count > 0
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    # Every state topic is published once per step: equal counts, as many as the log said.
+    steps = {counts[t] for t in STATE_TOPICS}
+    assert len(steps) == 1 and steps.pop() > 100
+    assert counts['/force_command'] == 3 and counts['/base_velocity'] == 1  # NaN recorded too
+    assert counts.get('/events', 0) == len(decoded.get('/events', []))
+    assert int(node.output().split('recorded ')[1].split()[0]) == summary.statistics.message_count
+    # Header, schemas, channels as rosbag2 writes them.
+    with open(path, 'rb') as f:
+        header = make_reader(f).get_header()
+    assert header.profile == 'ros2'
+    for channel in summary.channels.values():
+        assert channel.message_encoding == 'cdr' and channel.topic.startswith('/')
+        assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+        qos = channel.metadata['offered_qos_profiles']
+        for key in ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
+                    'liveliness', 'liveliness_lease_duration',
+                    'avoid_ros_namespace_conventions'):
+            assert f'{key}:' in qos
+        schema = summary.schemas[channel.schema_id]
+        assert schema.encoding == 'ros2msg'
+        assert schema.data.decode() == message_definition(schema.name)
+    js = summary.schemas[next(c.schema_id for c in summary.channels.values()
+                              if c.topic == '/joint_states')].data.decode()
+    assert '\n' + '=' * 80 + '\nMSG: std_msgs/Header\n' in js
+    assert '\n' + '=' * 80 + '\nMSG: builtin_interfaces/Time\n' in js
+    assert 'rosbag2' in metadata and 'serialized_metadata' in metadata['rosbag2']
+    assert 'parameters' in metadata['friction_osc_ros']
+    assert metadata['friction_osc_ros']['package_version']
+    # log_time = publish_time = header stamp; rclpy deserialization agrees with mcap-ros2.
+    for message, msg, _ in decoded['/joint_states']:
+        assert message.log_time == message.publish_time
+        assert message.log_time == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        native = deserialize_message(message.data, JointState)
+        assert list(native.position) == list(msg.position)
+        assert list(native.velocity) == list(msg.velocity)
+        assert list(native.effort) == list(msg.effort)
+    # What the probe received live equals what was recorded.
+    recorded = {m.log_time: (msg.position[0], msg.velocity[0], msg.effort[0])
+                for m, msg, _ in decoded['/joint_states']}
+    for live in plant.states:
+        ns = live.header.stamp.sec * 10**9 + live.header.stamp.nanosec
+        assert recorded[ns] == (live.position[0], live.velocity[0], live.effort[0])
+    # rosbags, on the bare .mcap file.
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(path)]) as reader:
+        connections = [c for c in reader.connections if c.topic == '/joint_states']
+        values = [reader.deserialize(raw, c.msgtype) for c, _, raw in
+                  reader.messages(connections=connections)]
+    assert len(values) == counts['/joint_states']
+    first = decoded['/joint_states'][0][1]
+    assert values[0].position[0] == first.position[0]
+    assert values[-1].velocity[0] == decoded['/joint_states'][-1][1].velocity[0]
+
+
+def test_record_never_overwrites(launch, probe, tmp_path):
+    path = tmp_path / 'exists.mcap'
+    path.write_bytes(b'keep me')
+    node = launch(record=True, record_path=str(path))
+    assert node.proc.wait(30) != 0
+    assert path.read_bytes() == b'keep me'
+    assert 'exists' in node.output().lower()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGKILL])
+def test_signals_leave_a_readable_file(launch, probe, tmp_path, sig):
+    path = tmp_path / 'signal.mcap'
+    node = launch(record=True, record_path=str(path), rate=1000.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    plant.spin_for(2.5)
+    last_seen = stamp(plant.states[-1])
+    first_seen = stamp(plant.states[0])
+    node.signal(sig)
+    node.proc.wait(10)
+    data = load_log(str(path))
+    if sig == signal.SIGTERM:
+        assert node.proc.returncode == 0
+        assert data.warnings == []
+        summary, _, _ = read_mcap(path)
+        assert summary.statistics.message_count > 0
+        assert data.t[-1] + float(data.metadata['time_origin_ns']) * 1e-9 >= last_seen - 1e-9
+    else:
+        assert data.warnings  # no summary: scanned
+        # At most ~1 s (FLUSH_PERIOD = 0.5 s) of what was published before the kill is lost.
+        end = data.t[-1] + float(data.metadata.get('time_origin_ns', 0)) * 1e-9
+        assert end > last_seen - 1.0 or len(data.t) > 0.5 * (last_seen - first_seen) * 1000
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, '-m', 'friction_osc_ros.plotting.cli', *args,
+                           '--no-progress'], capture_output=True, text=True, timeout=120)
+
+
+def test_plot_tool_every_kind_and_the_data_it_plots(launch, probe, tmp_path):
+    path = tmp_path / 'forced.mcap'
+    record_lockstep(launch, probe, path, seconds=3.0, drive_amplitude=0.5,
+                    drive_frequency=1.25, engine='event')
+    for kind in ('phase', 'time', 'hysteresis', 'poincare', '3d'):
+        out = tmp_path / f'{kind}.png'
+        result = _cli(str(path), '-o', str(out), '--plots', kind, '--overlay')
+        assert result.returncode == 0, result.stderr
+        assert out.stat().st_size > 5000
+        assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    for fmt in ('svg', 'pdf'):
+        out = tmp_path / f'all.{fmt}'
+        assert _cli(str(path), '-o', str(out)).returncode == 0 and out.stat().st_size > 5000
+    # The plotted phase portrait is the log's data.
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib.figure import Figure
+
+    from friction_osc_ros.plotting import plot_phase_portrait
+    data = load_log(str(path))
+    ax = Figure().add_subplot()
+    line = plot_phase_portrait(ax, data)[0]
+    _, decoded, _ = read_mcap(path)
+    x = np.array([msg.position[0] for _, msg, _ in decoded['/joint_states']])
+    np.testing.assert_array_equal(line.get_xdata(), x)
+    slip_v = line.get_ydata()
+    v = np.array([msg.velocity[0] for _, msg, _ in decoded['/joint_states']])
+    np.testing.assert_array_equal(slip_v[~np.isnan(slip_v)], v[~data.stick])
+
+
+def test_damaged_logs_give_clear_errors(launch, probe, tmp_path):
+    path = tmp_path / 'good.mcap'
+    record_lockstep(launch, probe, path, seconds=1.5)
+    truncated = tmp_path / 'truncated.mcap'
+    data = path.read_bytes()
+    truncated.write_bytes(data[:len(data) * 2 // 3])
+    result = _cli(str(truncated), '-o', str(tmp_path / 't.png'), '--plots', 'phase')
+    assert result.returncode == 0 and 'warning' in result.stderr
+    assert 'Traceback' not in result.stderr
+    corrupt = tmp_path / 'corrupt.mcap'
+    corrupt.write_bytes(data[:64] + bytes(range(256)) * 40 + data[64 + 10240:])
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    text = tmp_path / 'text.mcap'
+    text.write_text('not a bag')
+    for bad in (corrupt, empty, text, tmp_path / 'missing.mcap'):
+        result = _cli(str(bad), '-o', str(tmp_path / 'x.png'))
+        assert 'Traceback' not in result.stderr
+        assert result.returncode == 2 or 'warning' in result.stderr
+        if result.returncode == 2:
+            assert len(result.stderr.strip().splitlines()) == 1
+    for bad in (truncated, text, empty):
+        replay = subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.replay_node',
+                                 '--ros-args', '-p', f'bag:={bad}'], capture_output=True,
+                                text=True, timeout=60)
+        assert replay.returncode == 2 and 'Traceback' not in replay.stdout + replay.stderr
+        assert 'replay_node:' in replay.stdout
+
+
+def test_replayed_command_profile_reproduces_the_state_log(launch, probe, tmp_path):
+    original = tmp_path / 'original.mcap'
+    node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
+                  record=True, record_path=str(original))
+    plant = Plant(probe)
+    done = []
+
+    def answer(msg):
+        k = round(stamp(msg) / 0.001)
+        if k not in done:
+            done.append(k)
+            plant.force.publish(Float64(data=0.5 * math.sin(0.02 * k)))
+
+    answering = probe.create_subscription(JointState, 'joint_states', answer, 1000)
+    # State 0 was published before discovery: answer it unprompted, as a controller would.
+    assert plant.wait(lambda: plant.force.get_subscription_count() > 0, 20.0)
+    if 0 not in done:
+        done.append(0)
+        plant.force.publish(Float64(data=0.0))
+    assert plant.wait(lambda: len(done) >= 800, 120.0)
+    probe.destroy_subscription(answering)
+    assert node.stop() == 0
+    replayed = tmp_path / 'replayed.mcap'
+    node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
+                  record=True, record_path=str(replayed))
+    replay = launch('friction_osc_ros.ros.replay_node', bag=str(original),
+                    topics="['/force_command']")
+    assert wait_for(lambda: replay.proc.poll() is None and os.path.exists(replayed), 30)
+    time.sleep(1.0)
+    n = 700
+    assert wait_for(lambda: len(_states(replayed, live=True)) >= n, 120.0)
+    node.stop()
+    replay.stop()
+    a, b = _states(original)[:n], _states(replayed)[:n]
+    assert a == b
+
+
+def _states(path, live=False):
+    if live:
+        copy = str(path) + '.copy'
+        shutil.copy(path, copy)
+        path = copy
+    try:
+        data = load_log(str(path))
+    except Exception:
+        return []
+    return list(zip(data.t, data.x, data.v, data.friction, strict=True))
