@@ -1,4 +1,8 @@
 """Analyses of the paper built on the dynamics core (pure numpy/scipy, no ROS)."""
 from .cycles import Cycle, CycleTracker
+from .maps import (BifurcationDiagram, bifurcation_diagram, critical_base_velocity_numeric,
+                   orbit_period, OrbitEvidence, transition_map, TransitionMap, with_parameter)
 
-__all__ = ['Cycle', 'CycleTracker']
+__all__ = ['BifurcationDiagram', 'bifurcation_diagram', 'critical_base_velocity_numeric',
+           'Cycle', 'CycleTracker', 'orbit_period', 'OrbitEvidence', 'transition_map',
+           'TransitionMap', 'with_parameter']

@@ -21,6 +21,9 @@ ROOT_RTOL = 4.0 * np.finfo(float).eps
 #: A guard whose value comes within this many units of `scale` of zero at a local extremum counts
 #: as a grazing contact (an event) rather than a near miss.
 GRAZE_RELATIVE = 1e-12
+#: A mode that starts on its boundary leaves it at once only if the guard's rate is below
+#: -(this factor x the grazing tolerance); smaller rates are rounding of a tangential start.
+RATE_TOLERANCE_FACTOR = 1e3
 #: Zero-length mode changes allowed in a row before the engine declares a chattering state.
 MAX_INSTANT_SWITCHES = 8
 #: Samples used to find where a guard that starts on its boundary turns back.
@@ -363,7 +366,9 @@ class HybridEngine(ABC):
         ta, tb = sa[0], sb[0]
         va, vb = guard.value(*sa), guard.value(*sb)
         ra, rb = guard.rate(*sa), guard.rate(*sb)
-        tol = self._graze
+        # Event times carry a rounding error ~ eps |t|: so do guard values at a mode's start.
+        tol = self._graze * max(1.0, abs(ta))
+        rate_tol = RATE_TOLERANCE_FACTOR * tol
 
         def value(t: float) -> float:
             return guard.value(t, *dense(t))
@@ -372,7 +377,7 @@ class HybridEngine(ABC):
             return guard.rate(t, *dense(t))
 
         if va <= tol:
-            if ra < -tol:
+            if ra < -rate_tol:
                 return ta
             if vb > 0:
                 return None

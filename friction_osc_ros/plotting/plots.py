@@ -21,8 +21,8 @@ def _segments(mask: np.ndarray) -> list[slice]:
 
 def plot_phase_portrait(ax, data: Any, overlay: bool = False, **style: Any) -> list:
     """Phase portrait x vs x': slip and stick drawn apart, transitions marked (Figs. 3, 6)."""
-    artists = ax.plot(data.x, np.where(data.stick, np.nan, data.v), lw=0.8, color='C0',
-                      label='slip', **style)
+    artists = ax.plot(data.x, np.where(data.stick, np.nan, data.v),
+                      **{'lw': 0.8, 'color': 'C0', 'label': 'slip', **style})
     stick_v = np.where(data.stick, data.v, np.nan)
     artists += ax.plot(data.x, stick_v, lw=2.0, color='C3', label='stick')
     for kind, marker, color in (('stick', 'o', 'C3'), ('slip', '^', 'C2')):
@@ -60,7 +60,7 @@ def plot_time_histories(axes, data: Any, **style: Any) -> list:
     artists = []
     for ax, values, label in zip(axes, (data.x, data.v, data.friction),
                                  ('x [m]', "x' [m/s]", 'friction [N]'), strict=True):
-        artists += ax.plot(data.t, values, lw=0.8, **style)
+        artists += ax.plot(data.t, values, **{'lw': 0.8, **style})
         for run in _segments(np.asarray(data.stick)):
             artists.append(ax.axvspan(data.t[run.start], data.t[run.stop - 1], color='C3',
                                       alpha=0.12, lw=0))
@@ -97,7 +97,7 @@ def plot_hysteresis(ax, data: Any, **style: Any) -> list:
     window = cycle_window(data)
     m = np.ones(len(data.t), dtype=bool) if window is None else (
         (data.t >= window[0]) & (data.t <= window[1]))
-    artists = ax.plot(data.x[m], data.friction[m] - k * data.x[m], lw=1.0, **style)
+    artists = ax.plot(data.x[m], data.friction[m] - k * data.x[m], **{'lw': 1.0, **style})
     if window is not None:
         energy = dissipated_energy(data, window)
         artists.append(ax.text(0.02, 0.95, f'dissipated per cycle: {energy:.4g} J',
@@ -134,7 +134,7 @@ def plot_phase_3d(ax, data: Any, **style: Any) -> list:
     # Break the line where the phase wraps around.
     wrap = np.concatenate(([False], np.diff(phase) < 0))
     x = np.where(wrap, np.nan, data.x)
-    artists = ax.plot(x, data.v, phase, lw=0.6, **style)
+    artists = ax.plot(x, data.v, phase, **{'lw': 0.6, **style})
     ax.set_xlabel('x [m]')
     ax.set_ylabel("x' [m/s]")
     ax.set_zlabel(r'$\Omega t$ mod $2\pi$' if omega_drive > 0 else 't [s]')
