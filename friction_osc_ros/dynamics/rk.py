@@ -16,7 +16,15 @@ _A = [[float(a) for a in row] for row in RK45.A]
 _B = [float(b) for b in RK45.B]
 _E = [float(e) for e in RK45.E]
 _P = [[float(p) for p in row] for row in RK45.P]
-_N_STAGES = RK45.n_stages
+C2, C3, C4, C5 = _C[1:5]
+A21 = _A[1][0]
+A31, A32 = _A[2][:2]
+A41, A42, A43 = _A[3][:3]
+A51, A52, A53, A54 = _A[4][:4]
+A61, A62, A63, A64, A65 = _A[5][:5]
+B1, B2, B3, B4, B5, B6 = _B
+E1, E2, E3, E4, E5, E6, E7 = _E
+assert B2 == 0.0 and E2 == 0.0 and _C[5] == 1.0  # the Dormand-Prince structure unrolled below
 #: Step-size controller constants, as scipy's `rk.py` names them.
 SAFETY = 0.9
 MIN_FACTOR = 0.2
@@ -91,42 +99,40 @@ class Dopri5:
         """
         span = t_bound - t
         h = min(self.h, self.max_step, span)
+        rtol, atol = self.rtol, self.atol
         while True:
             if span - h < 1e-12 * max(1.0, abs(t)):
                 h = span  # avoid a sliver step at the end
-            kx = [fx0] + [0.0] * _N_STAGES
-            ky = [fy0] + [0.0] * _N_STAGES
-            for i in range(1, _N_STAGES):
-                row = _A[i]
-                sx = sy = 0.0
-                for j in range(i):
-                    sx += row[j] * kx[j]
-                    sy += row[j] * ky[j]
-                kx[i], ky[i] = f(t + _C[i] * h, x + h * sx, y + h * sy)
-            sx = sy = 0.0
-            for j in range(_N_STAGES):
-                sx += _B[j] * kx[j]
-                sy += _B[j] * ky[j]
-            x_new = x + h * sx
-            y_new = y + h * sy
-            kx[_N_STAGES], ky[_N_STAGES] = f(t + h, x_new, y_new)
-            ex = ey = 0.0
-            for j in range(_N_STAGES + 1):
-                ex += _E[j] * kx[j]
-                ey += _E[j] * ky[j]
-            scale_x = self.atol + self.rtol * max(abs(x), abs(x_new))
-            scale_y = self.atol + self.rtol * max(abs(y), abs(y_new))
+            # The six stages, unrolled (about 2x faster than loops over the tableau).
+            k1x, k1y = fx0, fy0
+            k2x, k2y = f(t + C2 * h, x + h * A21 * k1x, y + h * A21 * k1y)
+            k3x, k3y = f(t + C3 * h, x + h * (A31 * k1x + A32 * k2x),
+                         y + h * (A31 * k1y + A32 * k2y))
+            k4x, k4y = f(t + C4 * h, x + h * (A41 * k1x + A42 * k2x + A43 * k3x),
+                         y + h * (A41 * k1y + A42 * k2y + A43 * k3y))
+            k5x, k5y = f(t + C5 * h, x + h * (A51 * k1x + A52 * k2x + A53 * k3x + A54 * k4x),
+                         y + h * (A51 * k1y + A52 * k2y + A53 * k3y + A54 * k4y))
+            k6x, k6y = f(t + h, x + h * (A61 * k1x + A62 * k2x + A63 * k3x + A64 * k4x
+                                         + A65 * k5x),
+                         y + h * (A61 * k1y + A62 * k2y + A63 * k3y + A64 * k4y + A65 * k5y))
+            x_new = x + h * (B1 * k1x + B3 * k3x + B4 * k4x + B5 * k5x + B6 * k6x)
+            y_new = y + h * (B1 * k1y + B3 * k3y + B4 * k4y + B5 * k5y + B6 * k6y)
+            k7x, k7y = f(t + h, x_new, y_new)
+            ex = E1 * k1x + E3 * k3x + E4 * k4x + E5 * k5x + E6 * k6x + E7 * k7x
+            ey = E1 * k1y + E3 * k3y + E4 * k4y + E5 * k5y + E6 * k6y + E7 * k7y
+            scale_x = atol + rtol * max(abs(x), abs(x_new))
+            scale_y = atol + rtol * max(abs(y), abs(y_new))
             err = math.sqrt(0.5 * ((h * ex / scale_x) ** 2 + (h * ey / scale_y) ** 2))
             if err <= 1.0:
                 factor = MAX_FACTOR if err == 0.0 else min(
                     MAX_FACTOR, SAFETY * err ** _ERROR_EXPONENT)
                 if h == span and h < self.h:
-                    factor = 1.0  # a step clipped to the bound says nothing about the next one
-                    self.h = max(self.h, h)
+                    self.h = max(self.h, h)  # a clipped step says nothing about the next one
                 else:
                     self.h = min(self.max_step, h * factor)
-                return DenseStep(t, h, (x, y, fx0, fy0),
-                                 (x_new, y_new, kx[_N_STAGES], ky[_N_STAGES]), kx, ky)
+                return DenseStep(t, h, (x, y, fx0, fy0), (x_new, y_new, k7x, k7y),
+                                 [k1x, k2x, k3x, k4x, k5x, k6x, k7x],
+                                 [k1y, k2y, k3y, k4y, k5y, k6y, k7y])
             h *= max(MIN_FACTOR, SAFETY * err ** _ERROR_EXPONENT)
             if h < 1e-15 * max(1.0, abs(t)):
                 raise FloatingPointError(f'step size underflow at t={t!r}')

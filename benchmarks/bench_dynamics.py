@@ -1,0 +1,64 @@
+"""Engines against a straightforward solve_ivp implementation, on the same simulations."""
+import time
+
+from common import best_of, row
+
+from friction_osc_ros.dynamics import closed_form, make_engine, OscillatorParams, simulate
+from friction_osc_ros.dynamics.reference import simulate_solve_ivp
+
+P = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+DURATION = 1000.0
+
+
+def stick_error(times, kinds, p):
+    pairs = [(a, b) for a, b, ka, kb in zip(times, times[1:], kinds, kinds[1:], strict=False)
+             if ka == 'stick' and kb == 'slip']
+    exact = closed_form.steady_stick_duration(p)
+    return abs(pairs[-1][1] - pairs[-1][0] - exact) / exact
+
+
+def main() -> None:
+    results = {}
+
+    def ours(method, **kw):
+        traj = simulate(P, DURATION, method=method, sample_dt=None, **kw)
+        results[method] = ([e.t for e in traj.events], [e.kind for e in traj.events])
+
+    def baseline(band, method, rtol, atol):
+        ref = simulate_solve_ivp(P, DURATION, band=band, method=method, rtol=rtol, atol=atol)
+        results[(band, method)] = (ref.times, ref.kinds)
+
+    t_event = best_of(lambda: ours('event'))
+    t_switch = best_of(lambda: ours('switch', rtol=1e-10))
+    t_ivp_event = best_of(lambda: baseline(False, 'DOP853', 1e-12, 1e-13), repeat=1)
+    t_ivp_switch = best_of(lambda: baseline(True, 'RK45', 1e-10, 1e-12), repeat=1)
+    row('dynamics', f'event engine, {DURATION:g} s Coulomb stick-slip [s]', f'{t_event:.3f}')
+    row('dynamics', 'event engine stick-duration error (rel.)',
+        f'{stick_error(*results["event"], P):.1e}', '<= 1e-9')
+    row('dynamics', 'solve_ivp DOP853 band-free, rtol 1e-12 [s]', f'{t_ivp_event:.3f}')
+    row('dynamics', 'solve_ivp DOP853 band-free error (rel.)',
+        f'{stick_error(*results[(False, "DOP853")], P):.1e}')
+    row('dynamics', 'speed-up event engine vs solve_ivp DOP853', f'{t_ivp_event / t_event:.0f}x',
+        '>= 100x')
+    row('dynamics', 'switch engine, rtol 1e-10, vbar 1e-4 [s]', f'{t_switch:.3f}')
+    row('dynamics', 'solve_ivp RK45 switch model, same tolerances [s]', f'{t_ivp_switch:.3f}')
+    row('dynamics', 'switch engine error vs closed form (rel.; O(sqrt vbar))',
+        f'{stick_error(*results["switch"], P):.1e}')
+    row('dynamics', 'solve_ivp RK45 switch model error (rel.)',
+        f'{stick_error(*results[(True, "RK45")], P):.1e}')
+    row('dynamics', 'speed-up switch engine vs solve_ivp RK45',
+        f'{t_ivp_switch / t_switch:.0f}x', '>= 10x')
+    for method in ('switch', 'event'):
+        for law in ('coulomb', 'exponential'):
+            engine = make_engine(P.replace(friction_law=law), method=method)
+            n = 20000
+            start = time.perf_counter()
+            for i in range(1, n + 1):
+                engine.advance_to(i * 1e-3)
+            per_call = (time.perf_counter() - start) / n * 1e6
+            row('dynamics', f'advance_to per 1 ms call, {method}/{law} [us]', f'{per_call:.1f}',
+                '<< 1000')
+
+
+if __name__ == '__main__':
+    main()
