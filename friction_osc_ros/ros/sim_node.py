@@ -42,6 +42,8 @@ from .recorder import McapRecorder, parameters_metadata
 
 #: Largest wall-time gap integrated in one realtime step; longer stalls are cut (and counted).
 MAX_CATCH_UP = 0.25
+#: Free-running lockstep yields the GIL every this many steps (~10 ms; a yield costs ~0.2 ms).
+YIELD_EVERY = 100
 #: How long a service call waits for the loop thread.
 REQUEST_TIMEOUT = 5.0
 #: Throttle period of repeated warnings.
@@ -269,8 +271,8 @@ class FrictionOscillatorNode(Node):
             if self._settings.wait_for_command:
                 self._wait_for_command()
             self._step(self._engine.t + self._settings.step_size)
-            if not self._settings.wait_for_command:
-                time.sleep(0)  # free-running: let the executor thread take the GIL
+            if not self._settings.wait_for_command and self.stats['steps'] % YIELD_EVERY == 0:
+                time.sleep(0)  # free-running: let the executor thread take the GIL now and then
 
     def _wait_for_command(self) -> None:
         """PX4-style lockstep: hold until a command answers the state last published."""

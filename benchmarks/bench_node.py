@@ -1,0 +1,141 @@
+"""sim_node in real time and lockstep, beside a plain Python sleep-to-deadline loop (the floor).
+
+Figures: achieved rate and period jitter at 500 Hz and 1 kHz, sim-time drift against wall time,
+CPU of the node process, command-to-state latency, lockstep speed with every topic at 1 ms.
+"""
+import os
+import sys
+import time
+
+from common import row
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tests'))
+from conftest import NodeProcess  # noqa: E402  (sets an isolated ROS domain)
+
+WINDOW = float(os.environ.get('BENCH_WINDOW', '20'))
+DRIFT_WINDOW = float(os.environ.get('BENCH_DRIFT_WINDOW', '60'))
+
+
+def floor_loop(rate: float, seconds: float) -> np.ndarray:
+    """Periods of a plain sleep-to-deadline loop [s]."""
+    period, ticks = 1.0 / rate, []
+    deadline = time.monotonic()
+    end = deadline + seconds
+    while deadline < end:
+        deadline += period
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        ticks.append(time.monotonic())
+    return np.diff(ticks)
+
+
+def cpu_seconds(pid: int) -> float:
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def jitter(periods: np.ndarray, rate: float) -> str:
+    err = np.abs(periods - 1.0 / rate) * 1e3
+    return f'{np.percentile(err, 50):.3f}/{np.percentile(err, 99):.3f}/{err.max():.1f}'
+
+
+def main() -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from friction_osc_ros.ros.qos import topic_qos
+    rclpy.init()
+    probe = rclpy.create_node('bench_probe')
+    executor = SingleThreadedExecutor()
+    executor.add_node(probe)
+    received: list = []
+
+    def on_state(msg):
+        received.append((time.monotonic(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                         msg.effort[0]))
+
+    probe.create_subscription(JointState, 'joint_states', on_state, topic_qos(1000))
+    force = probe.create_publisher(Float64, 'force_command', topic_qos())
+
+    def spin(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+
+    for rate in (500.0, 1000.0):
+        floor = floor_loop(rate, WINDOW)
+        row('node', f'floor loop {rate:g} Hz: achieved rate [Hz]', f'{1 / floor.mean():.1f}')
+        row('node', f'floor loop {rate:g} Hz: |period error| p50/p99/max [ms]',
+            jitter(floor, rate))
+        record = rate == 1000.0
+        node = NodeProcess('friction_osc_ros.ros.sim_node',
+                           {'rate': rate, 'base_velocity': 0.0, 'command_timeout': 0.0,
+                            'record': record, 'record_path': f'/tmp/bench_{os.getpid()}.mcap'},
+                           log_path=None)
+        spin(3.0)
+        received.clear()
+        cpu0, wall0 = cpu_seconds(node.proc.pid), time.monotonic()
+        spin(WINDOW)
+        cpu = (cpu_seconds(node.proc.pid) - cpu0) / (time.monotonic() - wall0)
+        stamps = np.array([r[1] for r in received])
+        periods = np.diff(stamps)
+        achieved = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+        row('node', f'sim_node {rate:g} Hz{" +record" if record else ""}: achieved rate [Hz]',
+            f'{achieved:.1f}', f'>= 0.98 x floor ({0.98 / floor.mean():.0f})')
+        row('node', f'sim_node {rate:g} Hz: |period error| p50/p99/max [ms]',
+            jitter(periods, rate))
+        row('node', f'sim_node {rate:g} Hz: CPU [% of a core]', f'{100 * cpu:.1f}',
+            '<= 35 %' if rate == 1000.0 else '')
+        # Command-to-state latency: the stuck mass's friction answers the force at once.
+        latencies = []
+        for i in range(200):
+            value = 0.1 + 0.001 * i
+            received.clear()
+            sent = time.monotonic()
+            force.publish(Float64(data=value))
+            while time.monotonic() - sent < 1.0:
+                executor.spin_once(timeout_sec=0.001)
+                hit = [r for r in received if abs(r[2] + value) < 1e-12]
+                if hit:
+                    latencies.append(hit[0][0] - sent)
+                    break
+        lat = np.array(latencies) * 1e3
+        row('node', f'sim_node {rate:g} Hz: command-to-state latency p50/p99 [ms]',
+            f'{np.percentile(lat, 50):.2f}/{np.percentile(lat, 99):.2f}', '<= 1.5 (p50)')
+        if rate == 1000.0 and DRIFT_WINDOW > 0:
+            received.clear()
+            spin(DRIFT_WINDOW)
+            wall = received[-1][0] - received[0][0]
+            sim = received[-1][1] - received[0][1]
+            row('node', f'sim-time drift vs wall over {wall:.0f} s [ms]',
+                f'{(sim - wall) * 1e3:+.2f}', '|drift| <= 1 ms / 60 s')
+        node.stop()
+    # Lockstep: as fast as it goes, every topic at every 1 ms step (recording too).
+    for record in (False, True):
+        node = NodeProcess('friction_osc_ros.ros.sim_node',
+                           {'time_mode': 'lockstep', 'record': record,
+                            'record_path': f'/tmp/bench_lock_{os.getpid()}.mcap'}, log_path=None)
+        spin(3.0)
+        received.clear()
+        spin(10.0)
+        factor = (received[-1][1] - received[0][1]) / (received[-1][0] - received[0][0])
+        steps = np.diff([r[1] for r in received])
+        row('node', f'lockstep speed{" +record" if record else ""} [x real time]',
+            f'{factor:.1f}', '>= 10x')
+        row('node', 'lockstep: states missed by the probe [%]',
+            f'{100 * (1 - len(steps) / (round((received[-1][1] - received[0][1]) / 1e-3))):.2f}')
+        node.stop()
+    for path in (f'/tmp/bench_{os.getpid()}.mcap', f'/tmp/bench_lock_{os.getpid()}.mcap'):
+        if os.path.exists(path):
+            os.remove(path)
+    probe.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
