@@ -13,10 +13,9 @@ from typing import Optional
 
 import numpy as np
 
-from .analysis import (bifurcation_diagram, critical_base_velocity_numeric, orbit_period)
+from .analysis import bifurcation_diagram, critical_base_velocity_numeric, orbit_period
 from .dynamics import closed_form, OscillatorParams, simulate
-from .plotting import plot_closed_form_overlay, plot_hysteresis, plot_phase_3d, \
-    plot_phase_portrait
+from .plotting import plot_hysteresis, plot_phase_3d, plot_phase_portrait
 from .plotting.plots import cycle_window, dissipated_energy
 
 ASSUMED = 'u0 = Fn/k = 1 m, omega = 1 rad/s (m = k = Fn = 1; not printed in the paper)'
@@ -220,7 +219,7 @@ def fig11(out: str, transient: float) -> dict:
     """Phase portraits and 3-D trajectories at the paper's eta values, with the j found."""
     fig = _figure(2, len(FIG11_ETAS), 'Fig. 11', size=(16, 6.5))[0]
     fig.clear()
-    fig.suptitle(f'Fig. 11: responses at the paper\'s eta (j = transitions per period found '
+    fig.suptitle(f"Fig. 11: responses at the paper's eta (j = transitions per period found "
                  f'here; None = no period <= 16)\n{ASSUMED}', fontsize='small')
     found = {}
     for i, eta in enumerate(FIG11_ETAS):

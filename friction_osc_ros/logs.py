@@ -99,12 +99,11 @@ def _iter_records(path: str, warnings: list[str], progress: Optional[Callable]) 
             total = summary.statistics.message_count if summary.statistics else None
             if progress:
                 progress(total)
-            wanted = [c.topic for c in summary.channels.values()
-                      if _topic_name(c.topic) in (STATE_TOPIC, 'stick', 'events')]
-            for schema, channel, message in reader.iter_messages(topics=wanted,
-                                                                 log_time_order=False):
-                yield channel.topic, schema.name if schema else '', message.log_time, \
-                    message.data
+            wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
+                            if c.schema_id in summary.schemas else '')
+                      for cid, c in summary.channels.items()
+                      if _topic_name(c.topic) in (STATE_TOPIC, 'stick', 'events')}
+            yield from _iter_indexed(f, summary, wanted)
             return
         except (McapError, EOFError, struct.error, ValueError, KeyError) as error:
             warnings.append(f'{path}: no usable summary ({error}); scanning the file')
@@ -123,6 +122,50 @@ def _iter_records(path: str, warnings: list[str], progress: Optional[Callable]) 
                     yield topic, schemas.get(sid, ''), record.log_time, record.data
         except Exception as error:  # a damaged tail: keep every complete record before it
             warnings.append(f'{path}: damaged after the last complete record ({error})')
+
+
+_CHUNK_HEAD = struct.Struct('<BQQQQI')  # opcode, length, start, end, uncompressed size, crc
+_RECORD_HEAD = struct.Struct('<BQ')
+_MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
+_MESSAGE_OPCODE = 0x05
+
+
+def _iter_indexed(f, summary, wanted: dict) -> Iterable:
+    """Messages of the `wanted` channels, walking each chunk's records with struct.
+
+    The mcap library's summary gives the chunk offsets; records inside a chunk are walked by
+    hand because the generic record parser costs ~10 us per message (benchmarks/bench_logs.py).
+    """
+    import zstandard
+    decompressor = zstandard.ZstdDecompressor()
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        f.seek(index.chunk_start_offset)
+        raw = f.read(index.chunk_length)
+        _, _, _, _, size, _ = _CHUNK_HEAD.unpack_from(raw, 0)
+        o = _CHUNK_HEAD.size
+        (n,) = _UINT32.unpack_from(raw, o)
+        compression = raw[o + 4:o + 4 + n].decode()
+        o += 4 + n + 8  # records length (u64) follows
+        body = raw[o:]
+        if compression == 'zstd':
+            records = decompressor.decompress(body, max_output_size=size)
+        elif compression == 'lz4':
+            import lz4.frame
+            records = lz4.frame.decompress(body)
+        elif compression == '':
+            records = body
+        else:
+            raise McapError(f'unsupported chunk compression {compression!r}')
+        o, end = 0, len(records)
+        while o < end:
+            opcode, length = _RECORD_HEAD.unpack_from(records, o)
+            o += 9
+            if opcode == _MESSAGE_OPCODE:
+                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
+                target = wanted.get(channel_id)
+                if target is not None:
+                    yield target[0], target[1], log_time, records[o + 22:o + length]
+            o += length
 
 
 def read_metadata(path: str) -> dict:

@@ -5,8 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from friction_osc_ros.analysis import (bifurcation_diagram, critical_base_velocity_numeric,
-                                       orbit_period, transition_map)
+from friction_osc_ros.analysis import (
+    bifurcation_diagram,
+    critical_base_velocity_numeric,
+    orbit_period,
+    transition_map,
+)
 from friction_osc_ros.dynamics import closed_form, OscillatorParams
 from friction_osc_ros.figures import FIG10
 

@@ -6,10 +6,9 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
+from conftest import REPO
 import pytest
 import yaml
-
-from conftest import REPO
 
 PACKAGE = 'friction_osc_ros'
 
