@@ -25,9 +25,9 @@ def synthesise(path: str, n: int) -> None:
         writer = Writer(f, chunk_size=1 << 20, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library='bench')
         channels = {}
-        for topic, cls, name in (('/joint_states', JointState, 'sensor_msgs/msg/JointState'),
-                                 ('/friction', WrenchStamped, 'geometry_msgs/msg/WrenchStamped'),
-                                 ('/stick', Bool, 'std_msgs/msg/Bool')):
+        for topic, name in (('/joint_states', 'sensor_msgs/msg/JointState'),
+                            ('/friction', 'geometry_msgs/msg/WrenchStamped'),
+                            ('/stick', 'std_msgs/msg/Bool')):
             sid = writer.register_schema(name, 'ros2msg', message_definition(name).encode())
             channels[topic] = writer.register_channel(topic, 'cdr', sid)
         js = JointState(name=['mass'], position=[0.0], velocity=[0.0], effort=[0.0])
@@ -41,8 +41,8 @@ def synthesise(path: str, n: int) -> None:
             writer.add_message(channels['/joint_states'], ns, serialize_message(js), ns)
             wrench.wrench.force.x = 0.8
             writer.add_message(channels['/friction'], ns, serialize_message(wrench), ns)
-            writer.add_message(channels['/stick'], ns, serialize_message(Bool(data=i % 7000 < 800)),
-                               ns)
+            stick = serialize_message(Bool(data=i % 7000 < 800))
+            writer.add_message(channels['/stick'], ns, stick, ns)
         writer.finish()
 
 

@@ -14,7 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from rosprobe import Plant, stamp
+from rosprobe import answer_each_state, Plant, stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -211,20 +211,7 @@ def test_replayed_command_profile_reproduces_the_state_log(launch, probe, tmp_pa
     node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
                   record=True, record_path=str(original))
     plant = Plant(probe)
-    done = []
-
-    def answer(msg):
-        k = round(stamp(msg) / 0.001)
-        if k not in done:
-            done.append(k)
-            plant.force.publish(Float64(data=0.5 * math.sin(0.02 * k)))
-
-    answering = probe.create_subscription(JointState, 'joint_states', answer, 1000)
-    # State 0 was published before discovery: answer it unprompted, as a controller would.
-    assert plant.wait(lambda: plant.force.get_subscription_count() > 0, 20.0)
-    if 0 not in done:
-        done.append(0)
-        plant.force.publish(Float64(data=0.0))
+    done, answering = answer_each_state(plant, lambda k: 0.5 * math.sin(0.02 * k))
     assert plant.wait(lambda: len(done) >= 800, 120.0)
     probe.destroy_subscription(answering)
     assert node.stop() == 0

@@ -5,8 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from rosprobe import Plant, stamp
-from sensor_msgs.msg import JointState
+from rosprobe import answer_each_state, Plant, stamp
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -109,16 +108,7 @@ def scripted_run(launch, probe, steps=1500):
     """Lockstep plant waiting for each command; the probe answers state k with u(k)."""
     node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=5.0)
     plant = Plant(probe)
-    answered = []
-
-    def answer(msg):
-        k = round(stamp(msg) / 0.001)
-        if k not in answered:
-            answered.append(k)
-            plant.force.publish(Float64(data=0.6 * math.sin(0.01 * k)))
-
-    probe.create_subscription(JointState, 'joint_states', answer, 1000)
-    assert plant.wait(lambda: plant.force.get_subscription_count() > 0, 20.0)
+    answer_each_state(plant, lambda k: 0.6 * math.sin(0.01 * k))
     assert plant.wait(lambda: len(plant.states) >= steps, 120.0)
     node.stop()
     return [(stamp(m), m.position[0], m.velocity[0], m.effort[0]) for m in plant.states[:steps]]

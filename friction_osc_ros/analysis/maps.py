@@ -1,5 +1,6 @@
-"""The stick-slip transition map (section 4.1, eqs. 20-23), periodic orbits, bifurcation sweeps
-and the numerically found critical base velocity. Pure numpy/scipy; engines from `dynamics`.
+"""Transition map (section 4.1, eqs. 20-23), periodic orbits, sweeps, critical velocity.
+
+Pure numpy/scipy; the engines come from `friction_osc_ros.dynamics`.
 """
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -57,6 +58,8 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
     max_time : float, optional
         Give up (returning what was found) after this much simulated time [s]; default
         ``transient + 10 * n_transitions`` natural or forcing periods, whichever is longer.
+    **options
+        Passed to the engine (e.g. ``rtol``).
     """
     if n_transitions < 1:
         raise ValueError(f'`n_transitions` must be >= 1, got {n_transitions!r}.')

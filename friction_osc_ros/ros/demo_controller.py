@@ -9,13 +9,12 @@ import math
 from typing import Any, Optional
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from .qos import topic_qos
+from .runner import spin
 
 
 class DemoController(Node):
@@ -43,17 +42,7 @@ class DemoController(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros demo_controller`."""
-    rclpy.init(args=args)
-    node = DemoController()
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin(DemoController, args, 'demo_controller')
 
 
 if __name__ == '__main__':

@@ -10,14 +10,13 @@ import importlib
 from typing import Any, Optional
 
 from mcap.reader import make_reader
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from ..logs import LogError
 from .qos import clock_qos, topic_qos
+from .runner import spin
 from .sim_node import nanoseconds_to_time
 
 #: After every publisher has matched a subscriber, wait this long before the first message:
@@ -137,22 +136,7 @@ class ReplayNode(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros replay_node --ros-args -p bag:=LOG.mcap`."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ReplayNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except LogError as error:
-        print(f'replay_node: {error}', flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(ReplayNode, args, 'replay_node', fatal=(LogError,), exit_code=2)
 
 
 if __name__ == '__main__':

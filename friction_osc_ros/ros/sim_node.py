@@ -25,8 +25,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -39,6 +37,7 @@ from ..dynamics import Event, HybridEngine, make_engine
 from . import parameters
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
+from .runner import spin
 
 #: Largest wall-time gap integrated in one realtime step; longer stalls are cut (and counted).
 MAX_CATCH_UP = 0.25
@@ -442,23 +441,7 @@ def _default_bag_path() -> str:
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros sim_node`."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FrictionOscillatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FileExistsError, OSError) as error:
-        print(f'sim_node: {error}', flush=True)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(FrictionOscillatorNode, args, 'sim_node', fatal=(ValueError, OSError))
 
 
 if __name__ == '__main__':
