@@ -22,7 +22,9 @@ setup(
     install_requires=['numpy', 'scipy', 'matplotlib', 'mcap', 'mcap-ros2-support', 'PyYAML',
                       'tqdm'],
     extras_require={
-        'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        # The ROS 2 Jazzy PyPI wheels, and numba for the compiled sweep kernel (optional: the
+        # pure-Python path gives the same results, slower).
+        'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'ruff',
                  'colcon-common-extensions'],
     },

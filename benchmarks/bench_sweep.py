@@ -7,7 +7,8 @@ import time
 from common import row
 import numpy as np
 
-from friction_osc_ros.analysis import bifurcation_diagram
+from friction_osc_ros.analysis import bifurcation_diagram, transition_map
+from friction_osc_ros.dynamics.kernel import available
 from friction_osc_ros.dynamics.reference import simulate_solve_ivp
 from friction_osc_ros.figures import FIG10
 
@@ -18,12 +19,21 @@ PERIODS = 1500
 def main() -> None:
     etas = np.linspace(1.0, 1.6, POINTS)
     transient = PERIODS * 2 * math.pi / 1.0  # 1500 forcing periods at eta = 1 (the longest)
+    kernel = 'numba' if available() else 'python'
+    bifurcation_diagram(FIG10, 'eta', etas[:2], n_transitions=40, transient=10.0,
+                        progress=False, kernel=kernel)  # compile (cached) outside the timing
     start = time.perf_counter()
     bd = bifurcation_diagram(FIG10, 'eta', etas, n_transitions=100, transient=transient,
-                             progress=False)
+                             progress=False, kernel=kernel)
     wall = time.perf_counter() - start
-    row('sweep', f'Fig. 10 sweep, {POINTS} values, {os.cpu_count()} cores [s]', f'{wall:.0f}',
-        '<= 60 s')
+    row('sweep', f'Fig. 10 sweep, {POINTS} values, {os.cpu_count()} cores, {kernel} [s]',
+        f'{wall:.1f}', '<= 60 s')
+    one = etas[len(etas) // 2]
+    start = time.perf_counter()
+    transition_map(FIG10.replace(drive_frequency=float(one)), n_transitions=100,
+                   transient=transient)
+    python_one = time.perf_counter() - start
+    row('sweep', 'one value, pure-Python engine (same model) [s]', f'{python_one:.2f}')
     row('sweep', 'per value (wall x cores / values) [s]',
         f'{wall * (os.cpu_count() or 1) / POINTS:.2f}')
     js = [j for j in bd.j]

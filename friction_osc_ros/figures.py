@@ -14,7 +14,7 @@ from typing import Optional
 import numpy as np
 
 from .analysis import bifurcation_diagram, critical_base_velocity_numeric, orbit_period
-from .dynamics import closed_form, OscillatorParams, simulate
+from .dynamics import closed_form, kernel, OscillatorParams, simulate
 from .plotting import plot_hysteresis, plot_phase_3d, plot_phase_portrait
 from .plotting.plots import cycle_window, dissipated_energy
 
@@ -22,6 +22,8 @@ ASSUMED = 'u0 = Fn/k = 1 m, omega = 1 rad/s (m = k = Fn = 1; not printed in the 
 FIG10 = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, friction_law='exponential', decay=1.0,
                          base_velocity=0.5, drive_amplitude=0.5)
 FIG11_ETAS = (1.250, 1.370, 1.415, 1.424, 1.431)
+#: The compiled switch-model kernel for the long sweeps when numba is installed.
+KERNEL = 'numba' if kernel.available() else 'python'
 FIG78 = OscillatorParams(mu_static=0.5, mu_kinetic=0.1, base_velocity=0.0,
                          drive_amplitude=1.0, drive_frequency=0.1)
 
@@ -198,7 +200,7 @@ def fig10(out: str, points: int, transient: float) -> dict:
     """Bifurcation diagram of the breakaway displacement vs eta (Fig. 10)."""
     etas = np.linspace(1.0, 1.6, points)
     bd = bifurcation_diagram(FIG10, 'eta', etas, n_transitions=100, transient=transient,
-                             progress=sys.stderr.isatty())
+                             progress=sys.stderr.isatty(), kernel=KERNEL)
     bd.save(os.path.join(out, 'fig10_bifurcation.npz'))
     fig, axes = _figure(1, 1, 'Fig. 10: breakaway displacement vs eta (v0=0.5 m/s, mu_s=1, '
                         f'mu_k=0.8, delta=1 s/m, u_s=0.5 m), {transient:g} s transient',
@@ -224,7 +226,7 @@ def fig11(out: str, transient: float) -> dict:
     found = {}
     for i, eta in enumerate(FIG11_ETAS):
         p = FIG10.replace(drive_frequency=eta)
-        j = orbit_period(p, n_transitions=100, transient=transient)
+        j = orbit_period(p, n_transitions=100, transient=transient, kernel=KERNEL)
         found[str(eta)] = j
         T = 2 * math.pi / p.drive_frequency
         traj = simulate(p, transient + 12 * T, sample_dt=0.02)
@@ -246,7 +248,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog='friction_osc_figures', description=__doc__)
     parser.add_argument('--out', default='figures', help='output folder')
     parser.add_argument('--only', help='comma-separated subset of 3,5,7,9,10,11')
-    parser.add_argument('--eta-points', type=int, default=121, help='Fig. 10 sweep points')
+    parser.add_argument('--eta-points', type=int, default=501, help='Fig. 10 sweep points')
     parser.add_argument('--transient', type=float, default=8000.0,
                         help='Figs. 10-11 transient before recording transitions [s]')
     args = parser.parse_args(argv)

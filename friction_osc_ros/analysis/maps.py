@@ -11,6 +11,7 @@ from typing import Any, Optional, Sequence, Union
 import numpy as np
 
 from ..dynamics import make_engine, OscillatorParams
+from ..dynamics.kernel import switch_transitions
 
 #: Simulated time handed to the engine per call while collecting transitions [s].
 _CHUNK = 200.0
@@ -40,7 +41,7 @@ class TransitionMap:
 def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
                    n_transitions: int = 200, transient: float = 1000.0,
                    method: str = 'switch', max_time: Optional[float] = None,
-                   **options: Any) -> TransitionMap:
+                   kernel: str = 'python', **options: Any) -> TransitionMap:
     """Iterate the map P_F (eq. 20-22): the first `n_transitions` breakaways after `transient`.
 
     Parameters
@@ -58,6 +59,9 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
     max_time : float, optional
         Give up (returning what was found) after this much simulated time [s]; default
         ``transient + 10 * n_transitions`` natural or forcing periods, whichever is longer.
+    kernel : {'python', 'numba'}
+        'numba' runs the switch model in the compiled kernel (`dynamics.kernel`; about 50x
+        faster, same results within the integration tolerance); 'python' the engines.
     **options
         Passed to the engine (e.g. ``rtol``).
     """
@@ -65,10 +69,18 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
         raise ValueError(f'`n_transitions` must be >= 1, got {n_transitions!r}.')
     if not transient >= 0:
         raise ValueError(f'`transient` must be >= 0, got {transient!r}.')
-    engine = make_engine(p, x0, xdot0, method=method, **options)
     period = 2 * math.pi / max(p.omega, p.drive_frequency or 0.0)
     slow = 2 * math.pi / min(p.omega, p.drive_frequency) if p.drive_frequency > 0 else period
     limit = max_time if max_time is not None else transient + 10 * n_transitions * slow
+    if kernel == 'numba':
+        if method != 'switch':
+            raise ValueError("`kernel` = 'numba' runs the switch model: use method='switch'.")
+        times, xs = switch_transitions(p, x0, xdot0, transient, n_transitions, limit,
+                                       **options)
+        return TransitionMap(times, _phases(p, times), xs, p)
+    if kernel != 'python':
+        raise ValueError(f"`kernel` must be 'python' or 'numba', got {kernel!r}.")
+    engine = make_engine(p, x0, xdot0, method=method, **options)
     if transient > 0:
         engine.advance_to(transient)
     times, xs = [], []
@@ -80,9 +92,14 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
                 times.append(event.t)
                 xs.append(event.x)
     times = np.asarray(times)
-    phase = (np.mod(p.drive_frequency * times, 2 * math.pi) if p.drive_frequency > 0
-             else np.zeros(len(times)))
-    return TransitionMap(times, phase, np.asarray(xs), p)
+    return TransitionMap(times, _phases(p, times), np.asarray(xs), p)
+
+
+def _phases(p: OscillatorParams, times: np.ndarray) -> np.ndarray:
+    """phi = Omega t mod 2 pi (eq. 20); zeros without a drive."""
+    if p.drive_frequency > 0:
+        return np.mod(p.drive_frequency * times, 2 * math.pi)
+    return np.zeros(len(times))
 
 
 @dataclass

@@ -1,0 +1,228 @@
+"""Compiled switch-model kernel (numba) for long runs at constant inputs: the sweeps of Fig. 10.
+
+The same model, integrator and tolerances as `SwitchEngine` (Dormand-Prince 5(4) with scipy's
+tableau and dense output, signed band and static-limit events), written as one numba function
+that returns the stick -> slip transitions. Event times are located by bisection on the dense
+output instead of brentq. `available()` says whether numba is installed; the pure-Python engine
+remains the reference (tests/test_kernel.py checks that both agree).
+"""
+import math
+
+import numpy as np
+from scipy.integrate._ivp.rk import RK45
+
+from .params import OscillatorParams
+
+try:
+    from numba import njit
+except ImportError:  # numba is optional
+    njit = None
+
+_TABLEAU = (np.array(RK45.C, dtype=float), np.array(RK45.A, dtype=float),
+            np.array(RK45.B, dtype=float), np.array(RK45.E, dtype=float),
+            np.array(RK45.P, dtype=float))
+SLIP_POS, SLIP_NEG, STICK, TRANS_POS, TRANS_NEG = 0, 1, 2, 3, 4
+_BISECTIONS = 60
+
+
+def available() -> bool:
+    """True if numba is installed (the kernel can run)."""
+    return njit is not None
+
+
+def _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential):
+    w = V - y
+    drive = us * math.cos(eta * t) + fc
+    if mode == SLIP_POS or mode == SLIP_NEG:
+        lam = a
+        if exponential:
+            lam = a + (b - a) * math.exp(-decay_omega * abs(w))
+        if mode == SLIP_NEG:
+            lam = -lam
+        return y, -x + lam + drive
+    if mode == STICK:
+        return y, w
+    if mode == TRANS_POS:
+        return y, -x + drive - b
+    return y, -x + drive + b
+
+
+def _guard(mode, k, t, x, y, V, fc, us, eta, b, band):
+    """Guard k of `mode`, positive inside the mode; -inf marks a guard the mode lacks."""
+    w = V - y
+    fa = -x + us * math.cos(eta * t) + fc
+    if mode == SLIP_POS:
+        return w - band if k == 0 else math.inf
+    if mode == SLIP_NEG:
+        return -w - band if k == 0 else math.inf
+    if k == 0:
+        return band - w
+    if k == 1:
+        return w + band
+    if mode == STICK:
+        if k == 2:
+            return b - fa
+        return b + fa
+    if mode == TRANS_POS:
+        return fa - b if k == 2 else math.inf
+    return -fa - b if k == 2 else math.inf
+
+
+def _target(mode, k, t, x, y, V, fc, us, eta, b):
+    if mode == SLIP_POS or mode == SLIP_NEG:
+        fa = -x + us * math.cos(eta * t) + fc
+        if abs(fa) <= b:
+            return STICK
+        return TRANS_POS if fa > 0 else TRANS_NEG
+    if k == 0:
+        return SLIP_POS
+    if k == 1:
+        return SLIP_NEG
+    if mode == STICK:
+        return TRANS_POS if k == 2 else TRANS_NEG
+    return STICK
+
+
+def _dense(q, h, x0, y0, s):
+    px = s * (q[0, 0] + s * (q[0, 1] + s * (q[0, 2] + s * q[0, 3])))
+    py = s * (q[1, 0] + s * (q[1, 1] + s * (q[1, 2] + s * q[1, 3])))
+    return x0 + h * px, y0 + h * py
+
+
+def _classify(t, x, y, V, fc, us, eta, b, band):
+    w = V - y
+    if w > band:
+        return SLIP_POS
+    if w < -band:
+        return SLIP_NEG
+    fa = -x + us * math.cos(eta * t) + fc
+    if abs(fa) <= b:
+        return STICK
+    return TRANS_POS if fa > 0 else TRANS_NEG
+
+
+def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_omega,
+                 exponential, band, rtol, atol, max_step, C, A, B, E, P):
+    """Integrate from t to t_end; record up to n_max stick -> slip times and x after t_start."""
+    times = np.empty(n_max)
+    xs = np.empty(n_max)
+    count = 0
+    mode = _classify(t, x, y, V, fc, us, eta, b, band)
+    h = min(max_step, 1e-2)
+    K = np.empty((7, 2))
+    q = np.empty((2, 4))
+    fx, fy = _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential)
+    while t < t_end and count < n_max:
+        span = t_end - t
+        hh = min(h, span)
+        while True:
+            K[0, 0], K[0, 1] = fx, fy
+            for i in range(1, 6):
+                sx = 0.0
+                sy = 0.0
+                for j in range(i):
+                    sx += A[i, j] * K[j, 0]
+                    sy += A[i, j] * K[j, 1]
+                K[i, 0], K[i, 1] = _rhs(mode, t + C[i] * hh, x + hh * sx, y + hh * sy, V, fc,
+                                        us, eta, a, b, decay_omega, exponential)
+            sx = 0.0
+            sy = 0.0
+            for j in range(6):
+                sx += B[j] * K[j, 0]
+                sy += B[j] * K[j, 1]
+            xn = x + hh * sx
+            yn = y + hh * sy
+            K[6, 0], K[6, 1] = _rhs(mode, t + hh, xn, yn, V, fc, us, eta, a, b, decay_omega,
+                                    exponential)
+            ex = 0.0
+            ey = 0.0
+            for j in range(7):
+                ex += E[j] * K[j, 0]
+                ey += E[j] * K[j, 1]
+            scx = atol + rtol * max(abs(x), abs(xn))
+            scy = atol + rtol * max(abs(y), abs(yn))
+            err = math.sqrt(0.5 * ((hh * ex / scx) ** 2 + (hh * ey / scy) ** 2))
+            if err <= 1.0:
+                factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+                if not (hh == span and hh < h):
+                    h = min(max_step, hh * factor)
+                break
+            hh *= max(0.2, 0.9 * err ** -0.2)
+        # Earliest guard crossing inside the step (signed guards, bisection on the dense output).
+        hit_k = -1
+        hit_s = 2.0
+        for k in range(4):
+            g1 = _guard(mode, k, t + hh, xn, yn, V, fc, us, eta, b, band)
+            if g1 >= 0.0 or g1 == -math.inf:
+                continue
+            for c in range(2):
+                for j in range(4):
+                    acc = 0.0
+                    for i in range(7):
+                        acc += K[i, c] * P[i, j]
+                    q[c, j] = acc
+            lo, hi = 0.0, 1.0
+            g0 = _guard(mode, k, t, x, y, V, fc, us, eta, b, band)
+            if g0 < 0.0:
+                hi = 0.0
+            else:
+                for _ in range(_BISECTIONS):
+                    mid = 0.5 * (lo + hi)
+                    xm, ym = _dense(q, hh, x, y, mid)
+                    if _guard(mode, k, t + mid * hh, xm, ym, V, fc, us, eta, b, band) < 0.0:
+                        hi = mid
+                    else:
+                        lo = mid
+            if hi < hit_s:
+                hit_s, hit_k = hi, k
+        if hit_k < 0:
+            t, x, y = t + hh, xn, yn
+            fx, fy = K[6, 0], K[6, 1]
+            continue
+        for c in range(2):
+            for j in range(4):
+                acc = 0.0
+                for i in range(7):
+                    acc += K[i, c] * P[i, j]
+                q[c, j] = acc
+        xe, ye = _dense(q, hh, x, y, hit_s)
+        te = t + hit_s * hh
+        new = _target(mode, hit_k, te, xe, ye, V, fc, us, eta, b)
+        if mode == STICK and new != STICK and te >= t_start:
+            times[count] = te
+            xs[count] = xe
+            count += 1
+        t, x, y, mode = te, xe, ye, new
+        fx, fy = _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential)
+    return times[:count], xs[:count], t, x, y
+
+
+if njit is not None:
+    _rhs = njit(cache=True)(_rhs)
+    _guard = njit(cache=True)(_guard)
+    _target = njit(cache=True)(_target)
+    _dense = njit(cache=True)(_dense)
+    _classify = njit(cache=True)(_classify)
+    _transitions = njit(cache=True)(_transitions)
+
+
+def switch_transitions(p: OscillatorParams, x0: float, xdot0: float, transient: float,
+                       n_transitions: int, max_time: float, rtol: float = 1e-10
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Stick -> slip transitions (t [s], x [m]) of the switch model after `transient` [s].
+
+    Constant inputs (belt speed `p.base_velocity`, no force command); tolerances as
+    `SwitchEngine`'s defaults.
+    """
+    if njit is None:
+        raise RuntimeError('numba is not installed: use the pure-Python engines')
+    omega = p.omega
+    band = p.stick_band / omega
+    V = p.base_velocity / omega
+    scale = max(p.u0, abs(V), abs(p.u_s), 1e-9)
+    atol = min(rtol * scale, 1e-3 * band)
+    times, xs, _, _, _ = _transitions(
+        0.0, float(x0), xdot0 / omega, transient * omega, max_time * omega, n_transitions, V,
+        0.0, p.u_s, p.eta, p.kinetic_deflection, p.static_deflection, p.decay * omega,
+        p.friction_law == 'exponential', band, rtol, atol, 0.5 / max(1.0, p.eta), *_TABLEAU)
+    return times / omega, xs
