@@ -230,6 +230,8 @@ class FrictionOscillatorNode(Node):
             else:
                 self._run_realtime()
         except Exception as error:  # the loop must never die silently
+            if not self._running or not self.context.ok():
+                return  # shutting down (SIGINT/SIGTERM): publishers are already gone
             self.get_logger().fatal(f'plant loop stopped: {error!r}')
             raise
 
@@ -420,8 +422,12 @@ class FrictionOscillatorNode(Node):
             self._loop.join(timeout=2.0)
         if self._recorder is not None:
             self._recorder.close()
-            self.get_logger().info(f'recorded {sum(self._recorder.counts.values())} messages '
-                                   f'to {self._recorder.path}')
+            text = (f'recorded {sum(self._recorder.counts.values())} messages to '
+                    f'{self._recorder.path}')
+            if self.context.ok():
+                self.get_logger().info(text)
+            else:  # after a signal the logger's rosout publisher is gone
+                print(f'[friction_oscillator] {text}', flush=True)
 
 
 def _status(name: str, level: bytes, message: str, values: dict) -> DiagnosticStatus:
