@@ -153,3 +153,26 @@ def test_bad_commands_are_rejected_and_floods_do_not_stall(launch, probe):
                for m in plant.states)
     assert plant.wait(lambda: plant.diagnostic('friction_oscillator: loop',
                                                'rejected_commands') == '8', 5.0)
+
+
+def test_live_cycle_analytics_match_the_closed_forms(launch, probe):
+    p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+    launch(engine='event', time_mode='lockstep')
+    plant = Plant(probe)
+    plant.wait_ready()
+    status = 'friction_oscillator: cycle analytics'
+    assert plant.wait(lambda: plant.diagnostic(status, 'periodic') == '1', 60.0)
+
+    def value(key):
+        return float(plant.diagnostic(status, key))
+
+    assert value('stick_duration') == pytest.approx(closed_form.steady_stick_duration(p),
+                                                    rel=1e-6)
+    assert value('period') == pytest.approx(closed_form.steady_period(p, 0, 0), rel=1e-6)
+    assert value('closed_form_period') == pytest.approx(closed_form.steady_period(p, 0, 0))
+    # x_max and the energy come from 1 ms samples: within the sampling error.
+    assert value('x_max') == pytest.approx(value('closed_form_x_max'), rel=1e-5)
+    assert value('dissipated_energy') == pytest.approx(value('closed_form_dissipated_energy'),
+                                                       rel=1e-3)
+    assert plant.diagnostic(status, 'critical_base_velocity_eq14') is not None
+    assert plant.diagnostic('friction_oscillator: loop', 'steps') is not None
