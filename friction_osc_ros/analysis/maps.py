@@ -5,6 +5,7 @@ Pure numpy/scipy; the engines come from `friction_osc_ros.dynamics`.
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 import math
+import multiprocessing
 import os
 from typing import Any, Optional, Sequence, Union
 
@@ -231,7 +232,10 @@ def bifurcation_diagram(p: OscillatorParams, parameter: str, values: Sequence[fl
     jobs = [(p, parameter, float(v), kwargs) for v in values]
     owned = executor is None
     if owned:
-        executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
+        # forkserver, not fork: the caller may run threads (rclpy, a GUI) that fork would copy
+        # in an inconsistent state.
+        executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1,
+                                       mp_context=multiprocessing.get_context('forkserver'))
     try:
         results_iter = executor.map(_sweep_point, jobs)
         if progress:

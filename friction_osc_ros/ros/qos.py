@@ -1,8 +1,9 @@
 """The one QoS profile every topic of the package uses, and its rosbag2 YAML form."""
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Reliable, keep-last, volatile: what `ros2 topic echo` and rosbag2 match by default.
-QUEUE_DEPTH = 100
+#: Reliable, keep-last, volatile: what `ros2 topic echo` and rosbag2 match by default. Deep
+#: enough that a burst of lockstep commands (a replay at full speed) is not overwritten.
+QUEUE_DEPTH = 1000
 
 
 def topic_qos(depth: int = QUEUE_DEPTH) -> QoSProfile:
