@@ -13,7 +13,7 @@ from typing import Callable, Iterable, Optional
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 import numpy as np
 
@@ -169,13 +169,25 @@ def _iter_indexed(f, summary, wanted: dict) -> Iterable:
 
 
 def read_metadata(path: str) -> dict:
-    """The `friction_osc_ros` metadata record of a log ({} if absent or unreadable)."""
+    """The `friction_osc_ros` metadata record of a log ({} if absent or unreadable).
+
+    From the summary's index when there is one; else from a scan (the recorder writes the record
+    first, so a killed recorder's file still has it).
+    """
     try:
         with open(path, 'rb') as f:
             for record in make_reader(f).iter_metadata():
                 if record.name == 'friction_osc_ros':
                     return dict(record.metadata)
-    except Exception:  # metadata is optional: a damaged summary simply has none
+            return {}
+    except Exception:  # no usable summary: scan from the start
+        pass
+    try:
+        with open(path, 'rb') as f:
+            for record in StreamReader(f, validate_crcs=False).records:
+                if isinstance(record, Metadata) and record.name == 'friction_osc_ros':
+                    return dict(record.metadata)
+    except Exception:  # damaged before the record: no metadata
         return {}
     return {}
 

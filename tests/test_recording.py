@@ -139,7 +139,8 @@ def test_signals_leave_a_readable_file(launch, probe, tmp_path, sig):
         assert data.warnings  # no summary: scanned
         # At most ~1 s (FLUSH_PERIOD = 0.5 s) of what was published before the kill is lost.
         end = data.t[-1] + float(data.metadata.get('time_origin_ns', 0)) * 1e-9
-        assert end > last_seen - 1.0 or len(data.t) > 0.5 * (last_seen - first_seen) * 1000
+        assert end > last_seen - 1.0
+        assert len(data.t) > 0.9 * (end - first_seen) * 1000  # no gaps before the loss
 
 
 def _cli(*args):

@@ -83,6 +83,16 @@ def _target(mode, k, t, x, y, V, fc, us, eta, b):
     return STICK
 
 
+def _project(K, P, q):
+    """Dense-output coefficients q = K^T P of a step (scipy's RkDenseOutput)."""
+    for c in range(2):
+        for j in range(4):
+            acc = 0.0
+            for i in range(7):
+                acc += K[i, c] * P[i, j]
+            q[c, j] = acc
+
+
 def _dense(q, h, x0, y0, s):
     px = s * (q[0, 0] + s * (q[0, 1] + s * (q[0, 2] + s * q[0, 3])))
     py = s * (q[1, 0] + s * (q[1, 1] + s * (q[1, 2] + s * q[1, 3])))
@@ -155,12 +165,7 @@ def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_ome
             g1 = _guard(mode, k, t + hh, xn, yn, V, fc, us, eta, b, band)
             if g1 >= 0.0 or g1 == -math.inf:
                 continue
-            for c in range(2):
-                for j in range(4):
-                    acc = 0.0
-                    for i in range(7):
-                        acc += K[i, c] * P[i, j]
-                    q[c, j] = acc
+            _project(K, P, q)
             lo, hi = 0.0, 1.0
             g0 = _guard(mode, k, t, x, y, V, fc, us, eta, b, band)
             if g0 < 0.0:
@@ -179,12 +184,7 @@ def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_ome
             t, x, y = t + hh, xn, yn
             fx, fy = K[6, 0], K[6, 1]
             continue
-        for c in range(2):
-            for j in range(4):
-                acc = 0.0
-                for i in range(7):
-                    acc += K[i, c] * P[i, j]
-                q[c, j] = acc
+        _project(K, P, q)
         xe, ye = _dense(q, hh, x, y, hit_s)
         te = t + hit_s * hh
         new = _target(mode, hit_k, te, xe, ye, V, fc, us, eta, b)
@@ -201,6 +201,7 @@ if njit is not None:
     _rhs = njit(cache=True)(_rhs)
     _guard = njit(cache=True)(_guard)
     _target = njit(cache=True)(_target)
+    _project = njit(cache=True)(_project)
     _dense = njit(cache=True)(_dense)
     _classify = njit(cache=True)(_classify)
     _transitions = njit(cache=True)(_transitions)
