@@ -16,6 +16,9 @@ from .rk import RkMotion
 #: Piece length (non-dimensional time) is this over max(1, eta): at most one extremum of a
 #: guard per piece, so sign changes and grazing minima are bracketed.
 SCAN_FRACTION = 0.5
+#: Without a drive, slip is a sinusoid of period 2 pi whose guard extrema are pi apart: pieces
+#: of this length (< pi) still hold at most one.
+UNFORCED_SCAN = 1.5
 #: Below this |1 - eta^2| the drive is treated as exactly resonant (t sin t particular solution).
 RESONANCE_EPS = 1e-9
 
@@ -33,8 +36,9 @@ class EventEngine(HybridEngine):
 
     def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
                  t0: float = 0.0, rtol: float = 1e-12) -> None:
-        self._h_scan = SCAN_FRACTION / max(1.0, params.eta)
-        self._rk = RkMotion(rtol=rtol, atol=rtol * max(params.u0, 1e-9), max_step=self._h_scan)
+        rk_step = SCAN_FRACTION / max(1.0, params.eta)
+        self._h_scan = UNFORCED_SCAN if params.drive_amplitude == 0.0 else rk_step
+        self._rk = RkMotion(rtol=rtol, atol=rtol * max(params.u0, 1e-9), max_step=rk_step)
         self._segment: Optional[Dense] = None
         super().__init__(params, x0, xdot0, t0)
         self._guard_table = {
@@ -109,10 +113,15 @@ class EventEngine(HybridEngine):
             gain = u_s / (1.0 - eta * eta)
             p0, dp0 = gain * math.cos(eta * t0), -gain * eta * math.sin(eta * t0)
         A, B = x0 - c - p0, y0 - dp0
+        unforced = u_s == 0.0
 
         def motion(t: float) -> tuple[float, float, float, float]:
             tau = t - t0
             ct, st = cos(tau), sin(tau)
+            if unforced:
+                x = c + A * ct + B * st
+                y = -A * st + B * ct
+                return x, y, y, -x + c
             if resonant:
                 sn, cn = sin(t), cos(t)
                 p = half * tau * sn
