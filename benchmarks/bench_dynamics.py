@@ -31,6 +31,7 @@ def main() -> None:
     t_event = best_of(lambda: ours('event'))
     t_switch = best_of(lambda: ours('switch', rtol=1e-10))
     t_ivp_event = best_of(lambda: baseline(False, 'DOP853', 1e-12, 1e-13), repeat=1)
+    t_ivp_event_rk45 = best_of(lambda: baseline(False, 'RK45', 1e-12, 1e-13), repeat=1)
     t_ivp_switch = best_of(lambda: baseline(True, 'RK45', 1e-10, 1e-12), repeat=1)
     row('dynamics', f'event engine, {DURATION:g} s Coulomb stick-slip [s]', f'{t_event:.3f}')
     row('dynamics', 'event engine stick-duration error (rel.)',
@@ -40,6 +41,12 @@ def main() -> None:
         f'{stick_error(*results[(False, "DOP853")], P):.1e}')
     row('dynamics', 'speed-up event engine vs solve_ivp DOP853', f'{t_ivp_event / t_event:.0f}x',
         '>= 100x')
+    row('dynamics', "solve_ivp RK45 (its default method) band-free, rtol 1e-12 [s]",
+        f'{t_ivp_event_rk45:.3f}')
+    row('dynamics', 'solve_ivp RK45 band-free error (rel.)',
+        f'{stick_error(*results[(False, "RK45")], P):.1e}')
+    row('dynamics', 'speed-up event engine vs solve_ivp RK45',
+        f'{t_ivp_event_rk45 / t_event:.0f}x', '>= 100x')
     row('dynamics', 'switch engine, rtol 1e-10, vbar 1e-4 [s]', f'{t_switch:.3f}')
     row('dynamics', 'solve_ivp RK45 switch model, same tolerances [s]', f'{t_ivp_switch:.3f}')
     row('dynamics', 'switch engine error vs closed form (rel.; O(sqrt vbar))',
