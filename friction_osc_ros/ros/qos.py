@@ -1,5 +1,11 @@
 """The one QoS profile every topic of the package uses, and its rosbag2 YAML form."""
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 #: Reliable, keep-last, volatile: what `ros2 topic echo` and rosbag2 match by default. Deep
 #: enough that a burst of lockstep commands (a replay at full speed) is not overwritten.
@@ -10,7 +16,8 @@ def topic_qos(depth: int = QUEUE_DEPTH) -> QoSProfile:
     """QoS for state, command and event topics."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.VOLATILE,
+                      liveliness=LivelinessPolicy.AUTOMATIC)
 
 
 def clock_qos() -> QoSProfile:

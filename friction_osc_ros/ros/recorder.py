@@ -143,7 +143,8 @@ class McapRecorder:
         start = self._first_ns or 0
         topics = [{'topic_metadata': {'name': c.topic, 'type': c.type_name,
                                       'serialization_format': 'cdr',
-                                      'offered_qos_profiles': c.qos_yaml,
+                                      # Jazzy (metadata version 9): a sequence of profiles
+                                      'offered_qos_profiles': yaml.safe_load(c.qos_yaml),
                                       'type_description_hash': type_hash(c.type_name)},
                    'message_count': c.count} for c in self._channels.values()]
         meta = {'rosbag2_bagfile_information': {
