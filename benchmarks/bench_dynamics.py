@@ -41,7 +41,7 @@ def main() -> None:
         f'{stick_error(*results[(False, "DOP853")], P):.1e}')
     row('dynamics', 'speed-up event engine vs solve_ivp DOP853', f'{t_ivp_event / t_event:.0f}x',
         '>= 100x')
-    row('dynamics', "solve_ivp RK45 (its default method) band-free, rtol 1e-12 [s]",
+    row('dynamics', 'solve_ivp RK45 (its default method) band-free, rtol 1e-12 [s]',
         f'{t_ivp_event_rk45:.3f}')
     row('dynamics', 'solve_ivp RK45 band-free error (rel.)',
         f'{stick_error(*results[(False, "RK45")], P):.1e}')
