@@ -219,8 +219,8 @@ def fig10(out: str, points: int, transient: float) -> dict:
 
 def fig11(out: str, transient: float) -> dict:
     """Phase portraits and 3-D trajectories at the paper's eta values, with the j found."""
-    fig = _figure(2, len(FIG11_ETAS), 'Fig. 11', size=(16, 6.5))[0]
-    fig.clear()
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(16, 6.5), layout='constrained')
     fig.suptitle(f"Fig. 11: responses at the paper's eta (j = transitions per period found "
                  f'here; None = no period <= 16)\n{ASSUMED}', fontsize='small')
     found = {}

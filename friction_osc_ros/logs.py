@@ -2,8 +2,9 @@
 
 Reads with the `mcap` library: the summary first (indexed, fast), and, when the file is damaged or
 has no summary (a killed recorder), a forward scan that keeps every complete record before the
-damage and says so in `warnings`. JointState payloads are decoded by a small CDR reader (about 5x
-faster than generic decoding; see benchmarks/bench_logs.py), Bool by its one data byte.
+damage and says so in `warnings`. JointState payloads are decoded by a small CDR reader (1.45 us
+a message against 10.7 us for mcap-ros2-support and 17.3 us for rclpy, benchmarks/bench_logs.py),
+Bool by its one data byte.
 """
 from dataclasses import dataclass, field
 import json
@@ -48,14 +49,22 @@ class LogData:
     warnings: list[str] = field(default_factory=list)
 
 
-def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
-    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
-    base = 4  # encapsulation header
-    sec, nsec = _STAMP.unpack_from(data, base)
-    o = base + 8
+_CDR_BASE = 4  # alignment is relative to the end of the encapsulation header
+
+
+def _names_offset(data: bytes) -> int:
+    """Offset of a CDR JointState's `name` sequence (after the stamp and frame_id)."""
+    o = _CDR_BASE + 8
     (n,) = _UINT32.unpack_from(data, o)  # frame_id, length with the terminating NUL
     o += 4 + n
-    o = base + (o - base + 3) // 4 * 4
+    return _CDR_BASE + (o - _CDR_BASE + 3) // 4 * 4
+
+
+def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
+    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
+    base = _CDR_BASE
+    sec, nsec = _STAMP.unpack_from(data, base)
+    o = _names_offset(data)
     (count,) = _UINT32.unpack_from(data, o)
     o += 4
     for _ in range(count):
@@ -276,11 +285,7 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
 
 
 def _first_name(data: bytes) -> str:
-    base = 4
-    o = base + 8
-    (n,) = _UINT32.unpack_from(data, o)
-    o += 4 + n
-    o = base + (o - base + 3) // 4 * 4
+    o = _names_offset(data)
     (count,) = _UINT32.unpack_from(data, o)
     if not count:
         return ''

@@ -61,8 +61,9 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
         Give up (returning what was found) after this much simulated time [s]; default
         ``transient + 10 * n_transitions`` natural or forcing periods, whichever is longer.
     kernel : {'python', 'numba'}
-        'numba' runs the switch model in the compiled kernel (`dynamics.kernel`; about 50x
-        faster, same results within the integration tolerance); 'python' the engines.
+        'numba' runs the switch model in the compiled kernel (`dynamics.kernel`; 4.2 s
+        against 0.06 s per Fig. 10 value in benchmarks/bench_sweep.py, same results within the
+        integration tolerance); 'python' the engines.
     **options
         Passed to the engine (e.g. ``rtol``).
     """

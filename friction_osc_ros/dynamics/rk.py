@@ -2,7 +2,8 @@
 
 The Butcher tableau, error weights and dense-output matrix are scipy's (`RK45`), so the method is
 the one `solve_ivp(method='RK45')` uses; the stepping is written with plain floats because for a
-2-state system numpy's per-call overhead dominates (see benchmarks/bench_dynamics.py: about 10x).
+2-state system numpy's per-call overhead dominates (the switch engine runs 6-8x faster than
+solve_ivp RK45 at the same tolerances: benchmarks/bench_dynamics.py).
 """
 import math
 from typing import Callable, Optional
@@ -103,7 +104,7 @@ class Dopri5:
         while True:
             if span - h < 1e-12 * max(1.0, abs(t)):
                 h = span  # avoid a sliver step at the end
-            # The six stages, unrolled (about 2x faster than loops over the tableau).
+            # The six stages, unrolled: no Python loops over the tableau in the hot path.
             k1x, k1y = fx0, fy0
             k2x, k2y = f(t + C2 * h, x + h * A21 * k1x, y + h * A21 * k1y)
             k3x, k3y = f(t + C3 * h, x + h * (A31 * k1x + A32 * k2x),

@@ -115,7 +115,6 @@ class FrictionOscillatorNode(Node):
         self._origin_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._recorder = self._open_recorder(s) if s.record else None
         self._diag_window = (time.monotonic(), 0, 0.0)
-        self._analytics: dict[str, float] = {}
         self.create_timer(1.0, self._publish_diagnostics)
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         self.get_logger().info(
@@ -215,7 +214,7 @@ class FrictionOscillatorNode(Node):
         if not self._lockstep:
             self._origin_ns = self.get_clock().now().nanoseconds
         self._wall_last = time.monotonic()
-        self._publish_state([])
+        self._publish_state([], self._engine.friction)
         return True, 'reset to the initial state at t = 0'
 
     # ------------------------------------------------------------------ the loop
@@ -224,7 +223,7 @@ class FrictionOscillatorNode(Node):
 
     def _run(self) -> None:
         try:
-            self._publish_state([])
+            self._publish_state([], self._engine.friction)
             if self._lockstep:
                 self._run_lockstep()
             else:
@@ -309,9 +308,10 @@ class FrictionOscillatorNode(Node):
             self._warn('engine', f'step to t = {target!r} s refused: {error}')
             return
         self.stats['steps'] += 1
-        self._tracker.update(engine.t, engine.x, engine.v, engine.friction, advance.events,
+        friction = engine.friction
+        self._tracker.update(engine.t, engine.x, engine.v, friction, advance.events,
                              base_velocity, force)
-        self._publish_state(advance.events)
+        self._publish_state(advance.events, friction)
 
     def _apply_pending_settings(self) -> None:
         pending, self._pending = self._pending, None
@@ -332,7 +332,7 @@ class FrictionOscillatorNode(Node):
     def _stamp_ns(self, t: float) -> int:
         return self._origin_ns + round(t * 1e9)
 
-    def _publish_state(self, events: list[Event]) -> None:
+    def _publish_state(self, events: list[Event], friction: float) -> None:
         engine, name = self._engine, self._settings.joint_name
         stamp_ns = self._stamp_ns(engine.t)
         stamp = nanoseconds_to_time(stamp_ns)
@@ -341,10 +341,9 @@ class FrictionOscillatorNode(Node):
         for event in events:
             ns = self._stamp_ns(event.t)
             msg = JointState(name=[event.kind], position=[event.x], velocity=[event.v],
-                             effort=[engine.friction])
+                             effort=[friction])
             msg.header.stamp, msg.header.frame_id = nanoseconds_to_time(ns), name
             self._publish(self._pub_events, msg, ns)
-        friction = engine.friction
         joint = JointState(name=[name], position=[engine.x], velocity=[engine.v],
                            effort=[friction])
         joint.header.stamp = stamp
@@ -375,14 +374,14 @@ class FrictionOscillatorNode(Node):
                 'paused': float(self._paused), **self.stats}
         if self._recorder is not None:
             loop['record_dropped'] = self._recorder.dropped
-        self._analytics = self._tracker.report(engine.x, engine.v)
+        analytics = self._tracker.report(engine.x, engine.v)
         msg = DiagnosticArray()
         msg.header.stamp = nanoseconds_to_time(self._stamp_ns(sim_t))
         msg.status = [
             _status('friction_oscillator: loop', DiagnosticStatus.OK, 'running', loop),
             _status('friction_oscillator: cycle analytics', DiagnosticStatus.OK,
-                    'periodic' if self._analytics.get('periodic') else 'not periodic yet',
-                    self._analytics)]
+                    'periodic' if analytics.get('periodic') else 'not periodic yet',
+                    analytics)]
         if self.stats['overruns'] or self.stats['engine_errors']:
             msg.status[0].level = DiagnosticStatus.WARN
             msg.status[0].message = 'overruns or refused steps'
