@@ -19,6 +19,7 @@ from mcap.stream_reader import StreamReader
 import numpy as np
 
 from .dynamics import Event, OscillatorParams
+from .dynamics.params import FIELD_NAMES
 
 STATE_TOPIC = 'joint_states'
 TIME_BASES = ('log', 'header')
@@ -206,8 +207,7 @@ def params_from_metadata(metadata: dict) -> Optional[OscillatorParams]:
     if 'parameters' not in metadata:
         return None
     values = json.loads(metadata['parameters'])
-    names = OscillatorParams.__dataclass_fields__
-    return OscillatorParams(**{k: v for k, v in values.items() if k in names})
+    return OscillatorParams(**{k: v for k, v in values.items() if k in FIELD_NAMES})
 
 
 def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,

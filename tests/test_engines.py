@@ -186,3 +186,59 @@ def test_trajectory_shapes_units_and_stick_flags():
 def test_mode_names_and_initial_stick():
     engine = EventEngine(BASE, x0=0.2, xdot0=BASE.base_velocity)
     assert engine.mode is Mode.STICK and engine.stick
+
+
+def test_switch_stick_moves_the_mass_with_the_belt_eq19():
+    # In stick the paper's switch model (eq. 19) has x1' = v0/omega, not x2: a mass that
+    # enters the band off the belt's speed still moves exactly with the belt.
+    engine = SwitchEngine(BASE, x0=0.0, xdot0=0.5 - 0.5e-4)
+    assert engine.stick
+    engine.advance_to(0.1)
+    assert engine.stick
+    assert engine.x == pytest.approx(0.05, abs=1e-12)
+
+
+def test_switch_model_eq19_is_more_accurate_in_stick():
+    # Exponential law (error O(vbar)): 6.3e-6 s with eq. 19's stick field, 1.9e-5 s with x' = y.
+    p = BASE.replace(friction_law='exponential', decay=1.0)
+    exact = steady_stick_duration(p, 'event')
+    error = abs(steady_stick_duration(p.replace(stick_band=1e-5), 'switch') - exact)
+    assert error < 1e-5
+
+
+@pytest.mark.parametrize('method', ['switch', 'event'])
+def test_work_budget_stops_early_and_resumes_identically(method):
+    whole = make_engine(BASE, method=method)
+    whole.advance_to(12.0)
+    parts = make_engine(BASE, method=method)
+    statuses = []
+    while parts.t < 12.0:
+        step = parts.advance_to(12.0, max_pieces=3)
+        statuses.append(step.status)
+        assert step.status in ('budget', 'finished')
+        assert (step.status == 'budget') == (parts.t < 12.0)
+    assert statuses.count('budget') > 1 and statuses[-1] == 'finished'
+    assert (parts.t, parts.x, parts.v, parts.mode) == (whole.t, whole.x, whole.v, whole.mode)
+    with pytest.raises(ValueError, match='max_pieces'):
+        parts.advance_to(13.0, max_pieces=0)
+
+
+def test_engine_failure_is_a_status_not_an_exception():
+    class Underflowing(SwitchEngine):
+        def _next_piece(self, target):
+            if self._t > 1.0:
+                raise FloatingPointError('step size underflow')
+            return super()._next_piece(target)
+
+    engine = Underflowing(BASE)
+    step = engine.advance_to(5.0)
+    assert step.status == 'failed' and 'underflow' in step.message
+    assert engine.status == 'failed' and engine.message == step.message
+    assert 1.0 < engine.t < 5.0 and math.isfinite(engine.x)  # the last good state
+    with pytest.raises(RuntimeError, match='failed earlier'):
+        engine.advance_to(6.0)
+    # A real failure of the method (tolerance below what floats resolve): data, not a crash.
+    engine = SwitchEngine(BASE, rtol=1e-300)
+    assert engine.advance_to(5.0).status == 'failed' and engine.t == 0.0
+    with pytest.raises(FloatingPointError, match='at t = '):
+        simulate(BASE, 5.0, method='switch', rtol=1e-300)

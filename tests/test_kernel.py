@@ -38,3 +38,21 @@ def test_kernel_gives_the_same_periods():
 def test_kernel_needs_the_switch_method():
     with pytest.raises(ValueError, match='switch'):
         transition_map(FIG10, kernel='numba', method='event')
+
+
+def test_kernel_finds_a_guard_that_dips_and_returns_within_one_step():
+    # Pure slip on a circle about (a, 0) whose top pokes 1e-7 m/s into the stick band: v_rel
+    # dips below vbar for ~1e-3 of a 0.5-long step and comes back, so both step ends are in
+    # slip. The engine sticks there; so must the kernel.
+    from friction_osc_ros.dynamics import SwitchEngine
+    from friction_osc_ros.dynamics.kernel import switch_transitions
+    p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+    a, radius = p.kinetic_deflection, 0.5 - p.stick_band + 1e-7
+    engine = SwitchEngine(p, x0=a + radius, xdot0=0.0)
+    step = engine.advance_to(20.0)
+    sticks = [e.t for e in step.events if e.kind == 'stick']
+    assert sticks, 'the engine should stick at the top of the circle'
+    times, _ = switch_transitions(p, a + radius, 0.0, 0.0, 1, 20.0)
+    assert len(times) == 1
+    slips = [e.t for e in step.events if e.kind == 'slip']
+    assert times[0] == pytest.approx(slips[0], abs=1e-7)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..dynamics import make_engine, OscillatorParams
 from ..dynamics.kernel import switch_transitions
+from ..dynamics.params import FIELD_NAMES
 
 #: Simulated time handed to the engine per call while collecting transitions [s].
 _CHUNK = 200.0
@@ -199,7 +200,7 @@ def with_parameter(p: OscillatorParams, parameter: str, value: float) -> Oscilla
     """`p` with one field set; 'eta' sets drive_frequency = eta * omega."""
     if parameter == 'eta':
         return p.replace(drive_frequency=value * p.omega)
-    if parameter not in OscillatorParams.__dataclass_fields__:
+    if parameter not in FIELD_NAMES:
         raise ValueError(f'`parameter` must be a field of OscillatorParams or eta, '
                          f'got {parameter!r}.')
     return p.replace(**{parameter: value})

@@ -8,7 +8,8 @@ Pure numpy/scipy (no ROS). Typical use::
     closed_form.steady_stick_duration(p)
 """
 from . import closed_form
-from .engine import Advance, Event, HybridEngine, Mode, Samples
+from .constants import Mode
+from .engine import Advance, Event, HybridEngine, Samples
 from .event import EventEngine
 from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law
 from .params import FRICTION_LAWS, OscillatorParams, UNITS

@@ -5,39 +5,24 @@ y = dx/dt [m] (physical velocity x' = omega y). Everything that crosses the publ
 """
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-import enum
 import math
 from typing import Callable, Optional
 
 import numpy as np
 from scipy.optimize import brentq
 
+from .constants import (
+    ARGMAX_SAMPLES,
+    GRAZE_RELATIVE,
+    MAX_INSTANT_SWITCHES,
+    Mode,
+    RATE_TOLERANCE_FACTOR,
+    ROOT_RTOL,
+    ROOT_XTOL,
+    SCALE_FLOOR,
+)
 from .friction import FrictionLaw, make_law
 from .params import OscillatorParams
-
-#: Root-finding tolerance on event times (non-dimensional), close to machine precision.
-ROOT_XTOL = 1e-15
-ROOT_RTOL = 4.0 * np.finfo(float).eps
-#: A guard whose value comes within this many units of `scale` of zero at a local extremum counts
-#: as a grazing contact (an event) rather than a near miss.
-GRAZE_RELATIVE = 1e-12
-#: A mode that starts on its boundary leaves it at once only if the guard's rate is below
-#: -(this factor x the grazing tolerance); smaller rates are rounding of a tangential start.
-RATE_TOLERANCE_FACTOR = 1e3
-#: Zero-length mode changes allowed in a row before the engine declares a chattering state.
-MAX_INSTANT_SWITCHES = 8
-#: Samples used to find where a guard that starts on its boundary turns back.
-_ARGMAX_SAMPLES = 9
-
-
-class Mode(enum.Enum):
-    """Regular paths of motion (section 2.3); slip sign is that of v_rel = v0 - x'."""
-
-    STICK = 'stick'
-    SLIP_POS = 'slip+'
-    SLIP_NEG = 'slip-'
-    TRANSITION_POS = 'transition+'
-    TRANSITION_NEG = 'transition-'
 
 
 @dataclass(frozen=True)
@@ -61,12 +46,32 @@ class Samples:
     stick: np.ndarray
 
 
+#: `Advance.status` values: the target was reached; the work budget ran out first (the engine
+#: stopped at a piece boundary and can go on); the engine failed (it cannot go on).
+FINISHED, BUDGET, FAILED = 'finished', 'budget', 'failed'
+
+
 class Advance:
-    """What one `advance_to` call produced: `samples` (built on first access) and `events`."""
+    """What one `advance_to` call produced.
+
+    Attributes
+    ----------
+    events : list of Event
+        Stick/slip transitions, in order.
+    status : {'finished', 'budget', 'failed'}
+        'finished': the target was reached; 'budget': `max_pieces` ran out first (the state is
+        consistent at `t` < target; call again to go on); 'failed': the engine cannot go on
+        (`message` says why; the state is the last good one).
+    message : str
+        Why the advance stopped early ('' when finished).
+    samples : Samples
+        Built on first access.
+    """
 
     def __init__(self, collector: '_Collector', events: list[Event], omega: float,
-                 k: float) -> None:
+                 k: float, status: str = FINISHED, message: str = '') -> None:
         self.events = events
+        self.status, self.message = status, message
         self._collector, self._omega, self._k = collector, omega, k
         self._samples: Optional[Samples] = None
 
@@ -159,7 +164,7 @@ class HybridEngine(ABC):
         self._b = p.static_deflection
         self._u_s = p.u_s
         self._eta = p.eta
-        self._scale = max(p.u0, abs(p.base_velocity) / p.omega, abs(p.u_s), 1e-9)
+        self._scale = max(p.u0, abs(p.base_velocity) / p.omega, abs(p.u_s), SCALE_FLOOR)
         self._graze = GRAZE_RELATIVE * self._scale
         self._inputs = _Inputs(V=p.base_velocity / p.omega, f_c=0.0)
         self._t = t0 * self._omega
@@ -167,6 +172,7 @@ class HybridEngine(ABC):
         self._y = xdot0 / self._omega
         self._mode = self._classify()
         self._enter(self._mode)
+        self.status, self.message = 'running', ''
 
     # ----------------------------------------------------------------- public state
     @property
@@ -215,7 +221,8 @@ class HybridEngine(ABC):
 
     def advance_to(self, t: float, base_velocity: Optional[float] = None,
                    external_force: Optional[float] = None,
-                   sample_dt: Optional[float] = None) -> Advance:
+                   sample_dt: Optional[float] = None,
+                   max_pieces: Optional[int] = None) -> Advance:
         """Advance to time `t` [s] with inputs held constant from now on.
 
         Parameters
@@ -228,17 +235,29 @@ class HybridEngine(ABC):
             Force command F_c [N] added to the harmonic drive; None keeps the current one.
         sample_dt : float, optional
             Sample on the grid k * sample_dt [s]; None returns the solver's own points.
+        max_pieces : int, optional
+            Work budget: at most this many smooth pieces (integration steps or scan pieces);
+            the advance then stops early with status 'budget' (a real-time caller bounds its
+            work per step with it). None: no limit.
 
         Returns
         -------
         Advance
-            Samples in (current time, t] and the stick/slip events, in order.
+            Samples in (current time, t], the stick/slip events, and the status: a failure of
+            the method (step-size underflow, chattering) is returned as data, as scipy's
+            `OdeSolver` does, and leaves `status` 'failed'.
 
         Raises
         ------
         ValueError
-            For non-finite or backward arguments; the state is left unchanged.
+            For non-finite or backward arguments (the state is left unchanged).
+        RuntimeError
+            If the engine failed before (build a new one).
         """
+        if self.status == 'failed':
+            raise RuntimeError(f'the engine failed earlier ({self.message}): build a new one')
+        if max_pieces is not None and max_pieces < 1:
+            raise ValueError(f'`max_pieces` must be at least 1, got {max_pieces!r}.')
         for name, value in (('t', t), ('base_velocity', base_velocity),
                             ('external_force', external_force), ('sample_dt', sample_dt)):
             if value is not None and not math.isfinite(value):
@@ -253,30 +272,46 @@ class HybridEngine(ABC):
         dt = None if sample_dt is None else sample_dt * self._omega
         first = None if dt is None else math.floor(self._t / dt + 1e-9) + 1
         out = _Collector(dt, first)
-        instant = 0
+        instant = pieces = 0
+        status, message = FINISHED, ''
         while self._t < target:
-            dense, t_end = self._next_piece(target)
-            hit = self._first_event(dense, self._t, t_end)
+            if max_pieces is not None and pieces >= max_pieces:
+                status = BUDGET
+                message = f'work budget of {max_pieces} pieces used up at t = {self.t!r} s'
+                break
+            pieces += 1
+            try:
+                dense, t_end = self._next_piece(target)
+                hit = self._first_event(dense, self._t, t_end)
+            except (ArithmeticError, ValueError) as error:  # underflow, brentq without a root
+                status, message = FAILED, f'{error} (at t = {self.t!r} s, {self._mode.label})'
+                break
             t_stop = t_end if hit is None else hit[0]
             self._collect(out, dense, t_stop)
             instant = instant + 1 if t_stop == self._t else 0
             if instant > MAX_INSTANT_SWITCHES:
-                raise FloatingPointError(f'mode chattering at t={self.t!r} s')
+                status, message = FAILED, (f'mode chattering at t = {self.t!r} s: more than '
+                                           f'{MAX_INSTANT_SWITCHES} mode changes without '
+                                           'advancing')
+                break
             x, y, _, _ = dense(t_stop)
             self._commit(t_stop, x, y)
             if hit is not None:
                 self._switch(hit[1].target(t_stop, x, y), events)
+        if status == FAILED:
+            self.status, self.message = 'failed', message
         if dt is None:
             self._collect_point(out, self._t)
-        return Advance(out, events, self._omega, self._k)
+        return Advance(out, events, self._omega, self._k, status, message)
 
     # ----------------------------------------------------------------- model terms
     def _applied(self, t: float, x: float) -> float:
         """Applied force over k: spring, drive and command, F_a = -x + u_s cos(eta t) + f_c."""
         return -x + self._u_s * cos(self._eta * t) + self._inputs.f_c
 
-    def _applied_rate(self, t: float, y: float) -> float:
-        return -y - self._u_s * self._eta * sin(self._eta * t)
+    def _applied_rate(self, t: float, dx: float) -> float:
+        """d F_a / dt, with dx the rate of x of the current mode's field."""
+        return -dx - self._u_s * self._eta * sin(self._eta * t)
 
     def _slip_friction(self, sign: int, y: float) -> float:
         """Slip friction over k with the sign of the mode (eq. 4 / eq. 8)."""
@@ -385,7 +420,7 @@ class HybridEngine(ABC):
             if ra > 0 > rb:
                 tm = brentq(rate, ta, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)
             else:  # flat start (zero rate, e.g. breakaway under the exponential law)
-                ts = np.linspace(ta, tb, _ARGMAX_SAMPLES)[1:-1]
+                ts = np.linspace(ta, tb, ARGMAX_SAMPLES)[1:-1]
                 tm = ts[int(np.argmax([value(t) for t in ts]))]
             if value(tm) > 0:
                 return brentq(value, tm, tb, xtol=ROOT_XTOL, rtol=ROOT_RTOL)

@@ -9,7 +9,8 @@ fastest oscillation, grazing contacts included.
 import math
 from typing import Optional
 
-from .engine import cos, Dense, Guard, HybridEngine, Mode, sin
+from .constants import Mode, SCALE_FLOOR
+from .engine import cos, Dense, Guard, HybridEngine, sin
 from .params import OscillatorParams
 from .rk import RkMotion
 
@@ -38,7 +39,7 @@ class EventEngine(HybridEngine):
                  t0: float = 0.0, rtol: float = 1e-12) -> None:
         rk_step = SCAN_FRACTION / max(1.0, params.eta)
         self._h_scan = UNFORCED_SCAN if params.drive_amplitude == 0.0 else rk_step
-        self._rk = RkMotion(rtol=rtol, atol=rtol * max(params.u0, 1e-9), max_step=rk_step)
+        self._rk = RkMotion(rtol=rtol, atol=rtol * max(params.u0, SCALE_FLOOR), max_step=rk_step)
         self._segment: Optional[Dense] = None
         super().__init__(params, x0, xdot0, t0)
         self._guard_table = {
@@ -48,10 +49,10 @@ class EventEngine(HybridEngine):
                                   lambda t, x, y, dx, dy: dy, self._at_zero_velocity),),
             Mode.STICK: (
                 Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._b - self._applied(t, x),
-                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, dx),
                       lambda t, x, y: Mode.SLIP_NEG),
                 Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: self._b + self._applied(t, x),
-                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: self._applied_rate(t, dx),
                       lambda t, x, y: Mode.SLIP_POS)),
         }
 

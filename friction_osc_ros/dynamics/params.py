@@ -118,6 +118,10 @@ class OscillatorParams:
         return asdict(self)
 
 
+#: The field names of OscillatorParams, in order.
+FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(OscillatorParams))
+
+
 def _require(condition: bool, name: str, message: str, value: float) -> None:
     if not condition:
         raise ValueError(f'`{name}` {message}, got {value!r}.')

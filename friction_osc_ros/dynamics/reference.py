@@ -10,8 +10,12 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .constants import Mode
 from .friction import make_law
 from .params import OscillatorParams
+
+SLIP_POS, SLIP_NEG, STICK = Mode.SLIP_POS, Mode.SLIP_NEG, Mode.STICK
+TRANS_POS, TRANS_NEG = Mode.TRANSITION_POS, Mode.TRANSITION_NEG
 
 
 @dataclass
@@ -44,20 +48,20 @@ def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
     def mode_of(t, s):
         w = V - s[1]
         if w > vbar and (band or w > 0):
-            return 'slip+'
+            return SLIP_POS
         if w < -vbar and (band or w < 0):
-            return 'slip-'
+            return SLIP_NEG
         f = applied(t, s)
-        return 'stick' if abs(f) <= b else ('trans+' if f > 0 else 'trans-')
+        return STICK if abs(f) <= b else (TRANS_POS if f > 0 else TRANS_NEG)
 
     def field(mode):
-        if mode in ('slip+', 'slip-'):
-            sign = 1.0 if mode == 'slip+' else -1.0
+        if mode in (SLIP_POS, SLIP_NEG):
+            sign = 1.0 if mode == SLIP_POS else -1.0
             return lambda t, s: [s[1], applied(t, s)
                                  + sign * law.slip_magnitude(abs(V - s[1]) * omega)]
-        if mode == 'stick':
-            return (lambda t, s: [s[1], V - s[1]]) if band else (lambda t, s: [V, 0.0])
-        limit = b if mode == 'trans+' else -b
+        if mode == STICK:
+            return (lambda t, s: [V, V - s[1]]) if band else (lambda t, s: [V, 0.0])  # eq. 19
+        limit = b if mode == TRANS_POS else -b
         return lambda t, s: [s[1], applied(t, s) - limit]
 
     def event(fun, direction):
@@ -67,26 +71,26 @@ def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
         return e
 
     mode = mode_of(t, state)
-    if not band and mode.startswith('trans'):
-        mode = 'slip-' if mode == 'trans+' else 'slip+'
+    if not band and mode in (TRANS_POS, TRANS_NEG):
+        mode = SLIP_NEG if mode == TRANS_POS else SLIP_POS
     while t < t_end:
-        if mode in ('slip+', 'slip-'):
-            sign = 1.0 if mode == 'slip+' else -1.0
+        if mode in (SLIP_POS, SLIP_NEG):
+            sign = 1.0 if mode == SLIP_POS else -1.0
             events = [event(lambda t, s, c=sign: c * (V - s[1]) - vbar, -1)]
             targets = [None]
         else:
-            toward = {'stick': (1, -1), 'trans+': (-1, 0), 'trans-': (0, 1)}[mode]
+            toward = {STICK: (1, -1), TRANS_POS: (-1, 0), TRANS_NEG: (0, 1)}[mode]
             events = [event(lambda t, s: applied(t, s) - b, toward[0]),
                       event(lambda t, s: applied(t, s) + b, toward[1])]
-            targets = {'stick': ['trans+', 'trans-'], 'trans+': ['stick', 'trans+'],
-                       'trans-': ['trans-', 'stick']}[mode]
-            if mode != 'stick':  # F_a crossing the other limit is not a boundary of trans+/-
-                keep = 0 if mode == 'trans+' else 1
+            targets = {STICK: [TRANS_POS, TRANS_NEG], TRANS_POS: [STICK, TRANS_POS],
+                       TRANS_NEG: [TRANS_NEG, STICK]}[mode]
+            if mode != STICK:  # F_a crossing the other limit is not a boundary of trans+/-
+                keep = 0 if mode == TRANS_POS else 1
                 events, targets = [events[keep]], [targets[keep]]
             if band:
                 events += [event(lambda t, s: V - s[1] - vbar, 1),
                            event(lambda t, s: V - s[1] + vbar, -1)]
-                targets += ['slip+', 'slip-']
+                targets += [SLIP_POS, SLIP_NEG]
         sol = solve_ivp(field(mode), (t, t_end), state, method=method, rtol=rtol, atol=atol,
                         events=events, max_step=0.5 / max(1.0, eta))
         fired = [i for i, te in enumerate(sol.t_events) if len(te)]
@@ -95,18 +99,18 @@ def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
             break
         i = min(fired, key=lambda i: sol.t_events[i][0])
         t, state = sol.t_events[i][0], sol.y_events[i][0].copy()
-        was_stick = mode == 'stick'
-        if mode in ('slip+', 'slip-'):
+        was_stick = mode == STICK
+        if mode in (SLIP_POS, SLIP_NEG):
             f = applied(t, state)
-            mode = 'stick' if abs(f) <= b else (('trans+' if f > 0 else 'trans-') if band
-                                                else ('slip-' if f > 0 else 'slip+'))
-            if not band and mode == 'stick':
+            mode = STICK if abs(f) <= b else ((TRANS_POS if f > 0 else TRANS_NEG) if band
+                                                else (SLIP_NEG if f > 0 else SLIP_POS))
+            if not band and mode == STICK:
                 state[1] = V
         else:
             mode = targets[i]
-            if not band and mode.startswith('trans'):
-                mode = 'slip-' if mode == 'trans+' else 'slip+'
-        if was_stick != (mode == 'stick'):
+            if not band and mode in (TRANS_POS, TRANS_NEG):
+                mode = SLIP_NEG if mode == TRANS_POS else SLIP_POS
+        if was_stick != (mode == STICK):
             times.append(t / omega)
-            kinds.append('stick' if mode == 'stick' else 'slip')
+            kinds.append('stick' if mode == STICK else 'slip')
     return ReferenceResult(times, kinds, float(state[0]), float(state[1] * omega))

@@ -8,7 +8,17 @@ solve_ivp RK45 at the same tolerances: benchmarks/bench_dynamics.py).
 import math
 from typing import Callable, Optional
 
-from scipy.integrate._ivp.rk import RK45
+from scipy.integrate import RK45
+
+from .constants import (
+    ERROR_EXPONENT,
+    FIRST_STEP,
+    MAX_FACTOR,
+    MIN_FACTOR,
+    MIN_RELATIVE_STEP,
+    SAFETY,
+    SLIVER_RELATIVE,
+)
 
 VectorField = Callable[[float, float, float], tuple[float, float]]
 
@@ -26,11 +36,7 @@ A61, A62, A63, A64, A65 = _A[5][:5]
 B1, B2, B3, B4, B5, B6 = _B
 E1, E2, E3, E4, E5, E6, E7 = _E
 assert B2 == 0.0 and E2 == 0.0 and _C[5] == 1.0  # the Dormand-Prince structure unrolled below
-#: Step-size controller constants, as scipy's `rk.py` names them.
-SAFETY = 0.9
-MIN_FACTOR = 0.2
-MAX_FACTOR = 10.0
-_ERROR_EXPONENT = -1.0 / (RK45.error_estimator_order + 1)
+assert ERROR_EXPONENT == -1.0 / (RK45.error_estimator_order + 1)
 
 
 class DenseStep:
@@ -90,7 +96,7 @@ class Dopri5:
         self.rtol = rtol
         self.atol = atol
         self.max_step = max_step
-        self.h = min(max_step, 1e-2)
+        self.h = min(max_step, FIRST_STEP)
 
     def step(self, f: VectorField, t: float, x: float, y: float, t_bound: float,
              fx0: float, fy0: float) -> DenseStep:
@@ -102,7 +108,7 @@ class Dopri5:
         h = min(self.h, self.max_step, span)
         rtol, atol = self.rtol, self.atol
         while True:
-            if span - h < 1e-12 * max(1.0, abs(t)):
+            if span - h < SLIVER_RELATIVE * max(1.0, abs(t)):
                 h = span  # avoid a sliver step at the end
             # The six stages, unrolled: no Python loops over the tableau in the hot path.
             k1x, k1y = fx0, fy0
@@ -126,7 +132,7 @@ class Dopri5:
             err = math.sqrt(0.5 * ((h * ex / scale_x) ** 2 + (h * ey / scale_y) ** 2))
             if err <= 1.0:
                 factor = MAX_FACTOR if err == 0.0 else min(
-                    MAX_FACTOR, SAFETY * err ** _ERROR_EXPONENT)
+                    MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
                 if h == span and h < self.h:
                     self.h = max(self.h, h)  # a clipped step says nothing about the next one
                 else:
@@ -134,8 +140,8 @@ class Dopri5:
                 return DenseStep(t, h, (x, y, fx0, fy0), (x_new, y_new, k7x, k7y),
                                  [k1x, k2x, k3x, k4x, k5x, k6x, k7x],
                                  [k1y, k2y, k3y, k4y, k5y, k6y, k7y])
-            h *= max(MIN_FACTOR, SAFETY * err ** _ERROR_EXPONENT)
-            if h < 1e-15 * max(1.0, abs(t)):
+            h *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            if h < MIN_RELATIVE_STEP * max(1.0, abs(t)):
                 raise FloatingPointError(f'step size underflow at t={t!r}')
 
 

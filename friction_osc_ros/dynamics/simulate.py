@@ -77,12 +77,19 @@ def simulate(params: OscillatorParams, duration: float, x0: float = 0.0, xdot0: 
     -------
     Trajectory
         Samples including t = 0, and the stick/slip events.
+
+    Raises
+    ------
+    FloatingPointError
+        If the engine fails (its message says why).
     """
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f'`duration` must be positive and finite, got {duration!r}.')
     engine = make_engine(params, x0, xdot0, method, **options)
     start = (engine.t, engine.x, engine.v, engine.friction, engine.stick)
     step = engine.advance_to(duration, sample_dt=sample_dt)
+    if step.status == 'failed':
+        raise FloatingPointError(step.message)
     s = step.samples
     return Trajectory(t=np.concatenate(([start[0]], s.t)), x=np.concatenate(([start[1]], s.x)),
                       v=np.concatenate(([start[2]], s.v)),

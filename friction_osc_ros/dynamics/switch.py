@@ -2,21 +2,18 @@
 
 |v_rel| <= vbar counts as stick. Modes and vector fields (non-dimensional time, w = v_rel/omega):
 slip+/- : x' = y, y' = -x + lambda(v_rel)/k + u_s cos(eta t) + f_c
-stick   : x' = y, y' = w                       (holds the state on the band)
+stick   : x' = v0/omega, y' = w                (eq. 19: the mass rides the belt, and y relaxes
+                                                onto it, holding the state on the band)
 transition+/-: x' = y, y' = F_a -+ mu_s u0      (static friction opposing F_a)
 Mode boundaries are located as signed events w = +vbar, w = -vbar, F_a = +-mu_s u0, on the dense
 output of an adaptive Dormand-Prince 5(4) integration whose tolerance is far below vbar.
 """
 import math
 
-from .engine import Dense, Guard, HybridEngine, Mode
+from .constants import BAND_TOLERANCE_FRACTION, MAX_STEP_FRACTION, Mode, SCALE_FLOOR, SWITCH_RTOL
+from .engine import Dense, Guard, HybridEngine
 from .params import OscillatorParams
 from .rk import RkMotion
-
-#: Largest step, non-dimensional, over max(1, eta) (keeps guard extrema bracketed).
-MAX_STEP_FRACTION = 0.5
-#: The absolute tolerance on the velocity is at most this fraction of the band half width.
-BAND_TOLERANCE_FRACTION = 1e-3
 
 
 class SwitchEngine(HybridEngine):
@@ -32,9 +29,10 @@ class SwitchEngine(HybridEngine):
     """
 
     def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
-                 t0: float = 0.0, rtol: float = 1e-10) -> None:
+                 t0: float = 0.0, rtol: float = SWITCH_RTOL) -> None:
         band = params.stick_band / params.omega
-        scale = max(params.u0, abs(params.base_velocity) / params.omega, abs(params.u_s), 1e-9)
+        scale = max(params.u0, abs(params.base_velocity) / params.omega, abs(params.u_s),
+                    SCALE_FLOOR)
         atol = min(rtol * scale, BAND_TOLERANCE_FRACTION * band)
         self._band = band
         self._rk = RkMotion(rtol=rtol, atol=atol,
@@ -57,20 +55,20 @@ class SwitchEngine(HybridEngine):
             Mode.STICK: (
                 exit_up, exit_down,
                 Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._b - self._applied(t, x),
-                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, dx),
                       lambda t, x, y: Mode.TRANSITION_POS),
                 Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: self._b + self._applied(t, x),
-                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: self._applied_rate(t, dx),
                       lambda t, x, y: Mode.TRANSITION_NEG)),
             Mode.TRANSITION_POS: (
                 exit_up, exit_down,
                 Guard('F_a=+mu_s u0', lambda t, x, y, dx, dy: self._applied(t, x) - self._b,
-                      lambda t, x, y, dx, dy: self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: self._applied_rate(t, dx),
                       lambda t, x, y: Mode.STICK)),
             Mode.TRANSITION_NEG: (
                 exit_up, exit_down,
                 Guard('F_a=-mu_s u0', lambda t, x, y, dx, dy: -self._applied(t, x) - self._b,
-                      lambda t, x, y, dx, dy: -self._applied_rate(t, y),
+                      lambda t, x, y, dx, dy: -self._applied_rate(t, dx),
                       lambda t, x, y: Mode.STICK)),
         }
 
@@ -120,7 +118,7 @@ class SwitchEngine(HybridEngine):
         if mode is Mode.STICK:
 
             def stick(t: float, x: float, y: float) -> tuple[float, float]:
-                return y, V - y
+                return V, V - y  # eq. 19: x1' = v0/omega, not x2
 
             return stick
         limit = b if mode is Mode.TRANSITION_POS else -b

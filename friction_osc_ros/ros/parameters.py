@@ -9,7 +9,7 @@ from typing import Any, Optional
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
 from ..dynamics import OscillatorParams
-from ..dynamics.params import FRICTION_LAWS, UNITS
+from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ SPECS: tuple[ParamSpec, ...] = (
               read_only=True),
 )
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
-PHYSICS_FIELDS = tuple(f for f in OscillatorParams.__dataclass_fields__)
+PHYSICS_FIELDS = FIELD_NAMES
 
 
 def units() -> dict[str, str]:
