@@ -35,11 +35,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_node = friction_osc_ros.ros.sim_node:main',
-            'demo_controller = friction_osc_ros.ros.demo_controller:main',
-            'replay_node = friction_osc_ros.ros.replay_node:main',
-            'phase_portrait = friction_osc_ros.plotting.cli:main',
-            'friction_osc_figures = friction_osc_ros.figures:main',
+            # Through `entry`: signals are caught before the heavy imports (see entry.py).
+            'sim_node = friction_osc_ros.entry:sim_node',
+            'demo_controller = friction_osc_ros.entry:demo_controller',
+            'replay_node = friction_osc_ros.entry:replay_node',
+            'phase_portrait = friction_osc_ros.entry:phase_portrait',
+            'friction_osc_figures = friction_osc_ros.entry:friction_osc_figures',
         ],
     },
 )

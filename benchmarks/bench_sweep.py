@@ -10,7 +10,7 @@ import numpy as np
 from friction_osc_ros.analysis import bifurcation_diagram, transition_map
 from friction_osc_ros.dynamics.kernel import available
 from friction_osc_ros.dynamics.reference import simulate_solve_ivp
-from friction_osc_ros.figures import FIG10
+from friction_osc_ros.presets import FIG10
 
 POINTS = int(os.environ.get('BENCH_SWEEP_POINTS', '500'))
 PERIODS = 1500

@@ -17,15 +17,10 @@ from .analysis import bifurcation_diagram, critical_base_velocity_numeric, orbit
 from .dynamics import closed_form, kernel, OscillatorParams, simulate
 from .plotting import plot_hysteresis, plot_phase_3d, plot_phase_portrait
 from .plotting.plots import cycle_window, dissipated_energy
+from .presets import ASSUMED, FIG10, FIG11_ETAS, FIG78
 
-ASSUMED = 'u0 = Fn/k = 1 m, omega = 1 rad/s (m = k = Fn = 1; not printed in the paper)'
-FIG10 = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, friction_law='exponential', decay=1.0,
-                         base_velocity=0.5, drive_amplitude=0.5)
-FIG11_ETAS = (1.250, 1.370, 1.415, 1.424, 1.431)
 #: The compiled switch-model kernel for the long sweeps when numba is installed.
 KERNEL = 'numba' if kernel.available() else 'python'
-FIG78 = OscillatorParams(mu_static=0.5, mu_kinetic=0.1, base_velocity=0.0,
-                         drive_amplitude=1.0, drive_frequency=0.1)
 
 
 def _figure(rows: int, cols: int, title: str, size=(10, 4), **kw):

@@ -7,10 +7,12 @@ a message against 10.7 us for mcap-ros2-support and 17.3 us for rclpy, benchmark
 Bool by its one data byte.
 """
 from dataclasses import dataclass, field
+import heapq
 import json
 import math
 import struct
-from typing import Callable, Iterable, Optional
+from typing import Callable, Iterable, Iterator, Optional, Union
+import zlib
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -90,48 +92,140 @@ def _topic_name(topic: str) -> str:
     return topic.rsplit('/', 1)[-1]
 
 
-def _iter_records(path: str, warnings: list[str], progress: Optional[Callable]) -> Iterable:
-    """(channel topic, schema name, log_time, data) of every readable message."""
+#: A topic name (its last segment) that `load_log` reads, with the schema it accepts.
+_LOADED = {STATE_TOPIC: 'sensor_msgs/msg/JointState', 'stick': 'std_msgs/msg/Bool',
+           'events': 'sensor_msgs/msg/JointState'}
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """A channel of a log: topic, schema (type) name and message encoding."""
+
+    topic: str
+    schema: str
+    encoding: str
+
+
+def _is_loaded(topic: str) -> bool:
+    return _topic_name(topic) in _LOADED
+
+
+def _open(path: str):
     try:
         f = open(path, 'rb')
     except OSError as error:
         raise LogError(f'cannot open {path}: {error.strerror}') from None
-    with f:
-        head = f.read(8)
-        if head[:5] != b'\x89MCAP':
-            raise LogError(f'{path} is not an MCAP file')
+    if f.read(8)[:5] != b'\x89MCAP':
+        f.close()
+        raise LogError(f'{path} is not an MCAP file')
+    f.seek(0)
+    return f
+
+
+def _summary(f, path: str, warnings: list[str]):
+    """The file's summary, or None (with a warning) when it is missing or unreadable."""
+    try:
+        summary = make_reader(f).get_summary()
+        if summary is None:
+            raise McapError('no summary')
+        if not summary.chunk_indexes and summary.statistics \
+                and summary.statistics.message_count:
+            raise McapError('no chunk index')
+        return summary
+    except Exception as error:  # a killed recorder, a damaged tail: anything, never a crash
+        warnings.append(f'{path}: no usable summary ({error.__class__.__name__}: '
+                        f'{error}); scanning the file')
+        return None
+    finally:
         f.seek(0)
+
+
+def channels(path: str, warnings: Optional[list[str]] = None) -> dict[str, ChannelInfo]:
+    """Channels of a log by topic: from the summary, else from a scan up to the first message.
+
+    (A scan finds the channels a writer declares before its first message, as rosbag2 and our
+    recorder do; `iter_messages` reports any later one with its messages.)
+    """
+    warnings = [] if warnings is None else warnings
+    with _open(path) as f:
+        summary = _summary(f, path, warnings)
+        if summary is not None:
+            return {c.topic: ChannelInfo(c.topic, summary.schemas[c.schema_id].name
+                                         if c.schema_id in summary.schemas else '',
+                                         c.message_encoding)
+                    for c in summary.channels.values()}
+        found, schemas = {}, {}
         try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None:
-                raise McapError('no summary')
-            total = summary.statistics.message_count if summary.statistics else None
-            if progress:
-                progress(total)
-            wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
-                            if c.schema_id in summary.schemas else '')
-                      for cid, c in summary.channels.items()
-                      if _topic_name(c.topic) in (STATE_TOPIC, 'stick', 'events')}
-            yield from _iter_indexed(f, summary, wanted)
-            return
-        except (McapError, EOFError, struct.error, ValueError, KeyError) as error:
-            warnings.append(f'{path}: no usable summary ({error}); scanning the file')
-        f.seek(0)
-        if progress:
-            progress(None)
-        channels, schemas = {}, {}
-        try:
-            for record in StreamReader(f, validate_crcs=False).records:
+            for record in StreamReader(f, validate_crcs=True).records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, record.schema_id)
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    topic, sid = channels[record.channel_id]
+                    found[record.topic] = ChannelInfo(record.topic,
+                                                      schemas.get(record.schema_id, ''),
+                                                      record.message_encoding)
+                elif isinstance(record, Message):
+                    break
+        except Exception as error:  # damaged before the first message
+            warnings.append(f'{path}: damaged before the first message ({error})')
+        return found
+
+
+def iter_messages(path: str,
+                  topics: Optional[Union[Iterable[str], Callable[[str], bool]]] = None,
+                  warnings: Optional[list[str]] = None, log_time_order: bool = False,
+                  progress: Optional[Callable] = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """Stream (topic, schema name, log_time [ns], CDR bytes) of a log's messages.
+
+    Bounded memory (one chunk at a time). With a usable summary the chunks are read through
+    its index, and a damaged chunk is skipped with a warning naming its offset and time span;
+    without one (a killed recorder) the file is scanned from the start and read up to the
+    damage. Every message is yielded at most once. `topics` (full names, or a predicate on
+    them) filters;
+    `log_time_order` yields in log-time order (exact with the index, file order otherwise).
+
+    Raises
+    ------
+    LogError
+        The file cannot be opened or is not MCAP.
+    """
+    warnings = [] if warnings is None else warnings
+    if topics is None or callable(topics):
+        wanted = topics
+    else:
+        names = set(topics)
+        wanted = names.__contains__
+    with _open(path) as f:
+        summary = _summary(f, path, warnings)
+        if summary is not None:
+            if progress:
+                progress(summary.statistics.message_count if summary.statistics else None)
+            selected = {cid: (c.topic, summary.schemas[c.schema_id].name
+                              if c.schema_id in summary.schemas else '')
+                        for cid, c in summary.channels.items()
+                        if wanted is None or wanted(c.topic)}
+            yield from _iter_indexed(f, path, summary, selected, warnings, log_time_order)
+            return
+        if progress:
+            progress(None)
+        yield from _iter_scan(f, path, wanted, warnings)
+
+
+def _iter_scan(f, path: str, wanted: Optional[Callable[[str], bool]], warnings: list[str]
+               ) -> Iterator:
+    channels_by_id, schemas = {}, {}
+    try:
+        for record in StreamReader(f, validate_crcs=True).records:
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                channels_by_id[record.id] = (record.topic, record.schema_id)
+            elif isinstance(record, Message) and record.channel_id in channels_by_id:
+                topic, sid = channels_by_id[record.channel_id]
+                if wanted is None or wanted(topic):
                     yield topic, schemas.get(sid, ''), record.log_time, record.data
-        except Exception as error:  # a damaged tail: keep every complete record before it
-            warnings.append(f'{path}: damaged after the last complete record ({error})')
+    except Exception as error:  # a damaged tail: keep every complete record before it
+        warnings.append(f'{path}: damaged after the last complete record '
+                        f'({error.__class__.__name__}: {error}); the rest is skipped')
 
 
 _CHUNK_HEAD = struct.Struct('<BQQQQI')  # opcode, length, start, end, uncompressed size, crc
@@ -140,7 +234,36 @@ _MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publis
 _MESSAGE_OPCODE = 0x05
 
 
-def _iter_indexed(f, summary, wanted: dict) -> Iterable:
+def _chunk_records(f, index, decompressor) -> bytes:
+    """The decompressed records of the chunk at `index` (raises on any damage)."""
+    f.seek(index.chunk_start_offset)
+    raw = f.read(index.chunk_length)
+    if len(raw) != index.chunk_length:
+        raise EOFError(f'chunk truncated ({len(raw)} of {index.chunk_length} bytes)')
+    _, _, _, _, size, crc = _CHUNK_HEAD.unpack_from(raw, 0)
+    o = _CHUNK_HEAD.size
+    (n,) = _UINT32.unpack_from(raw, o)
+    compression = raw[o + 4:o + 4 + n].decode()
+    o += 4 + n + 8  # records length (u64) follows
+    body = raw[o:]
+    if compression == 'zstd':
+        records = decompressor.decompress(body, max_output_size=size)
+    elif compression == 'lz4':
+        import lz4.frame
+        records = lz4.frame.decompress(body)
+    elif compression == '':
+        records = body
+    else:
+        raise McapError(f'unsupported chunk compression {compression!r}')
+    if len(records) != size:
+        raise McapError(f'chunk decompressed to {len(records)} bytes, expected {size}')
+    if crc and zlib.crc32(records) != crc:
+        raise McapError('chunk CRC mismatch')
+    return records
+
+
+def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
+                  log_time_order: bool) -> Iterator:
     """Messages of the `wanted` channels, walking each chunk's records with struct.
 
     The mcap library's summary gives the chunk offsets; records inside a chunk are walked by
@@ -148,34 +271,42 @@ def _iter_indexed(f, summary, wanted: dict) -> Iterable:
     """
     import zstandard
     decompressor = zstandard.ZstdDecompressor()
-    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        f.seek(index.chunk_start_offset)
-        raw = f.read(index.chunk_length)
-        _, _, _, _, size, _ = _CHUNK_HEAD.unpack_from(raw, 0)
-        o = _CHUNK_HEAD.size
-        (n,) = _UINT32.unpack_from(raw, o)
-        compression = raw[o + 4:o + 4 + n].decode()
-        o += 4 + n + 8  # records length (u64) follows
-        body = raw[o:]
-        if compression == 'zstd':
-            records = decompressor.decompress(body, max_output_size=size)
-        elif compression == 'lz4':
-            import lz4.frame
-            records = lz4.frame.decompress(body)
-        elif compression == '':
-            records = body
+    key = ((lambda c: (c.message_start_time, c.chunk_start_offset)) if log_time_order
+           else (lambda c: c.chunk_start_offset))
+    pending: list = []  # log-time order: messages not yet due (a heap)
+    for index in sorted(summary.chunk_indexes, key=key):
+        if log_time_order:
+            while pending and pending[0][0] < index.message_start_time:
+                yield heapq.heappop(pending)[2]
+        try:
+            records = _chunk_records(f, index, decompressor)
+            out = []
+            o, end = 0, len(records)
+            while o < end:
+                opcode, length = _RECORD_HEAD.unpack_from(records, o)
+                o += 9
+                if o + length > end:
+                    raise McapError('record runs past the end of its chunk')
+                if opcode == _MESSAGE_OPCODE:
+                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
+                    target = wanted.get(channel_id)
+                    if target is not None:
+                        out.append((target[0], target[1], log_time,
+                                    records[o + 22:o + length]))
+                o += length
+        except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
+            warnings.append(
+                f'{path}: chunk at byte {index.chunk_start_offset} (messages '
+                f'{index.message_start_time * 1e-9:.9g}-{index.message_end_time * 1e-9:.9g} s '
+                f'log time) is damaged ({error.__class__.__name__}: {error}): skipped')
+            continue
+        if log_time_order:
+            for n, item in enumerate(out):
+                heapq.heappush(pending, (item[2], index.chunk_start_offset + n, item))
         else:
-            raise McapError(f'unsupported chunk compression {compression!r}')
-        o, end = 0, len(records)
-        while o < end:
-            opcode, length = _RECORD_HEAD.unpack_from(records, o)
-            o += 9
-            if opcode == _MESSAGE_OPCODE:
-                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
-                target = wanted.get(channel_id)
-                if target is not None:
-                    yield target[0], target[1], log_time, records[o + 22:o + length]
-            o += length
+            yield from out
+    while pending:
+        yield heapq.heappop(pending)[2]
 
 
 def read_metadata(path: str) -> dict:
@@ -194,7 +325,7 @@ def read_metadata(path: str) -> dict:
         pass
     try:
         with open(path, 'rb') as f:
-            for record in StreamReader(f, validate_crcs=False).records:
+            for record in StreamReader(f, validate_crcs=True).records:
                 if isinstance(record, Metadata) and record.name == 'friction_osc_ros':
                     return dict(record.metadata)
     except Exception:  # damaged before the record: no metadata
@@ -240,7 +371,8 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     events: list[tuple[int, str, float, float]] = []
     unparseable: set[str] = set()
     count = 0
-    for topic, schema, log_time, data in _iter_records(path, warnings, progress):
+    for topic, schema, log_time, data in iter_messages(path, _is_loaded, warnings,
+                                                       progress=progress):
         count += 1
         if progress and count % 100_000 == 0:
             progress(100_000)

@@ -12,7 +12,7 @@ from friction_osc_ros.analysis import (
     transition_map,
 )
 from friction_osc_ros.dynamics import closed_form, OscillatorParams
-from friction_osc_ros.figures import FIG10
+from friction_osc_ros.presets import FIG10
 
 RTOL = 1e-6
 # Located with a sweep of eta in [1, 1.6] (step 0.01, 8000 s transient): j = 2 on

@@ -5,7 +5,7 @@ import pytest
 from friction_osc_ros.analysis import bifurcation_diagram, orbit_period, transition_map
 from friction_osc_ros.dynamics import OscillatorParams
 from friction_osc_ros.dynamics.kernel import available
-from friction_osc_ros.figures import FIG10
+from friction_osc_ros.presets import FIG10
 
 pytestmark = pytest.mark.skipif(not available(), reason='numba is not installed')
 

@@ -2,7 +2,7 @@
 
 Defaults here are the ones in config/default.yaml (a test checks that they agree).
 """
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, make_dataclass
 import math
 from typing import Any, Optional
 
@@ -59,8 +59,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('stick_band', _PHYSICS.stick_band, 'Stick band vbar of the switch model',
               UNITS['stick_band'], 1e-9, 1.0),
     ParamSpec('base_velocity', _PHYSICS.base_velocity,
-              'Belt speed v0 (the base_velocity topic overrides it at run time)',
-              UNITS['base_velocity'], -100.0, 100.0),
+              'Belt speed v0 (the base_velocity topic overrides it at run time; at most '
+              'max_base_velocity in magnitude)', UNITS['base_velocity'], -100.0, 100.0),
     ParamSpec('drive_amplitude', _PHYSICS.drive_amplitude, 'Harmonic drive amplitude F0',
               UNITS['drive_amplitude'], -1e9, 1e9),
     ParamSpec('drive_frequency', _PHYSICS.drive_frequency, 'Harmonic drive frequency Omega',
@@ -94,8 +94,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('max_base_velocity', 10.0, 'Base velocity commands beyond this are rejected',
               'm/s', 0.0, 100.0),
     ParamSpec('max_force', 1000.0, 'Force commands beyond this are rejected', 'N', 0.0, 1e9),
-    ParamSpec('joint_name', 'mass', 'Joint name in joint_states (and frame_id of friction)',
-              read_only=True),
+    ParamSpec('joint_name', 'mass', 'Joint name in joint_states (and frame_id of friction); '
+              'not empty', read_only=True),
     ParamSpec('record', False, 'Record everything published and received to MCAP',
               read_only=True),
     ParamSpec('record_path', '',
@@ -104,6 +104,25 @@ SPECS: tuple[ParamSpec, ...] = (
 )
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
 PHYSICS_FIELDS = FIELD_NAMES
+#: The published state must resolve the fastest oscillation of the model: at most this phase
+#: [rad] of the natural or the drive frequency per step (Nyquist: two steps per period).
+MAX_PHASE_PER_STEP = math.pi
+
+#: A validated snapshot of every parameter (typed attributes generated from SPECS), swapped into
+#: the loop as a whole.
+Settings = make_dataclass('Settings', [(spec.name, type(spec.default)) for spec in SPECS],
+                          frozen=True)
+Settings.__doc__ = 'Every sim_node parameter, validated; fields as in `SPECS`.'
+
+
+def settings(values: dict[str, Any]) -> Any:
+    """`Settings` from a full parameter dict (ints given for floats become floats)."""
+    return Settings(**{spec.name: type(spec.default)(values[spec.name]) for spec in SPECS})
+
+
+def settings_values(s: Any) -> dict[str, Any]:
+    """The parameter dict of a `Settings`."""
+    return asdict(s)
 
 
 def units() -> dict[str, str]:
@@ -112,7 +131,12 @@ def units() -> dict[str, str]:
 
 
 def check(values: dict[str, Any]) -> Optional[str]:
-    """Reason the full parameter set `values` is invalid, or None."""
+    """Reason the full parameter set `values` is invalid, or None.
+
+    Checks each value (choices, finiteness, range) and the rules between them: the model's own
+    (`OscillatorParams`), the belt speed within the command limit, and the step against the
+    model's fastest oscillation (`MAX_PHASE_PER_STEP`).
+    """
     for name, value in values.items():
         spec = SPEC_BY_NAME.get(name)
         if spec is None:
@@ -121,11 +145,39 @@ def check(values: dict[str, Any]) -> Optional[str]:
             return f'`{name}` must be one of {spec.choices}, got {value!r}'
         if isinstance(value, float) and not math.isfinite(value):
             return f'`{name}` must be finite, got {value!r}'
+        if spec.low is not None and isinstance(value, (int, float)) and not (
+                spec.low <= value <= spec.high):
+            unit = f' {spec.unit}' if spec.unit else ''
+            return f'`{name}` must be within [{spec.low:g}, {spec.high:g}]{unit}, got {value!r}'
+    if not values['joint_name']:
+        return '`joint_name` must not be empty'
     try:
-        physics(values)
+        p = physics(values)
     except ValueError as error:
         return str(error)
+    if abs(values['base_velocity']) > values['max_base_velocity']:
+        return (f"`base_velocity` ({values['base_velocity']!r} m/s) exceeds "
+                f"`max_base_velocity` ({values['max_base_velocity']!r} m/s)")
+    if values['time_mode'] == 'lockstep':
+        step, what = values['step_size'], f"`step_size` ({values['step_size']:g} s)"
+    else:
+        step = values['real_time_factor'] / values['rate']
+        what = (f"a step of real_time_factor / rate = {step:g} s "
+                f"(`rate` {values['rate']:g} Hz)")
+    for frequency, name in ((p.omega, 'natural frequency sqrt(stiffness/mass)'),
+                            (p.drive_frequency, 'drive_frequency')):
+        if frequency * step > MAX_PHASE_PER_STEP:
+            return (f'the {name} {frequency:.6g} rad/s has a period of '
+                    f'{2 * math.pi / frequency:.3g} s, shorter than two steps: {what} cannot '
+                    'resolve it (lower stiffness or drive_frequency, raise mass, or take '
+                    'smaller steps)')
     return None
+
+
+def startup_error(values: dict[str, Any]) -> Optional[str]:
+    """One line naming the parameter and the reason a start-up value is bad, or None."""
+    reason = check(values)
+    return None if reason is None else f'invalid parameters: {reason}'
 
 
 def physics(values: dict[str, Any]) -> OscillatorParams:

@@ -1,9 +1,13 @@
 """MCAP recording in rosbag2's layout (storage plugin mcap, Jazzy), off the real-time loop.
 
-The loop hands messages to a queue; a writer thread serializes them with rclpy's own CDR
+The loop hands messages to a bounded queue; a writer thread serializes them with rclpy's own CDR
 serializer and writes them with the `mcap` library (zstd chunks). Chunks are closed at least every
-`FLUSH_PERIOD` seconds, so a killed process leaves a file readable up to its last chunk; `close()`
-drains the queue and writes the summary, statistics and rosbag2's metadata record.
+`FLUSH_PERIOD` seconds of wall time, so a killed process (SIGKILL) loses at most that much;
+`close()` drains the queue and writes the summary, statistics and rosbag2's metadata record.
+
+A write that fails (a full disk) stops the recording, not the plant: `error` says why, every
+message from then on is counted in `dropped`, and the file keeps every chunk written before
+(readable by a forward scan; `friction_osc_ros.logs.load_log` does that).
 """
 from dataclasses import dataclass
 import json
@@ -13,7 +17,7 @@ import threading
 import time
 from typing import Any, Optional
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 import yaml
@@ -21,8 +25,13 @@ import yaml
 from .msgdefs import message_definition, type_hash, type_name_of
 from .qos import offered_qos_yaml
 
-#: At most this much recorded time is lost if the process is killed.
-FLUSH_PERIOD = 0.5
+#: Wall time [s] between chunk flushes: the most a SIGKILL can lose.
+FLUSH_PERIOD = 0.1
+#: Messages the writer may lag behind before new ones are dropped (and counted): bounds memory.
+QUEUE_LIMIT = 200_000
+#: No attachments are written, so no (empty) attachment index group: a SummaryOffset for an
+#: empty group is what `mcap doctor`-style checkers reject.
+INDEX_TYPES = IndexType.CHUNK | IndexType.METADATA
 #: Upper bound on a chunk's uncompressed size.
 CHUNK_SIZE = 1 << 20
 ROSBAG2_LIBRARY = 'friction_osc_ros (mcap python, rosbag2 storage layout)'
@@ -55,18 +64,20 @@ class McapRecorder:
         self.path = path
         self._file = open(path, 'xb')  # 'x': refuse to overwrite
         self._writer = Writer(self._file, chunk_size=CHUNK_SIZE,
-                              compression=CompressionType.ZSTD)
+                              compression=CompressionType.ZSTD, index_types=INDEX_TYPES)
         self._writer.start(profile='ros2', library=ROSBAG2_LIBRARY)
         for name, data in (metadata or {}).items():
             self._writer.add_metadata(name, data)
         self._writer.flush()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, _Channel] = {}
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: queue.Queue = queue.Queue(maxsize=QUEUE_LIMIT)
         self._lock = threading.Lock()
         self._first_ns: Optional[int] = None
         self._last_ns = 0
         self.dropped = 0
+        #: Why recording stopped (a failed write), or None while it works.
+        self.error: Optional[str] = None
         self._closed = False
         self._thread = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
         self._thread.start()
@@ -89,23 +100,46 @@ class McapRecorder:
             self._channels[topic] = _Channel(channel_id, topic, type_name, qos_yaml)
 
     def write(self, topic: str, message: Any, stamp_ns: int) -> None:
-        """Queue `message` on `topic` with log_time = publish_time = `stamp_ns`."""
-        if self._closed:
+        """Queue `message` on `topic` with log_time = publish_time = `stamp_ns` (never blocks).
+
+        After a failed write, after `close()`, or with the queue full, the message is counted
+        in `dropped` instead.
+        """
+        if self._closed or self.error is not None:
             self.dropped += 1
             return
-        self._queue.put((topic, message, stamp_ns))
+        try:
+            self._queue.put_nowait((topic, message, stamp_ns))
+        except queue.Full:
+            self.dropped += 1
 
     def close(self) -> None:
-        """Drain the queue, write the summary and rosbag2's metadata record, close the file."""
+        """Drain the queue, write the summary and rosbag2's metadata record, close the file.
+
+        After a failed write only the file is closed: what was written stays as it is.
+        """
         if self._closed:
             return
         self._closed = True
         self._queue.put(_STOP)
         self._thread.join()
-        with self._lock:
-            self._writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata()})
-            self._writer.finish()
-        self._file.close()
+        try:
+            if self.error is None:
+                with self._lock:
+                    self._writer.add_metadata('rosbag2',
+                                              {'serialized_metadata': self._bag_metadata()})
+                    self._writer.finish()
+        except OSError as error:
+            self._fail(error)
+        finally:
+            try:
+                self._file.close()
+            except OSError as error:  # the last buffered bytes did not fit either
+                self._fail(error)
+
+    def _fail(self, error: OSError) -> None:
+        if self.error is None:
+            self.error = f'writing {self.path} failed: {error.strerror or error}'
 
     def _run(self) -> None:
         next_flush = time.monotonic() + FLUSH_PERIOD
@@ -116,13 +150,22 @@ class McapRecorder:
                 item = None
             if item is _STOP:
                 return
-            if item is not None:
-                self._write_now(*item)
-            now = time.monotonic()
-            if now >= next_flush:
-                with self._lock:
-                    self._writer.flush()
-                next_flush = now + FLUSH_PERIOD
+            if self.error is not None:
+                if item is not None:
+                    self.dropped += 1
+                continue
+            try:
+                if item is not None:
+                    self._write_now(*item)
+                now = time.monotonic()
+                if now >= next_flush:
+                    with self._lock:
+                        self._writer.flush()  # closes the chunk and flushes the file
+                    next_flush = now + FLUSH_PERIOD
+            except OSError as error:  # ENOSPC, EIO...: stop recording, keep the plant running
+                self._fail(error)
+                if item is not None:
+                    self.dropped += 1
 
     def _write_now(self, topic: str, message: Any, stamp_ns: int) -> None:
         channel = self._channels.get(topic)

@@ -1,8 +1,10 @@
 """The `main()` every executable of the package shares (ros2/demos' talker shape).
 
-SIGINT and SIGTERM are handled here rather than by rclpy's default handlers, which shut the
-context down at once: the node first stops its loop (finishing the step in progress, so every
-topic has the same messages) and finalises its recording, then the context goes down.
+SIGINT, SIGTERM and SIGHUP (a closed terminal) are handled here rather than by rclpy's default
+handlers, which shut the context down at once: the node first stops its loop (finishing the step
+in progress, so every topic has the same messages) and finalises its recording, then the context
+goes down. A bad start-up (a parameter out of range or of the wrong type, a params file that is
+missing or not YAML, a node that refuses its configuration) prints one line and exits 1.
 """
 import signal
 import sys
@@ -10,33 +12,106 @@ import threading
 from typing import Callable, Optional
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+import yaml
 
 #: Longest wait of the executor between checks of the stop request [s].
 SPIN_PERIOD = 0.05
+#: The signals that stop an executable cleanly.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def startup_message(error: BaseException) -> str:
+    """One line for an error raised while rclpy starts or a node is built."""
+    text = ' '.join(str(error).split())  # rcl's multi-line messages on one line
+    if isinstance(error, ParameterException) and ': ' in text:
+        message, name = text.rsplit(': ', 1)  # rclpy appends the parameter's name
+        return f'parameter `{name}`: {message}'
+    return text.split(', at ')[0]  # rcl's errors end with their C source location
+
+
+def ros_arguments_error(args: list[str]) -> Optional[str]:
+    """Why the --ros-args in `args` would make rcl fail, in one line (rcl prints several)."""
+    in_ros_args = False
+    tokens = iter(args)
+    for token in tokens:
+        if token == '--ros-args':
+            in_ros_args = True
+        elif token == '--':
+            in_ros_args = False
+        elif in_ros_args and token in ('-p', '--param'):
+            rule = next(tokens, '')
+            name, sep, value = rule.partition(':=')
+            if not sep or not name:
+                return f'`{token} {rule}`: expected NAME:=VALUE'
+            if not value.strip():
+                return f"parameter `{name}`: no value after ':=' (quote an empty string: " \
+                       f"{name}:=\"''\")"
+            try:
+                yaml.safe_load(value)
+            except yaml.YAMLError as error:
+                return f'parameter `{name}`: {value!r} is not a YAML value ({error.problem})'
+        elif in_ros_args and token == '--params-file':
+            path = next(tokens, '')
+            try:
+                with open(path, encoding='utf-8') as f:
+                    content = yaml.safe_load(f)
+            except OSError as error:
+                return f'params file {path!r}: {error.strerror}'
+            except (yaml.YAMLError, UnicodeDecodeError) as error:
+                problem = getattr(error, 'problem', None) or error.__class__.__name__
+                return f'params file {path!r} is not YAML ({problem})'
+            if not isinstance(content, dict):
+                return (f'params file {path!r} is not a ROS parameters file (expected '
+                        'NODE: {ros__parameters: {...}})')
+    return None
 
 
 def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
          fatal: tuple[type, ...] = (), exit_code: int = 1) -> None:
-    """Init, build the node, spin until SIGINT/SIGTERM, clean up; `fatal` errors -> one line."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """Init, build the node, spin until a stop signal, clean up; bad start-up -> one line.
+
+    `fatal` are the node's own start-up errors (exit `exit_code`); rclpy's parameter and
+    argument errors exit 1. A node whose `fatal` attribute becomes a reason (found by one of its
+    threads) stops the executable with that line and exit code 1.
+    """
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         signal.signal(sig, lambda signum, frame: stop.set())
     node = None
+    code = 0
+    bad_arguments = ros_arguments_error(sys.argv if args is None else args)
+    if bad_arguments:
+        print(f'{program}: {bad_arguments}', flush=True)
+        raise SystemExit(1)
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
+            reason = getattr(node, 'fatal', None)
+            if reason:
+                print(f'{program}: {reason}', flush=True)
+                code = 1
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except fatal as error:
-        print(f'{program}: {error}', file=sys.stdout, flush=True)
-        raise SystemExit(exit_code) from None
+        print(f'{program}: {error}', flush=True)
+        code = exit_code
+    except ParameterException as error:
+        print(f'{program}: {startup_message(error)}', flush=True)
+        code = 1
+    except Exception as error:
+        if error.__class__.__name__ != 'RCLError':
+            raise
+        print(f'{program}: {startup_message(error)}', flush=True)
+        code = 1
     finally:
         if node is not None:
             shutdown = getattr(node, 'shutdown', None)
@@ -44,3 +119,5 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+    if code:
+        raise SystemExit(code)

@@ -5,66 +5,58 @@ Publications (simulation stamps): joint_states (sensor_msgs/JointState: position
 velocity x' [m/s], effort friction [N]), friction (geometry_msgs/WrenchStamped, force.x [N]),
 stick (std_msgs/Bool), events (sensor_msgs/JointState, one per transition: name = ['stick'] or
 ['slip'], position = [x], velocity = [x'], effort = [friction], stamp = transition time),
-diagnostics (~1 Hz), /clock in lockstep mode.
+/diagnostics (~1 Hz, diagnostic_updater's convention), /clock in lockstep mode.
 Services: ~/reset (Trigger), ~/pause (SetBool), ~/step (Trigger).
 
-The loop runs in its own thread on a steady clock; the executor thread only receives commands,
-parameters and service calls and hands them over. No physics here: `friction_osc_ros.dynamics`.
+The loop runs in its own thread on a steady clock (`pacing`); the executor thread only receives
+commands, parameters and service calls and hands them over. No physics here:
+`friction_osc_ros.dynamics`.
 """
-import collections
-from dataclasses import dataclass
 import datetime
 import math
 import os
-import queue
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64
+from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from .. import __version__
 from ..analysis.cycles import CycleTracker
 from ..dynamics import Event, HybridEngine, make_engine
-from . import parameters
+from . import messages, parameters
+from .pacing import CommandQueue, RealtimePacer, RecentCounter, RequestQueue, StepGrid
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
-from .runner import spin
 
-#: Largest wall-time gap integrated in one realtime step; longer stalls are cut (and counted).
-MAX_CATCH_UP = 0.25
 #: Free-running lockstep yields the GIL every this many steps (~10 ms; a yield costs ~0.2 ms).
 YIELD_EVERY = 100
-#: How long a service call waits for the loop thread.
+#: How long a service call waits for the loop thread [s].
 REQUEST_TIMEOUT = 5.0
-#: Throttle period of repeated warnings.
+#: Throttle period of repeated warnings [s].
 WARN_PERIOD = 2.0
+#: Wall time between diagnostics [s] (published from the loop, on the steady clock, so that a
+#: paused lockstep plant or a use_sim_time plant still reports).
+DIAGNOSTICS_PERIOD = 1.0
+#: While paused or halted, the unchanged state (and /clock) is republished this often [s].
+HEARTBEAT_PERIOD = 0.1
+#: Longest uninterrupted wait of the loop [s] (requests, heartbeats and diagnostics go on).
+HOUSEKEEPING_PERIOD = 0.05
+#: Work budget of one step, in engine pieces (an integration step or a scan piece costs
+#: ~10-50 us): realtime gets about half of its period, lockstep this many per loop turn.
+PIECE_COST = 50e-6
+MIN_REALTIME_PIECES = 8
+LOCKSTEP_PIECES = 200
+#: In lockstep, how long the start waits to discover another /clock publisher [s].
+CLOCK_DISCOVERY = 1.0
 
 
-@dataclass(frozen=True)
-class Settings:
-    """A validated snapshot of every parameter, swapped into the loop as a whole."""
-
-    values: dict
-
-    def __getattr__(self, name: str) -> Any:
-        try:
-            return self.values[name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-
-def nanoseconds_to_time(ns: int) -> Time:
-    """builtin_interfaces/Time of `ns` nanoseconds."""
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+class StartupError(Exception):
+    """A bad start-up configuration: one line naming the parameter and the reason."""
 
 
 class FrictionOscillatorNode(Node):
@@ -74,48 +66,70 @@ class FrictionOscillatorNode(Node):
         super().__init__('friction_oscillator', **kwargs)
         for spec in parameters.SPECS:
             self.declare_parameter(spec.name, spec.default, spec.descriptor())
+        values = self._read_values()
+        reason = parameters.check(values)
+        if reason is not None:
+            raise StartupError(f'invalid parameters: {reason}')
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._parameters_changed)
-        self._settings = self._read_settings()
-        self._pending: Optional[Settings] = None
-        s = self._settings
+        self._settings = s = parameters.settings(values)
+        self._settings_lock = threading.Lock()
+        self._pending: Optional[Any] = None
 
         qos = topic_qos()
         self._lockstep = s.time_mode == 'lockstep'
-        self._pub_joint = self.create_publisher(JointState, 'joint_states', qos)
-        self._pub_friction = self.create_publisher(WrenchStamped, 'friction', qos)
-        self._pub_stick = self.create_publisher(Bool, 'stick', qos)
-        self._pub_events = self.create_publisher(JointState, 'events', qos)
-        self._pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', qos)
-        self._pub_clock = (self.create_publisher(Clock, '/clock', clock_qos())
+        self._name = self.get_fully_qualified_name()
+        self._pub_joint = self.create_publisher(messages.JointState, 'joint_states', qos)
+        self._pub_friction = self.create_publisher(messages.WrenchStamped, 'friction', qos)
+        self._pub_stick = self.create_publisher(messages.Bool, 'stick', qos)
+        self._pub_events = self.create_publisher(messages.JointState, 'events', qos)
+        self._pub_diag = self.create_publisher(messages.DiagnosticArray, '/diagnostics', qos)
+        self._pub_clock = (self.create_publisher(messages.Clock, '/clock', clock_qos())
                            if self._lockstep else None)
+        lost = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
         self._sub_base = self.create_subscription(Float64, 'base_velocity',
-                                                  self._on_base_velocity, qos)
+                                                  self._on_base_velocity, qos,
+                                                  event_callbacks=lost)
         self._sub_force = self.create_subscription(Float64, 'force_command', self._on_force,
-                                                   qos)
+                                                   qos, event_callbacks=lost)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
         self.create_service(Trigger, '~/step', self._srv_step)
 
         # Shared between the executor thread (writers) and the loop thread (reader).
-        self._command_lock = threading.Condition()
+        self._command_lock = threading.Lock()
         self._base_velocity = s.base_velocity
         self._force = 0.0
         self._force_time = 0.0
-        self._answers: collections.deque = collections.deque()  # wait_for_command: FIFO
-        self._requests: queue.SimpleQueue = queue.SimpleQueue()
+        self._answers: CommandQueue[Optional[float]] = CommandQueue()  # wait_for_command
+        self._requests = RequestQueue(self._answers.wake)
         self._paused = s.start_paused
         self._running = True
-        self.stats = {'steps': 0, 'overruns': 0, 'rejected_commands': 0, 'command_waits': 0,
-                      'command_wait_timeouts': 0, 'engine_errors': 0}
+        #: Why the plant stopped advancing (the engine failed), or None.
+        self.halted: Optional[str] = None
+        #: A reason the node must exit (found by the loop thread), or None; the runner checks it.
+        self.fatal: Optional[str] = None
+        self.stats = {'steps': 0, 'rejected_commands': 0, 'lost_commands': 0,
+                      'command_waits': 0}
+        self._overruns = RecentCounter()
+        self._engine_errors = RecentCounter()
+        self._lagging = RecentCounter()
+        self._wait_timeouts = RecentCounter()
         self._last_warning: dict[str, float] = {}
+        self._recording_error_reported = False
 
+        self._grid = StepGrid(s.step_size)
+        self._in_step = False  # a lockstep step stopped by its work budget, to be continued
+        self._step_inputs = (s.base_velocity, 0.0)
+        self._step_events: list[Event] = []
+        self._pacer: Optional[RealtimePacer] = None
         self._engine = self._new_engine(s, s.initial_position, s.initial_velocity, 0.0)
         self._tracker = CycleTracker(self._engine.params)
         self._origin_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._recorder = self._open_recorder(s) if s.record else None
         self._diag_window = (time.monotonic(), 0, 0.0)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._next_diagnostics = time.monotonic() + DIAGNOSTICS_PERIOD
+        self._next_heartbeat = 0.0
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         self.get_logger().info(
             f'{s.time_mode} plant, {s.engine} engine, {s.friction_law} friction'
@@ -124,12 +138,11 @@ class FrictionOscillatorNode(Node):
         self._loop.start()
 
     # ------------------------------------------------------------------ parameters
-    def _read_settings(self) -> Settings:
-        return Settings({spec.name: self.get_parameter(spec.name).value
-                         for spec in parameters.SPECS})
+    def _read_values(self) -> dict[str, Any]:
+        return {spec.name: self.get_parameter(spec.name).value for spec in parameters.SPECS}
 
     def _check_parameters(self, changed: list) -> SetParametersResult:
-        values = dict(self._read_settings().values)
+        values = self._read_values()
         values.update({p.name: p.value for p in changed})
         reason = parameters.check(values)
         if reason is not None:
@@ -137,7 +150,8 @@ class FrictionOscillatorNode(Node):
         return SetParametersResult(successful=True)
 
     def _parameters_changed(self, changed: list) -> None:
-        self._pending = self._read_settings()  # applied by the loop at its next step
+        with self._settings_lock:  # the loop takes it under the same lock: no update is lost
+            self._pending = parameters.settings(self._read_values())
 
     # ------------------------------------------------------------------ commands
     def _accept(self, value: float, limit: float, what: str) -> bool:
@@ -157,72 +171,77 @@ class FrictionOscillatorNode(Node):
     def _on_force(self, msg: Float64) -> None:
         self._record(self._sub_force.topic_name, msg)
         accepted = self._accept(msg.data, self._settings.max_force, 'force_command')
-        with self._command_lock:
-            if self._settings.wait_for_command:
-                # Each command answers one state, in order (a rejected one keeps the force).
-                self._answers.append(float(msg.data) if accepted else None)
-            elif accepted:
-                self._force = float(msg.data)
-                self._force_time = self._engine.t
-            self._command_lock.notify_all()
+        if self._settings.wait_for_command:
+            # Each command answers one state, in order (a rejected one keeps the force).
+            self._answers.put(float(msg.data) if accepted else None)
+        elif accepted:
+            with self._command_lock:
+                self._force, self._force_time = float(msg.data), self._engine.t
+
+    def _on_message_lost(self, info: Any) -> None:
+        self.stats['lost_commands'] += info.total_count_change
+        self._warn('lost', f'DDS reported {info.total_count_change} lost command(s)')
 
     # ------------------------------------------------------------------ services
-    def _request(self, action: Callable[[], tuple[bool, str]]) -> tuple[bool, str]:
-        """Run `action` on the loop thread (between steps) and wait for its answer."""
-        done = threading.Event()
-        answer: list = [(False, 'timed out waiting for the plant loop')]
-
-        def run() -> None:
-            answer[0] = action()
-            done.set()
-
-        self._requests.put(run)
-        with self._command_lock:
-            self._command_lock.notify_all()
-        done.wait(REQUEST_TIMEOUT)
-        return answer[0]
-
     def _srv_reset(self, request: Trigger.Request, response: Trigger.Response):
-        response.success, response.message = self._request(self._reset)
+        response.success, response.message = self._requests.submit(self._reset,
+                                                                   REQUEST_TIMEOUT)
         return response
 
     def _srv_pause(self, request: SetBool.Request, response: SetBool.Response):
         def action() -> tuple[bool, str]:
             self._paused = bool(request.data)
-            self._wall_last = time.monotonic()
+            self._resync()
             return True, 'paused' if self._paused else 'running'
 
-        response.success, response.message = self._request(action)
+        response.success, response.message = self._requests.submit(action, REQUEST_TIMEOUT)
         return response
 
     def _srv_step(self, request: Trigger.Request, response: Trigger.Response):
         def action() -> tuple[bool, str]:
             if not self._paused:
                 return False, 'not paused: ~/step advances a paused plant (see ~/pause)'
-            self._step(self._engine.t + self._settings.step_size)
+            if self.halted:
+                return False, f'halted: {self.halted} (call ~/reset)'
+            if self._lockstep:
+                while not self._step_lockstep() and not self.halted:
+                    pass  # a step over the loop's work budget: finish it here
+            else:
+                self._step_by(self._settings.step_size)
+            if self.halted:
+                return False, f'halted: {self.halted} (call ~/reset)'
             return True, f't = {self._engine.t:.9f} s'
 
-        response.success, response.message = self._request(action)
+        response.success, response.message = self._requests.submit(action, REQUEST_TIMEOUT)
         return response
 
     def _reset(self) -> tuple[bool, str]:
         s = self._settings
         self._engine = self._new_engine(s, s.initial_position, s.initial_velocity, 0.0)
         self._tracker.reset(self._engine.params)
+        self._answers.clear()
         with self._command_lock:
             self._base_velocity, self._force, self._force_time = s.base_velocity, 0.0, 0.0
+        self._grid.index, self._in_step, self.halted = 0, False, None
         if not self._lockstep:
             self._origin_ns = self.get_clock().now().nanoseconds
-        self._wall_last = time.monotonic()
+        self._resync()
         self._publish_state([], self._engine.friction)
         return True, 'reset to the initial state at t = 0'
 
     # ------------------------------------------------------------------ the loop
-    def _new_engine(self, s: Settings, x: float, v: float, t: float) -> HybridEngine:
-        return make_engine(parameters.physics(s.values), x, v, method=s.engine, t0=t)
+    def _new_engine(self, s: Any, x: float, v: float, t: float) -> HybridEngine:
+        return make_engine(parameters.physics(parameters.settings_values(s)), x, v,
+                           method=s.engine, t0=t)
+
+    def _resync(self) -> None:
+        if self._pacer is not None:
+            self._pacer.resync()
 
     def _run(self) -> None:
         try:
+            if self._lockstep and not self._single_clock():
+                return
             self._publish_state([], self._engine.friction)
             if self._lockstep:
                 self._run_lockstep()
@@ -232,93 +251,148 @@ class FrictionOscillatorNode(Node):
             if not self._running or not self.context.ok():
                 return  # shutting down (SIGINT/SIGTERM): publishers are already gone
             self.get_logger().fatal(f'plant loop stopped: {error!r}')
-            raise
+            self.fatal = f'plant loop stopped: {error!r}'
 
-    def _serve_requests(self) -> None:
-        while True:
-            try:
-                self._requests.get_nowait()()
-            except queue.Empty:
-                return
+    def _single_clock(self) -> bool:
+        """Refuse to be a second lockstep /clock on this domain (sim time would jump back)."""
+        deadline = time.monotonic() + CLOCK_DISCOVERY
+        while time.monotonic() < deadline and self._running:
+            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      for i in self.get_publishers_info_by_topic('/clock')
+                      if not (i.node_name == self.get_name()
+                              and i.node_namespace == self.get_namespace())]
+            if self.count_publishers('/clock') > 1:
+                domain = os.environ.get('ROS_DOMAIN_ID', '0')
+                self.fatal = (f'another node publishes /clock on ROS_DOMAIN_ID {domain} '
+                              f'({", ".join(others) or "same name"}): a second lockstep clock '
+                              'would make simulated time jump back; use another '
+                              'ROS_DOMAIN_ID or time_mode:=realtime')
+                self.get_logger().fatal(self.fatal)
+                return False
+            time.sleep(HOUSEKEEPING_PERIOD)
+        return True
 
     def _run_realtime(self) -> None:
-        period = 1.0 / self._settings.rate
-        self._wall_last = deadline = time.monotonic()
+        s = self._settings
+        self._pacer = RealtimePacer(1.0 / s.rate)
+        budget = max(MIN_REALTIME_PIECES, int(0.5 / (s.rate * PIECE_COST)))
         while self._running:
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            now = time.monotonic()
-            if now - deadline > period:
-                self.stats['overruns'] += 1
-                if now - deadline > MAX_CATCH_UP:
-                    deadline = now  # resynchronise instead of bursting
-            self._serve_requests()
-            elapsed, self._wall_last = now - self._wall_last, now
-            if self._paused:
+            if self._pacer.wait():
+                self._overruns.add()
+            self._requests.serve()  # before reading the elapsed time: reset/resume resync it
+            elapsed = self._pacer.elapsed()
+            self._housekeeping()
+            if self._paused or self.halted:
                 continue
-            sim_dt = min(elapsed, MAX_CATCH_UP) * self._settings.real_time_factor
-            self._step(self._engine.t + sim_dt)
+            self._step_by(elapsed * self._settings.real_time_factor, budget)
 
     def _run_lockstep(self) -> None:
+        wait_started: Optional[float] = None
         while self._running:
-            self._serve_requests()
-            if self._paused:
-                with self._command_lock:
-                    self._command_lock.wait(0.05)
+            self._requests.serve()
+            self._housekeeping()
+            if self._paused or self.halted:
+                self._answers.wait(HOUSEKEEPING_PERIOD, self._requests.pending)
                 continue
-            if self._settings.wait_for_command:
-                self._wait_for_command()
-            self._step(self._engine.t + self._settings.step_size)
-            if not self._settings.wait_for_command and self.stats['steps'] % YIELD_EVERY == 0:
+            if self._settings.wait_for_command and not self._in_step:
+                # PX4-style lockstep: hold until a command answers the state last published.
+                if wait_started is None:
+                    wait_started = time.monotonic()
+                    self.stats['command_waits'] += 1
+                timeout = self._settings.command_wait_timeout
+                remaining = wait_started + timeout - time.monotonic()
+                if remaining > 0 and not self._answers.wait(
+                        min(remaining, HOUSEKEEPING_PERIOD),
+                        lambda: self._requests.pending() or not self._running):
+                    continue
+                if remaining <= 0:
+                    self._wait_timeouts.add()
+                wait_started = None
+            if self._step_lockstep() and not self._settings.wait_for_command \
+                    and self.stats['steps'] % YIELD_EVERY == 0:
                 time.sleep(0)  # free-running: let the executor thread take the GIL now and then
 
-    def _wait_for_command(self) -> None:
-        """PX4-style lockstep: hold until a command answers the state last published."""
-        self.stats['command_waits'] += 1
-        deadline = time.monotonic() + self._settings.command_wait_timeout
+    def _inputs(self) -> tuple[float, float]:
+        """Base velocity and force for the step that starts now (consumes one answer)."""
+        engine, s = self._engine, self._settings
+        answer = self._answers.pop() if s.wait_for_command else None
         with self._command_lock:
-            while not self._answers and self._running:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    self.stats['command_wait_timeouts'] += 1
-                    return
-                if not self._requests.empty():
-                    return
-                self._command_lock.wait(remaining)
-
-    def _step(self, target: float) -> None:
-        """Advance the engine to `target` [s] with the latest inputs, then publish."""
-        self._apply_pending_settings()
-        s, engine = self._settings, self._engine
-        with self._command_lock:
-            if self._answers:
-                answer = self._answers.popleft()
-                if answer is not None:
-                    self._force, self._force_time = answer, engine.t
-            base_velocity, force = self._base_velocity, self._force
+            if answer is not None:
+                self._force, self._force_time = answer, engine.t
+            force = self._force
             if s.command_timeout > 0 and engine.t - self._force_time > s.command_timeout:
                 force = 0.0
+            return self._base_velocity, force
+
+    def _step_lockstep(self) -> bool:
+        """Advance to the next point k * step_size of the grid; False if the budget ran out."""
+        if not self._in_step:
+            self._apply_pending_settings()
+            self._step_inputs = self._inputs()
+            self._in_step = True
+        target = self._grid.time_of(self._grid.index + 1)
+        if not self._advance(target, LOCKSTEP_PIECES):
+            return False
+        self._grid.index += 1
+        self._in_step = False
+        return True
+
+    def _step_by(self, dt: float, budget: Optional[int] = None) -> bool:
+        """Realtime step of `dt` simulated seconds; the remainder is dropped if over budget."""
+        self._apply_pending_settings()
+        self._step_inputs = self._inputs()
+        complete = self._advance(self._engine.t + dt, budget)
+        if not complete and not self.halted:
+            self._lagging.add()
+            self._warn('lag', 'the engine cannot keep up with real time: simulated time '
+                              'falls behind (see /diagnostics)')
+            self._finish_step(self._step_events)
+        return True
+
+    def _advance(self, target: float, budget: Optional[int]) -> bool:
+        """Advance the engine; publish when the target is reached. False if not reached."""
+        base_velocity, force = self._step_inputs
+        engine = self._engine
         try:
             advance = engine.advance_to(target, base_velocity=base_velocity,
-                                        external_force=force)
-        except (ValueError, FloatingPointError) as error:
-            self.stats['engine_errors'] += 1
-            self._warn('engine', f'step to t = {target!r} s refused: {error}')
-            return
+                                        external_force=force, max_pieces=budget)
+        except ValueError as error:  # a target the engine refuses: never retried
+            self._halt(f'step to t = {target!r} s refused: {error}')
+            return False
+        self._step_events += advance.events
+        if advance.status == 'failed':
+            self._halt(advance.message)
+            return False
+        if advance.status == 'budget':
+            return False
+        self._finish_step(self._step_events)
+        return True
+
+    def _finish_step(self, events: list[Event]) -> None:
+        engine = self._engine
+        self._step_events = []
         self.stats['steps'] += 1
         friction = engine.friction
-        self._tracker.update(engine.t, engine.x, engine.v, friction, advance.events,
-                             base_velocity, force)
-        self._publish_state(advance.events, friction)
+        base_velocity, force = self._step_inputs
+        self._tracker.update(engine.t, engine.x, engine.v, friction, events, base_velocity,
+                             force)
+        self._publish_state(events, friction)
+
+    def _halt(self, reason: str) -> None:
+        """The engine failed: hold the last good state, report it, wait for ~/reset."""
+        self._engine_errors.add()
+        self._step_events, self._in_step = [], False
+        self.halted = reason
+        self.get_logger().error(f'plant halted at t = {self._engine.t:.9g} s: {reason}; '
+                                'the state is held; call ~/reset')
 
     def _apply_pending_settings(self) -> None:
-        pending, self._pending = self._pending, None
+        with self._settings_lock:
+            pending, self._pending = self._pending, None
         if pending is None:
             return
         old, self._settings = self._settings, pending
-        physics_changed = any(old.values[n] != pending.values[n]
+        physics_changed = any(getattr(old, n) != getattr(pending, n)
                               for n in parameters.PHYSICS_FIELDS)
         if old.base_velocity != pending.base_velocity:
             with self._command_lock:
@@ -332,36 +406,68 @@ class FrictionOscillatorNode(Node):
     def _stamp_ns(self, t: float) -> int:
         return self._origin_ns + round(t * 1e9)
 
-    def _publish_state(self, events: list[Event], friction: float) -> None:
-        engine, name = self._engine, self._settings.joint_name
-        stamp_ns = self._stamp_ns(engine.t)
-        stamp = nanoseconds_to_time(stamp_ns)
-        if self._pub_clock is not None:
-            self._publish(self._pub_clock, Clock(clock=stamp), stamp_ns)
-        for event in events:
-            ns = self._stamp_ns(event.t)
-            msg = JointState(name=[event.kind], position=[event.x], velocity=[event.v],
-                             effort=[friction])
-            msg.header.stamp, msg.header.frame_id = nanoseconds_to_time(ns), name
-            self._publish(self._pub_events, msg, ns)
-        joint = JointState(name=[name], position=[engine.x], velocity=[engine.v],
-                           effort=[friction])
-        joint.header.stamp = stamp
-        self._publish(self._pub_joint, joint, stamp_ns)
-        wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, name
-        wrench.wrench.force.x = friction
-        self._publish(self._pub_friction, wrench, stamp_ns)
-        self._publish(self._pub_stick, Bool(data=engine.stick), stamp_ns)
+    def _state_stamp_ns(self) -> int:
+        """Stamp of the current state: on the step grid in lockstep, from the engine else."""
+        if self._lockstep:
+            return self._grid.stamp_ns(self._grid.index)
+        return self._stamp_ns(self._engine.t)
 
-    def _publish(self, publisher, msg: Any, stamp_ns: int) -> None:
+    def _publish_state(self, events: list[Event], friction: float,
+                       record: bool = True) -> None:
+        engine, name = self._engine, self._settings.joint_name
+        ns = self._state_stamp_ns()
+        publish = self._publish if record else _publish_only
+        if self._pub_clock is not None:
+            publish(self._pub_clock, messages.clock(ns), ns)
+        for event in events:
+            event_ns = self._stamp_ns(event.t)
+            publish(self._pub_events, messages.joint_state(
+                event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
+        publish(self._pub_joint, messages.joint_state(ns, name, engine.x, engine.v, friction),
+                ns)
+        publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
+        publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
+
+    def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
         publisher.publish(msg)
         if self._recorder is not None:
             self._recorder.write(publisher.topic_name, msg, stamp_ns)
 
     def _record(self, topic: str, msg: Any) -> None:
         if self._recorder is not None:
-            self._recorder.write(topic, msg, self._stamp_ns(self._engine.t))
+            self._recorder.write(topic, msg, self._state_stamp_ns())
+
+    def _housekeeping(self) -> None:
+        """Diagnostics every DIAGNOSTICS_PERIOD; heartbeats while paused or halted."""
+        now = time.monotonic()
+        if (self._paused or self.halted) and now >= self._next_heartbeat:
+            # Consumers of the state (RViz, TF, controllers) must not go stale: the unchanged
+            # state is republished, not recorded (the log holds each state once).
+            self._next_heartbeat = now + HEARTBEAT_PERIOD
+            self._publish_state([], self._engine.friction, record=False)
+        if now >= self._next_diagnostics:
+            self._next_diagnostics = now + DIAGNOSTICS_PERIOD
+            self._publish_diagnostics()
+
+    def _loop_status(self) -> tuple[bytes, str]:
+        """Level and message of the loop, judged on the last STATUS_WINDOW seconds."""
+        if self.halted:
+            return messages.ERROR, f'halted: {self.halted} (call ~/reset)'
+        if self._recorder is not None and self._recorder.error:
+            return messages.ERROR, f'recording stopped: {self._recorder.error}'
+        if self._pub_clock is not None and self.count_publishers('/clock') > 1:
+            return messages.ERROR, 'another node publishes /clock: simulated time is ambiguous'
+        if self._lagging.recent():
+            return messages.ERROR, 'the engine cannot keep up with real time'
+        recent = []
+        for counter, what in ((self._overruns, 'overruns'),
+                              (self._engine_errors, 'refused steps'),
+                              (self._wait_timeouts, 'command wait time-outs')):
+            if counter.recent():
+                recent.append(f'{counter.recent()} {what}')
+        if recent:
+            return messages.WARN, ', '.join(recent) + ' in the last 5 s'
+        return messages.OK, 'paused' if self._paused else 'running'
 
     def _publish_diagnostics(self) -> None:
         engine = self._engine
@@ -369,23 +475,28 @@ class FrictionOscillatorNode(Node):
         t0, steps0, sim0 = self._diag_window
         self._diag_window = (now, steps, sim_t)
         wall = max(now - t0, 1e-9)
+        level, text = self._loop_status()
         loop = {'achieved_rate_hz': (steps - steps0) / wall,
                 'real_time_factor': (sim_t - sim0) / wall, 'sim_time_s': sim_t,
-                'paused': float(self._paused), **self.stats}
+                'paused': float(self._paused), 'halted': self.halted or '', **self.stats,
+                'overruns': self._overruns.total, 'engine_errors': self._engine_errors.total,
+                'lagging_steps': self._lagging.total,
+                'command_wait_timeouts': self._wait_timeouts.total}
         if self._recorder is not None:
             loop['record_dropped'] = self._recorder.dropped
+            loop['record_error'] = self._recorder.error or ''
+            if self._recorder.error and not self._recording_error_reported:
+                self._recording_error_reported = True
+                self.get_logger().error(f'recording stopped: {self._recorder.error}; the '
+                                        'plant keeps running, messages are counted as dropped')
         analytics = self._tracker.report(engine.x, engine.v)
-        msg = DiagnosticArray()
-        msg.header.stamp = nanoseconds_to_time(self._stamp_ns(sim_t))
-        msg.status = [
-            _status('friction_oscillator: loop', DiagnosticStatus.OK, 'running', loop),
-            _status('friction_oscillator: cycle analytics', DiagnosticStatus.OK,
-                    'periodic' if analytics.get('periodic') else 'not periodic yet',
-                    analytics)]
-        if self.stats['overruns'] or self.stats['engine_errors']:
-            msg.status[0].level = DiagnosticStatus.WARN
-            msg.status[0].message = 'overruns or refused steps'
-        self._publish(self._pub_diag, msg, self._stamp_ns(sim_t))
+        prefix = self._name.lstrip('/')
+        msg = messages.diagnostics(self._state_stamp_ns(), [
+            messages.status(f'{prefix}: loop', level, text, loop),
+            messages.status(f'{prefix}: cycle analytics', messages.OK,
+                            'periodic' if analytics.get('periodic') else 'not periodic yet',
+                            analytics)])
+        self._publish(self._pub_diag, msg, self._state_stamp_ns())
 
     def _warn(self, key: str, text: str) -> None:
         now = time.monotonic()
@@ -394,18 +505,19 @@ class FrictionOscillatorNode(Node):
             self.get_logger().warning(text)
 
     # ------------------------------------------------------------------ recording
-    def _open_recorder(self, s: Settings) -> McapRecorder:
+    def _open_recorder(self, s: Any) -> McapRecorder:
         path = s.record_path or _default_bag_path()
         extra = {'package_version': __version__, 'time_mode': s.time_mode,
                  'engine': s.engine, 'time_origin_ns': str(self._origin_ns),
-                 'joint_name': s.joint_name, 'node': self.get_fully_qualified_name()}
+                 'joint_name': s.joint_name, 'node': self._name}
         recorder = McapRecorder(path, {'friction_osc_ros': parameters_metadata(
-            s.values, parameters.units(), extra)})
-        publishers = [(self._pub_joint, JointState), (self._pub_friction, WrenchStamped),
-                      (self._pub_stick, Bool), (self._pub_events, JointState),
-                      (self._pub_diag, DiagnosticArray)]
+            parameters.settings_values(s), parameters.units(), extra)})
+        publishers = [(self._pub_joint, messages.JointState),
+                      (self._pub_friction, messages.WrenchStamped),
+                      (self._pub_stick, messages.Bool), (self._pub_events, messages.JointState),
+                      (self._pub_diag, messages.DiagnosticArray)]
         if self._pub_clock is not None:
-            publishers.append((self._pub_clock, Clock))
+            publishers.append((self._pub_clock, messages.Clock))
         for publisher, message_class in publishers:
             recorder.add_topic(publisher.topic_name, message_class, publisher.qos_profile)
         for subscription in (self._sub_base, self._sub_force):
@@ -415,24 +527,24 @@ class FrictionOscillatorNode(Node):
     def shutdown(self) -> None:
         """Stop the loop and finalise the recording (everything published is in it)."""
         self._running = False
-        with self._command_lock:
-            self._command_lock.notify_all()
+        self._answers.wake()
         if self._loop.is_alive():
             self._loop.join(timeout=2.0)
         if self._recorder is not None:
             self._recorder.close()
             text = (f'recorded {sum(self._recorder.counts.values())} messages to '
                     f'{self._recorder.path}')
+            if self._recorder.error:
+                text += (f' before the recording stopped ({self._recorder.error}; '
+                         f'{self._recorder.dropped} dropped)')
             if self.context.ok():
                 self.get_logger().info(text)
             else:  # after a signal the logger's rosout publisher is gone
                 print(f'[friction_oscillator] {text}', flush=True)
 
 
-def _status(name: str, level: bytes, message: str, values: dict) -> DiagnosticStatus:
-    return DiagnosticStatus(level=level, name=name, message=message, hardware_id='simulation',
-                            values=[KeyValue(key=k, value=f'{v:.9g}' if isinstance(v, float)
-                                             else str(v)) for k, v in values.items()])
+def _publish_only(publisher: Any, msg: Any, stamp_ns: int) -> None:
+    publisher.publish(msg)
 
 
 def _default_bag_path() -> str:
@@ -446,7 +558,8 @@ def _default_bag_path() -> str:
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros sim_node`."""
-    spin(FrictionOscillatorNode, args, 'sim_node', fatal=(ValueError, OSError))
+    from .runner import spin
+    spin(FrictionOscillatorNode, args, 'sim_node', fatal=(StartupError, ValueError, OSError))
 
 
 if __name__ == '__main__':

@@ -1,0 +1,21 @@
+"""Parameter sets of the paper's figures (pure: no plotting, no ROS).
+
+The paper does not print u0 or omega; every preset takes m = k = Fn = 1 (u0 = 1 m, omega = 1
+rad/s), as an independent check of the paper did (docs/model.md, section 7).
+"""
+from .dynamics import OscillatorParams
+
+#: What every preset assumes that the paper does not print.
+ASSUMED = 'u0 = Fn/k = 1 m, omega = 1 rad/s (m = k = Fn = 1; not printed in the paper)'
+#: Figs. 3-4: moving base, Coulomb's law (section 3.1).
+MOVING_BASE_COULOMB = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+#: Figs. 5-6: moving base, negative-slope law (section 3.2).
+MOVING_BASE_EXPONENTIAL = MOVING_BASE_COULOMB.replace(friction_law='exponential', decay=1.0)
+#: Figs. 7-8: forced response with a fixed base (section 4.2).
+FIG78 = OscillatorParams(mu_static=0.5, mu_kinetic=0.1, base_velocity=0.0,
+                         drive_amplitude=1.0, drive_frequency=0.1)
+#: Figs. 9-11: forced response with a moving base, negative-slope law (section 4.3).
+FIG10 = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, friction_law='exponential', decay=1.0,
+                         base_velocity=0.5, drive_amplitude=0.5)
+#: The frequency ratios of Fig. 11's five responses.
+FIG11_ETAS = (1.250, 1.370, 1.415, 1.424, 1.431)

@@ -1,0 +1,211 @@
+"""Pacing of the plant loop, without ROS: real-time deadlines, lockstep step grid, command waits.
+
+The node's loop thread owns a pacer; the executor thread hands it commands and requests through
+the thread-safe queues here. Everything takes its clock and sleep as arguments so that it is
+unit-tested without DDS and without waiting (tests/test_pacing.py).
+"""
+import collections
+import threading
+import time
+from typing import Callable, Generic, Optional, TypeVar
+
+#: Largest wall-time gap integrated in one realtime step [s]; longer stalls are cut (and counted).
+MAX_CATCH_UP = 0.25
+#: Window [s] over which overruns and refused steps set the loop's diagnostic level.
+STATUS_WINDOW = 5.0
+
+Clock = Callable[[], float]
+T = TypeVar('T')
+
+
+class RecentCounter:
+    """A running total and the count of the last `window` seconds (diagnostics judge the latter).
+
+    One VM stall must not leave the status WARN forever: the level follows `recent()`, the
+    total stays a value in the report.
+    """
+
+    def __init__(self, window: float = STATUS_WINDOW, clock: Clock = time.monotonic) -> None:
+        self.total = 0
+        self._window, self._clock = window, clock
+        self._times: collections.deque = collections.deque()
+
+    def add(self, n: int = 1) -> None:
+        """Count `n` events now."""
+        self.total += n
+        self._times.append((self._clock(), n))
+
+    def recent(self) -> int:
+        """Events in the last `window` seconds."""
+        horizon = self._clock() - self._window
+        while self._times and self._times[0][0] < horizon:
+            self._times.popleft()
+        return sum(n for _, n in self._times)
+
+
+class RealtimePacer:
+    """Deadlines every `period` seconds on a steady clock; elapsed wall time per tick.
+
+    Parameters
+    ----------
+    period : float
+        Loop period [s].
+    clock, sleep : callable
+        Steady clock [s] and sleep function (time.monotonic and time.sleep by default).
+    """
+
+    def __init__(self, period: float, clock: Clock = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        if not period > 0:
+            raise ValueError(f'`period` must be positive, got {period!r}.')
+        self.period = period
+        self._clock, self._sleep = clock, sleep
+        self._deadline = self._last = clock()
+
+    def wait(self) -> bool:
+        """Sleep to the next deadline; True if this tick overran (late by more than a period).
+
+        A stall longer than `MAX_CATCH_UP` moves the deadline to now instead of bursting.
+        """
+        self._deadline += self.period
+        delay = self._deadline - self._clock()
+        if delay > 0:
+            self._sleep(delay)
+        late = self._clock() - self._deadline
+        if late > MAX_CATCH_UP:
+            self._deadline = self._clock()
+        return late > self.period
+
+    def elapsed(self) -> float:
+        """Wall time [s] since the last call (or `resync`), at most `MAX_CATCH_UP`, never < 0."""
+        now = self._clock()
+        elapsed, self._last = now - self._last, now
+        return min(max(elapsed, 0.0), MAX_CATCH_UP)
+
+    def resync(self) -> None:
+        """Forget the wall time spent so far (after a reset or a resume): it is not simulated."""
+        self._last = self._clock()
+
+
+class StepGrid:
+    """Lockstep time: step k is at exactly k * step (stamps on the grid, no accumulated rounding).
+
+    Parameters
+    ----------
+    step : float
+        Step [s]; it is rounded to whole nanoseconds, the resolution of ROS stamps.
+    """
+
+    def __init__(self, step: float) -> None:
+        self.step_ns = round(step * 1e9)
+        if self.step_ns < 1:
+            raise ValueError(f'`step` must be at least 1 ns, got {step!r}.')
+        self.index = 0
+
+    def time_of(self, index: int) -> float:
+        """Time [s] of step `index`."""
+        return index * self.step_ns * 1e-9
+
+    def stamp_ns(self, index: int) -> int:
+        """Stamp [ns] of step `index`."""
+        return index * self.step_ns
+
+
+class CommandQueue(Generic[T]):
+    """FIFO of commands answering states one by one (wait_for_command lockstep, PX4-style)."""
+
+    def __init__(self) -> None:
+        self._items: collections.deque = collections.deque()
+        self.condition = threading.Condition()
+
+    def put(self, item: T) -> None:
+        """Append an answer and wake the loop."""
+        with self.condition:
+            self._items.append(item)
+            self.condition.notify_all()
+
+    def pop(self) -> Optional[T]:
+        """The oldest answer, or None if there is none."""
+        with self.condition:
+            return self._items.popleft() if self._items else None
+
+    def clear(self) -> None:
+        """Drop every queued answer (reset)."""
+        with self.condition:
+            self._items.clear()
+
+    def wait(self, timeout: float, interrupted: Callable[[], bool],
+             clock: Clock = time.monotonic) -> bool:
+        """Wait up to `timeout` s for an answer; False on time-out or when `interrupted()`."""
+        deadline = clock() + timeout
+        with self.condition:
+            while not self._items:
+                remaining = deadline - clock()
+                if remaining <= 0 or interrupted():
+                    return False
+                self.condition.wait(remaining)
+            return True
+
+    def wake(self) -> None:
+        """Wake a waiting loop (a request or a stop arrived)."""
+        with self.condition:
+            self.condition.notify_all()
+
+
+class _Request:
+    __slots__ = ('action', 'answer', 'done', 'cancelled', 'lock')
+
+    def __init__(self, action: Callable[[], tuple[bool, str]]) -> None:
+        self.action = action
+        self.answer = (False, 'timed out waiting for the plant loop')
+        self.done = threading.Event()
+        self.cancelled = False
+        self.lock = threading.Lock()
+
+
+class RequestQueue:
+    """Requests (reset, pause, step) run on the loop thread between steps.
+
+    A request that times out is cancelled: it never runs later, when nobody waits for it.
+    """
+
+    def __init__(self, wake: Callable[[], None]) -> None:
+        self._queue: collections.deque = collections.deque()
+        self._lock = threading.Lock()
+        self._wake = wake
+
+    def submit(self, action: Callable[[], tuple[bool, str]], timeout: float
+               ) -> tuple[bool, str]:
+        """Queue `action`; wait up to `timeout` s for the loop to run it; (success, message)."""
+        request = _Request(action)
+        with self._lock:
+            self._queue.append(request)
+        self._wake()
+        if not request.done.wait(timeout):
+            with request.lock:
+                if not request.done.is_set():
+                    request.cancelled = True
+                    return False, f'timed out after {timeout:g} s waiting for the plant loop'
+        return request.answer
+
+    def pending(self) -> bool:
+        """True if a request waits."""
+        return bool(self._queue)
+
+    def serve(self) -> int:
+        """Run every queued request that was not cancelled; how many ran."""
+        ran = 0
+        while True:
+            with self._lock:
+                if not self._queue:
+                    return ran
+                request = self._queue.popleft()
+            with request.lock:
+                if request.cancelled:
+                    continue
+                try:
+                    request.answer = request.action()
+                except Exception as error:  # a request never kills the loop
+                    request.answer = (False, f'{error.__class__.__name__}: {error}')
+                request.done.set()
+                ran += 1
