@@ -210,6 +210,27 @@ def iter_messages(path: str,
         yield from _iter_scan(f, path, wanted, warnings)
 
 
+def time_span(path: str, topics: Optional[Iterable[str]] = None,
+              warnings: Optional[list[str]] = None) -> Optional[tuple[int, int]]:
+    """First and last log time [ns] of the (wanted) messages, or None if there are none.
+
+    From the summary's statistics when it covers every topic, else from one streaming pass.
+    """
+    warnings = [] if warnings is None else warnings
+    if topics is None:
+        with _open(path) as f:
+            summary = _summary(f, path, [])
+        if summary is not None and summary.statistics:
+            stats = summary.statistics
+            return (stats.message_start_time, stats.message_end_time) \
+                if stats.message_count else None
+    first = last = None
+    for _, _, log_time, _ in iter_messages(path, topics, warnings):
+        first = log_time if first is None else min(first, log_time)
+        last = log_time if last is None else max(last, log_time)
+    return None if first is None else (first, last)
+
+
 def _iter_scan(f, path: str, wanted: Optional[Callable[[str], bool]], warnings: list[str]
                ) -> Iterator:
     channels_by_id, schemas = {}, {}

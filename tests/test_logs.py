@@ -1,4 +1,4 @@
-"""The log loader without ROS, on MCAP files built in memory: exact values, damage, no duplicates."""
+"""The log loader without ROS, on MCAP files built in memory: exact values, damage, no repeats."""
 import subprocess
 import sys
 

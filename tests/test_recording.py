@@ -199,12 +199,60 @@ def test_damaged_logs_give_clear_errors(launch, probe, tmp_path):
         assert result.returncode == 2 or 'warning' in result.stderr
         if result.returncode == 2:
             assert len(result.stderr.strip().splitlines()) == 1
-    for bad in (truncated, text, empty):
-        replay = subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.replay_node',
-                                 '--ros-args', '-p', f'bag:={bad}'], capture_output=True,
-                                text=True, timeout=60)
+    for bad in (text, empty):
+        replay = _replay(bad)
         assert replay.returncode == 2 and 'Traceback' not in replay.stdout + replay.stderr
         assert 'replay_node:' in replay.stdout
+    # A killed recorder's file (no summary) is replayed up to its end, then the node exits 0.
+    replay = _replay(truncated)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert 'end of the bag' in replay.stdout + replay.stderr
+    for params, reason in ((['-p', 'remap:=[nonsense]'], 'remap'),
+                           (['-p', 'remap:=["/joint_states:=9bad name"]'], 'remap'),
+                           (['-p', 'start_offset:=1e300'], 'past the end'),
+                           (['-p', 'start_offset:=100.0'], 'past the end'),
+                           (['-p', 'rate:=-1.0'], 'rate')):
+        replay = _replay(path, *params)
+        out = replay.stdout + replay.stderr
+        assert replay.returncode == 2 and 'Traceback' not in out, out
+        assert reason in out and len(replay.stdout.strip().splitlines()) == 1, out
+
+
+def _replay(bag, *params):
+    return subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.replay_node',
+                           '--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_subscribers:=0.0',
+                           *params], capture_output=True, text=True, timeout=60)
+
+
+def test_replay_never_imports_what_a_schema_name_names():
+    from friction_osc_ros.ros.msgdefs import message_class
+    for name in ('this/msg/Float64', 'os/msg/Float64', 'antigravity/msg/X', 'std_msgs/Float64',
+                 '../../x/msg/Y', 'std_msgs/msg/NoSuchType', 'std_msgs/srv/Float64'):
+        with pytest.raises(ValueError):
+            message_class(name)
+    assert 'this' not in sys.modules and 'antigravity' not in sys.modules
+    from std_msgs.msg import Float64
+    assert message_class('std_msgs/msg/Float64') is Float64
+
+
+def test_replay_publishes_clock_at_a_fixed_rate_and_stops_at_the_end(launch, probe, tmp_path):
+    from rosgraph_msgs.msg import Clock
+
+    from friction_osc_ros.ros.qos import clock_qos
+    path = tmp_path / 'run.mcap'
+    record_lockstep(launch, probe, path, seconds=1.0)
+    clocks = []
+    probe.create_subscription(Clock, '/clock', clocks.append, clock_qos())
+    joint = []
+    probe.create_subscription(JointState, 'joint_states', joint.append, 1000)
+    duration = load_log(str(path)).t[-1]
+    replay = launch('friction_osc_ros.ros.replay_node', bag=str(path), publish_clock=True,
+                    clock_rate=20.0, rate=duration / 2.0)  # two seconds of playback
+    assert wait_for(lambda: replay.proc.poll() is not None, 60.0, spin=probe.spin)
+    assert replay.proc.returncode == 0, replay.output()
+    probe.spin(0.2)
+    assert len(joint) > 100
+    assert 20 <= len(clocks) <= 80, len(clocks)  # ~20 Hz over ~2 s, not once per message
 
 
 def test_replayed_command_profile_reproduces_the_state_log(launch, probe, tmp_path):

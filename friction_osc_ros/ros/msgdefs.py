@@ -5,11 +5,12 @@ the type's .msg text, then each dependency once, depth first in sorted order, ea
 of 80 '=' and 'MSG: pkg/Type'.
 """
 from functools import lru_cache
+import importlib
 import json
 import os
 import re
 
-from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 
 _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
@@ -76,3 +77,36 @@ def type_name_of(message_class: type) -> str:
     """'pkg/msg/Type' of a generated rclpy message class."""
     module = message_class.__module__.split('.')
     return f'{module[0]}/{module[1]}/{message_class.__name__}'
+
+
+#: 'pkg/msg/Type' as rosidl names messages (package: lower case, type: CamelCase).
+_MESSAGE_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)$')
+
+
+@lru_cache(maxsize=None)
+def message_class(type_name: str) -> type:
+    """The generated class of 'pkg/msg/Type', for a type that rosidl installed.
+
+    The name is validated and must resolve to an interface of an installed ament package
+    (share/pkg/msg/Type.msg) before anything is imported: a bag's schema name is untrusted
+    text and never becomes a bare import.
+
+    Raises
+    ------
+    ValueError
+        Not a message type name, or not installed.
+    """
+    match = _MESSAGE_TYPE.match(type_name)
+    if match is None:
+        raise ValueError(f'{type_name!r} is not a ROS 2 message type name (pkg/msg/Type)')
+    package, name = match.groups()
+    try:
+        share = get_package_share_directory(package)
+    except (PackageNotFoundError, ValueError):
+        raise ValueError(f'{type_name}: package {package!r} is not installed') from None
+    if not os.path.isfile(os.path.join(share, 'msg', name + '.msg')):
+        raise ValueError(f'{type_name}: package {package!r} has no message {name!r}')
+    cls = getattr(importlib.import_module(f'{package}.msg'), name, None)
+    if cls is None or not hasattr(cls, '_TYPE_SUPPORT'):
+        raise ValueError(f'{type_name}: no Python type support installed')
+    return cls

@@ -31,7 +31,7 @@ FLUSH_PERIOD = 0.1
 QUEUE_LIMIT = 200_000
 #: No attachments are written, so no (empty) attachment index group: a SummaryOffset for an
 #: empty group is what `mcap doctor`-style checkers reject.
-INDEX_TYPES = IndexType.CHUNK | IndexType.METADATA
+INDEX_TYPES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
 #: Upper bound on a chunk's uncompressed size.
 CHUNK_SIZE = 1 << 20
 ROSBAG2_LIBRARY = 'friction_osc_ros (mcap python, rosbag2 storage layout)'

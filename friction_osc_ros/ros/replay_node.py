@@ -1,40 +1,40 @@
-"""replay_node: publish the messages of an MCAP bag at their recorded timing.
+"""replay_node: publish the messages of an MCAP bag at their recorded timing (ros2 bag play-like).
 
-Works on our logs and on any rosbag2 MCAP whose message types are installed (messages are
-deserialized with rclpy's own serializer from the type named by each channel's schema).
-Parameters: bag (path), rate (speed factor), loop, start_offset [s], topics (list; empty = all),
-remap (list of 'from:=to'), publish_clock (publish /clock from the recorded times),
-wait_for_subscribers [s] (hold the start until every topic has a subscriber, at most this long).
+Works on our logs, on files of a killed recorder (no summary: scanned), and on any rosbag2 MCAP
+whose message types are installed. Messages are streamed (one chunk in memory at a time) and
+published as the recorded CDR bytes. Parameters: bag (path), rate (speed factor), loop,
+start_offset [s], topics (list; empty = all), remap (list of 'from:=to'), publish_clock (/clock at
+`clock_rate` Hz from the playback time, as `ros2 bag play --clock`, instead of a recorded /clock),
+wait_for_subscribers [s]
+(hold the start until every topic has a subscriber, at most this long). Without `loop` the node
+exits 0 at the end of the bag.
 """
-import importlib
-from typing import Any, Optional
+import math
+from typing import Any, Iterator, Optional
 
-from mcap.reader import make_reader
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
-from rosgraph_msgs.msg import Clock
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_topic_name import validate_topic_name
 
+from .. import logs
 from ..logs import LogError
+from . import messages
+from .msgdefs import message_class
 from .qos import clock_qos, topic_qos
 from .runner import spin
-from .sim_node import nanoseconds_to_time
 
 #: After every publisher has matched a subscriber, wait this long before the first message:
 #: a reliable, volatile reader that has not finished its side of the match drops samples.
 DISCOVERY_SETTLE_NS = 500_000_000
-
-
-def message_class(type_name: str) -> type:
-    """The generated class of 'pkg/msg/Type' (what rosidl_runtime_py's get_message does)."""
-    package, namespace, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{namespace}'), name)
+#: Timer period of the playback loop [s].
+TICK = 0.001
 
 
 class ReplayNode(Node):
     """Replays a bag in a timer-driven loop on the steady clock."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('replay', **kwargs)
+        super().__init__('replay_node', **kwargs)
         self.declare_parameter('bag', '')
         self.declare_parameter('rate', 1.0)
         self.declare_parameter('loop', False)
@@ -42,73 +42,108 @@ class ReplayNode(Node):
         self.declare_parameter('topics', [''])
         self.declare_parameter('remap', [''])
         self.declare_parameter('publish_clock', False)
+        self.declare_parameter('clock_rate', 40.0)  # Hz, ros2 bag play --clock's default
         self.declare_parameter('wait_for_subscribers', 10.0)  # s; 0 = start at once
-        path = self.get_parameter('bag').value
-        rate = self.get_parameter('rate').value
+        value = {name: self.get_parameter(name).value for name in (
+            'bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'publish_clock',
+            'clock_rate', 'wait_for_subscribers')}
+        self._path = path = value['bag']
         if not path:
             raise LogError('parameter `bag` (an MCAP file) is required')
-        if not rate > 0:
-            raise LogError(f'`rate` must be positive, got {rate!r}')
-        self._rate = rate
-        self._loop = self.get_parameter('loop').value
-        wanted = {t for t in self.get_parameter('topics').value if t}
-        remap = dict(r.split(':=', 1) for r in self.get_parameter('remap').value if ':=' in r)
-        self._messages = self._read(path, wanted)
-        if not self._messages:
+        for name in ('rate', 'clock_rate'):
+            if not (math.isfinite(value[name]) and value[name] > 0):
+                raise LogError(f'`{name}` must be positive and finite, got {value[name]!r}')
+        offset = value['start_offset']
+        if not (math.isfinite(offset) and offset >= 0):
+            raise LogError(f'`start_offset` must be >= 0 s and finite, got {offset!r}')
+        self._rate, self._loop = value['rate'], value['loop']
+        self._wanted = {t for t in value['topics'] if t} or None
+        remap = {}
+        for rule in (r for r in value['remap'] if r):
+            source, sep, target = rule.partition(':=')
+            if not sep or not source or not target:
+                raise LogError(f'`remap` entry {rule!r} must be FROM:=TO')
+            try:
+                validate_topic_name(target)
+            except Exception as error:
+                reason = str(error).splitlines()[0].rstrip(':')  # rclpy adds a caret diagram
+                raise LogError(f'`remap` entry {rule!r}: {reason}') from None
+            remap[source] = target
+        self._remap = remap
+        self.warnings: list[str] = []
+        self._channels = logs.channels(path, self.warnings)
+        self._bounds = logs.time_span(path, self._wanted, self.warnings)
+        if self._bounds is None:
             raise LogError(f'{path}: no messages to replay')
-        offset_ns = round(self.get_parameter('start_offset').value * 1e9)
-        first = self._messages[0][0]
-        self._messages = [m for m in self._messages if m[0] - first >= offset_ns]
-        self._outputs = {}
-        for _, topic, cls, _ in self._messages:
-            if topic not in self._outputs:
-                self._outputs[topic] = self.create_publisher(cls, remap.get(topic, topic),
-                                                                topic_qos())
-        self._clock_pub = (self.create_publisher(Clock, '/clock', clock_qos())
-                       if self.get_parameter('publish_clock').value else None)
+        first, last = self._bounds
+        self._offset_ns = round(offset * 1e9) if offset <= (last - first) * 1e-9 else None
+        if self._offset_ns is None:
+            raise LogError(f'`start_offset` {offset:g} s is past the end of the bag '
+                           f'({(last - first) * 1e-9:.9g} s long)')
+        self._outputs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self._publish_clock_enabled = value['publish_clock']
+        for channel in self._channels.values():
+            self._output(channel.topic, channel.schema)
+        if not self._outputs:
+            raise LogError(f'{path}: none of its topics can be replayed '
+                           f'({"; ".join(self.warnings[-3:])})')
+        self._clock_pub = (self.create_publisher(messages.Clock, '/clock', clock_qos())
+                           if value['publish_clock'] else None)
         self.published = 0
+        #: True once the bag has been played to the end without `loop` (the runner exits 0).
+        self.done = False
         self._wait_until = (self.get_clock().now().nanoseconds
-                            + round(self.get_parameter('wait_for_subscribers').value * 1e9))
-        self._start_wall = None
-        self._matched_at = None
-        self._index = 0
-        self.create_timer(0.001, self._tick)
-        self.get_logger().info(f'replaying {len(self._messages)} messages from {path}')
+                            + round(value['wait_for_subscribers'] * 1e9))
+        self._start_wall: Optional[int] = None
+        self._matched_at: Optional[int] = None
+        self._stream: Optional[Iterator] = None
+        self._next: Optional[tuple] = None
+        self._reported = len(self.warnings)
+        self.create_timer(TICK, self._tick)
+        if self._clock_pub is not None:
+            self.create_timer(1.0 / value['clock_rate'], self._publish_clock)
+        self.get_logger().info(f'replaying {len(self._outputs)} topics from {path}')
 
-    def _read(self, path: str, wanted: set) -> list:
-        out = []
+    def _output(self, topic: str, schema: str) -> Optional[Any]:
+        """The publisher of `topic`, created on first use; None if it cannot be replayed."""
+        if topic in self._outputs or topic in self._skipped:
+            return self._outputs.get(topic)
+        if (self._wanted is not None and topic not in self._wanted) or (
+                topic == '/clock' and self._publish_clock_enabled):
+            self._skipped.add(topic)  # with publish_clock, /clock comes from the playback time
+            return None
+        name = self._remap.get(topic, topic)
         try:
-            with open(path, 'rb') as f:
-                if f.read(5) != b'\x89MCAP':
-                    raise LogError(f'{path} is not an MCAP file')
-                f.seek(0)
-                reader = make_reader(f)
-                classes = {}
-                for schema, channel, message in reader.iter_messages(log_time_order=True):
-                    if wanted and channel.topic not in wanted:
-                        continue
-                    if schema.name not in classes:
-                        try:
-                            classes[schema.name] = message_class(schema.name)
-                        except (ImportError, AttributeError, ValueError):
-                            classes[schema.name] = None
-                            self.get_logger().warning(
-                                f'type {schema.name} is not installed: {channel.topic} '
-                                'is not replayed')
-                    if classes[schema.name] is None:
-                        continue
-                    msg = deserialize_message(message.data, classes[schema.name])
-                    out.append((message.log_time, channel.topic, classes[schema.name], msg))
-        except LogError:
-            raise
-        except OSError as error:
-            raise LogError(f'cannot read {path}: {error.strerror}') from None
-        except Exception as error:  # damaged file: say so in one line
-            raise LogError(f'{path}: unreadable MCAP ({error.__class__.__name__}: {error}); '
-                           'a truncated file can be recovered with `mcap recover`') from None
-        return out
+            validate_full_topic_name(name) if name.startswith('/') else validate_topic_name(name)
+            cls = message_class(schema)
+        except Exception as error:  # a bad name or type in a bag: skip that topic, say so
+            self._skipped.add(topic)
+            text = f'{topic!r} is not replayed: {str(error).splitlines()[0].rstrip(":")}'
+            self.warnings.append(text)
+            self.get_logger().warning(text)
+            return None
+        self._outputs[topic] = self.create_publisher(cls, name, topic_qos())
+        return self._outputs[topic]
+
+    def _open_stream(self) -> None:
+        first = self._bounds[0] + self._offset_ns
+        stream = logs.iter_messages(self._path, self._wanted, self.warnings,
+                                    log_time_order=True)
+        self._stream = (m for m in stream if m[2] >= first)
+        self._next = next(self._stream, None)
+
+    def _playback_ns(self, now: int) -> int:
+        return self._bounds[0] + self._offset_ns + round((now - self._start_wall) * self._rate)
+
+    def _publish_clock(self) -> None:
+        if self._start_wall is not None and not self.done:
+            ns = min(self._playback_ns(self.get_clock().now().nanoseconds), self._bounds[1])
+            self._clock_pub.publish(messages.clock(ns))
 
     def _tick(self) -> None:
+        if self.done:
+            return
         now = self.get_clock().now().nanoseconds
         if self._start_wall is None:
             if now < self._wait_until and any(p.get_subscription_count() == 0
@@ -119,19 +154,25 @@ class ReplayNode(Node):
             if now - self._matched_at < DISCOVERY_SETTLE_NS:
                 return  # the subscriber's side of the match completes a little later
             self._start_wall = now
-        first = self._messages[0][0]
-        elapsed = (now - self._start_wall) * self._rate
-        while self._index < len(self._messages):
-            log_time, topic, _, msg = self._messages[self._index]
-            if log_time - first > elapsed:
-                break
-            if self._clock_pub is not None:
-                self._clock_pub.publish(Clock(clock=nanoseconds_to_time(log_time)))
-            self._outputs[topic].publish(msg)
-            self.published += 1
-            self._index += 1
-        if self._index >= len(self._messages) and self._loop:
-            self._index, self._start_wall = 0, now
+            self._open_stream()
+        due = self._playback_ns(now)
+        while self._next is not None and self._next[2] <= due:
+            topic, schema, _, data = self._next
+            publisher = self._output(topic, schema)
+            if publisher is not None:
+                publisher.publish(data)  # the recorded CDR bytes, as ros2 bag play does
+                self.published += 1
+            self._next = next(self._stream, None)
+        if self._next is None:
+            for warning in self.warnings[self._reported:]:
+                self.get_logger().warning(warning)
+            self._reported = len(self.warnings)
+            if self._loop:
+                self._start_wall = now
+                self._open_stream()
+            else:
+                self.get_logger().info(f'end of the bag: published {self.published} messages')
+                self.done = True
 
 
 def main(args: Optional[list[str]] = None) -> None:

@@ -76,7 +76,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
 
     `fatal` are the node's own start-up errors (exit `exit_code`); rclpy's parameter and
     argument errors exit 1. A node whose `fatal` attribute becomes a reason (found by one of its
-    threads) stops the executable with that line and exit code 1.
+    threads) stops the executable with that line and exit code 1; one whose `done` becomes
+    true ends it with 0.
     """
     stop = threading.Event()
     for sig in STOP_SIGNALS:
@@ -94,6 +95,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
+            if getattr(node, 'done', False):
+                break  # the node finished its work (replay_node at the end of the bag)
             reason = getattr(node, 'fatal', None)
             if reason:
                 print(f'{program}: {reason}', flush=True)

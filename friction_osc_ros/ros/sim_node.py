@@ -330,10 +330,8 @@ class FrictionOscillatorNode(Node):
             self._apply_pending_settings()
             self._step_inputs = self._inputs()
             self._in_step = True
-        target = self._grid.time_of(self._grid.index + 1)
-        if not self._advance(target, LOCKSTEP_PIECES):
+        if not self._advance(self._grid.time_of(self._grid.index + 1), LOCKSTEP_PIECES):
             return False
-        self._grid.index += 1
         self._in_step = False
         return True
 
@@ -370,6 +368,8 @@ class FrictionOscillatorNode(Node):
 
     def _finish_step(self, events: list[Event]) -> None:
         engine = self._engine
+        if self._lockstep:
+            self._grid.index += 1  # the state is at the next grid point: stamped there
         self._step_events = []
         self.stats['steps'] += 1
         friction = engine.friction
