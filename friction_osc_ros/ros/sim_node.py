@@ -52,7 +52,7 @@ PIECE_COST = 50e-6
 MIN_REALTIME_PIECES = 8
 LOCKSTEP_PIECES = 200
 #: In lockstep, how long the start waits to discover another /clock publisher [s].
-CLOCK_DISCOVERY = 1.0
+CLOCK_DISCOVERY = 2.5
 
 
 class StartupError(Exception):
@@ -260,11 +260,12 @@ class FrictionOscillatorNode(Node):
             others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                       for i in self.get_publishers_info_by_topic('/clock')
                       if not (i.node_name == self.get_name()
-                              and i.node_namespace == self.get_namespace())]
+                              and i.node_namespace == self.get_namespace())
+                      and 'UNKNOWN' not in i.node_name]
             if self.count_publishers('/clock') > 1:
                 domain = os.environ.get('ROS_DOMAIN_ID', '0')
                 self.fatal = (f'another node publishes /clock on ROS_DOMAIN_ID {domain} '
-                              f'({", ".join(others) or "same name"}): a second lockstep clock '
+                              f'({", ".join(others) or "not yet named"}): a second lockstep clock '
                               'would make simulated time jump back; use another '
                               'ROS_DOMAIN_ID or time_mode:=realtime')
                 self.get_logger().fatal(self.fatal)

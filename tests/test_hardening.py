@@ -1,0 +1,187 @@
+"""What users and disks do to the plant: full disks, stalls, signals, bad start-ups, pauses."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import REPO, wait_for
+import pytest
+from rosprobe import Plant, stamp
+from std_srvs.srv import SetBool, Trigger
+
+from friction_osc_ros.logs import load_log
+
+LOOP = 'friction_oscillator: loop'
+
+
+def level(plant, name=LOOP):
+    for array in reversed(plant.diagnostics):
+        for status in array.status:
+            if status.name == name:
+                return status.level[0] if isinstance(status.level, bytes) else status.level
+    return None
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    mount = tmp_path / 'disk'
+    mount.mkdir()
+    if subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mount)],
+                      capture_output=True).returncode != 0:
+        pytest.skip('cannot mount a tmpfs here (needs root)')
+    yield mount
+    subprocess.run(['umount', '-l', str(mount)], capture_output=True)
+
+
+def test_disk_full_stops_recording_not_the_plant(launch, probe, small_disk):
+    path = small_disk / 'run.mcap'
+    node = launch(time_mode='lockstep', record=True, record_path=str(path))
+    plant = Plant(probe)
+    plant.wait_ready()
+    assert plant.wait(lambda: plant.diagnostic(LOOP, 'record_error') not in (None, ''), 60.0)
+    assert 'No space left' in plant.diagnostic(LOOP, 'record_error')
+    assert level(plant) == 2  # ERROR
+    assert plant.wait(lambda: int(plant.diagnostic(LOOP, 'record_dropped')) > 0, 10.0)
+    count = len(plant.states)
+    plant.spin_for(1.0)
+    assert len(plant.states) > count  # the plant keeps running
+    assert node.stop() == 0, node.output()
+    out = node.output()
+    assert out.count('recording stopped') >= 1 and 'Traceback' not in out
+    log = load_log(str(path))  # what was written before the disk filled up stays readable
+    assert len(log.t) > 100
+
+
+def test_parameters_the_engine_cannot_resolve_are_rejected_and_services_answer(launch, probe):
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rosprobe import _value
+    launch(rate=500.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    request = SetParametersAtomically.Request(parameters=[
+        Parameter(name='mass', value=_value(1e-6)),
+        Parameter(name='stiffness', value=_value(1e9))])
+    result = plant.call(SetParametersAtomically, '/friction_oscillator/set_parameters_atomically',
+                        request).result
+    assert not result.successful and 'period' in result.reason
+    assert not plant.set_parameter('stiffness', 1e9).successful
+    plant.states.clear()
+    plant.spin_for(1.0)
+    assert len(plant.states) > 300  # never froze
+    assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
+
+
+def test_reset_and_resume_in_realtime_refuse_no_step(launch, probe):
+    launch(rate=500.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    for _ in range(3):
+        assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
+        assert plant.call(SetBool, '/friction_oscillator/pause',
+                          SetBool.Request(data=True)).success
+        assert plant.call(SetBool, '/friction_oscillator/pause',
+                          SetBool.Request(data=False)).success
+    diagnostics = len(plant.diagnostics)
+    assert plant.wait(lambda: len(plant.diagnostics) > diagnostics + 1, 10.0)
+    assert plant.diagnostic(LOOP, 'engine_errors') == '0'
+    assert level(plant) == 0
+
+
+def test_a_stall_warns_and_the_status_returns_to_ok(launch, probe):
+    node = launch(rate=500.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    os.killpg(node.proc.pid, signal.SIGSTOP)  # a VM stall of 0.5 s
+    time.sleep(0.5)
+    os.killpg(node.proc.pid, signal.SIGCONT)
+    assert plant.wait(lambda: level(plant) == 1, 10.0)
+    assert int(plant.diagnostic(LOOP, 'overruns')) >= 1
+    assert plant.wait(lambda: level(plant) == 0, 15.0)  # judged on a recent window
+    assert int(plant.diagnostic(LOOP, 'overruns')) >= 1  # the total stays a value
+
+
+def test_sighup_finalises_the_recording(launch, probe, tmp_path):
+    from mcap.reader import make_reader
+    path = tmp_path / 'hup.mcap'
+    node = launch(time_mode='lockstep', record=True, record_path=str(path))
+    Plant(probe).wait_ready()
+    node.signal(signal.SIGHUP)
+    assert node.proc.wait(10) == 0
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()  # finalised: a summary, an index
+    assert summary is not None and summary.chunk_indexes
+    assert load_log(str(path)).warnings == []
+
+
+@pytest.mark.parametrize('delay', [0.05, 0.3, 0.8])
+def test_a_signal_during_start_up_exits_quietly(delay):
+    executable = os.path.join(os.path.dirname(sys.executable), 'sim_node')
+    proc = subprocess.Popen([executable], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, cwd=REPO, start_new_session=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=20)
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
+    assert proc.returncode == 0, out
+
+
+@pytest.mark.parametrize('args, needle', [
+    (['-p', 'time_mode:=lokstep'], '`time_mode`'),
+    (['-p', 'engine:=rk4'], '`engine`'),
+    (['-p', 'mass:=-1.0'], '`mass`'),
+    (['-p', 'mass:=heavy'], '`mass`'),
+    (['-p', 'joint_name:='], '`joint_name`'),
+    (['-p', 'stiffness:=1e9'], 'period'),
+    (['-p', 'base_velocity:=50.0'], '`base_velocity`'),
+    (['--params-file', '/nonexistent.yaml'], 'nonexistent'),
+    (['--params-file', os.path.join(REPO, 'README.md')], 'README'),
+])
+def test_bad_start_up_values_give_one_line_and_exit_1(args, needle):
+    result = subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.sim_node',
+                             '--ros-args', *args], capture_output=True, text=True, timeout=30,
+                            cwd=REPO)
+    out = (result.stdout + result.stderr).strip()
+    assert result.returncode == 1, out
+    assert len(out.splitlines()) == 1 and needle in out, out
+    if 'engine' in needle:
+        assert 'method' not in out
+
+
+def test_diagnostics_are_absolute_and_named_after_the_node(launch, probe):
+    launch(time_mode='lockstep', args=('--ros-args', '-r', '__ns:=/rig3'))
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from friction_osc_ros.ros.qos import topic_qos
+    arrays = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics', arrays.append, topic_qos())
+    assert wait_for(lambda: arrays, 20.0, spin=probe.spin)
+    names = {s.name for s in arrays[-1].status}
+    assert 'rig3/friction_oscillator: loop' in names, names
+
+
+def test_paused_plant_keeps_publishing_its_state_and_clock(launch, probe):
+    from rosgraph_msgs.msg import Clock
+
+    from friction_osc_ros.ros.qos import clock_qos
+    launch(time_mode='lockstep', start_paused=True)
+    plant = Plant(probe)
+    clocks = []
+    probe.create_subscription(Clock, '/clock', clocks.append, clock_qos())
+    plant.wait_ready(paused=True)
+    plant.states.clear()
+    plant.spin_for(2.5)
+    assert len(plant.states) >= 10 and len(clocks) >= 10  # ~10 Hz heartbeats
+    assert {stamp(m) for m in plant.states} == {0.0}  # the unchanged state
+    assert len(plant.diagnostics) >= 1
+
+
+def test_lockstep_stamps_lie_on_the_step_grid(launch, probe):
+    launch(time_mode='lockstep', step_size=0.0003)
+    plant = Plant(probe)
+    plant.wait_ready()
+    plant.wait(lambda: len(plant.states) > 3000, 30.0)
+    for m in plant.states[:3000]:
+        ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        assert ns % 300_000 == 0
