@@ -111,7 +111,7 @@ def fig5_6(out: str) -> dict:
     axes[0, 2].set_xscale('log')
     axes[0, 2].set_xlabel('delta [s/m]')
     axes[0, 2].set_ylabel('critical v0 [m/s]')
-    axes[0, 2].set_title(f'P0 = ({x0} m, 0); the window is part of the answer (MODEL.md 5)',
+    axes[0, 2].set_title(f'P0 = ({x0} m, 0); the window is part of the answer (docs/model.md 5)',
                          fontsize='small')
     axes[0, 2].legend(fontsize='small')
     fig.savefig(os.path.join(out, 'fig05_06_negative_slope.png'), dpi=90)

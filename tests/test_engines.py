@@ -31,7 +31,7 @@ def test_switch_converges_to_event_engine_coulomb_sqrt_rate():
     assert steady_stick_duration(BASE, 'event') == pytest.approx(exact, rel=1e-12)
     errors = [abs(steady_stick_duration(BASE.replace(stick_band=vbar), 'switch') - exact)
               for vbar in (1e-3, 1e-4, 1e-5)]
-    assert errors[1] / exact < 0.03  # MODEL.md: about 2 % at vbar = 1e-4, v0 = 0.5
+    assert errors[1] / exact < 0.03  # docs/model.md: about 2 % at vbar = 1e-4, v0 = 0.5
     for coarse, fine in zip(errors, errors[1:], strict=False):
         assert 2.0 < coarse / fine < 5.0  # O(sqrt(vbar)): sqrt(10) = 3.16 per decade
 
@@ -52,7 +52,7 @@ def test_exponential_law_tends_to_coulomb_as_decay_grows():
               for d in (1e2, 1e4, 1e6)]
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] / exact < 1e-3
-    # MODEL.md says 'roughly 1/sqrt(delta)'; the band-free model (checked against solve_ivp
+    # An earlier check said "roughly 1/sqrt(delta)"; the band-free model (checked against solve_ivp
     # DOP853) converges faster, about delta^-0.85: between 1/sqrt(delta) (10 per two decades)
     # and 1/delta (100 per two decades).
     for coarse, fine in zip(errors, errors[1:], strict=False):

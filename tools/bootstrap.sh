@@ -9,7 +9,8 @@ venv=${VENV:-$root/.venv}
 find_python() {
   local candidate
   for candidate in "${PYTHON:-}" python3.12 "$(pyenv root 2>/dev/null)"/versions/3.12*/bin/python3.12 \
-      /root/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do
+      "${HOME:-/nonexistent}"/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 \
+      /usr/bin/python3.12; do
     [ -n "$candidate" ] || continue
     if "$candidate" -c 'import sys, venv; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; then
       echo "$candidate"

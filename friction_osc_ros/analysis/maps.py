@@ -260,7 +260,7 @@ def critical_base_velocity_numeric(p: OscillatorParams, x0: float = 0.0, xdot0: 
     Bisection on v0 of the simulated response from (x0, xdot0), to a relative tolerance
     `rtol`, assuming that faster belts stick later (true for Coulomb's law, where the result
     agrees with eq. 14, and with eq. 30 from the initial condition of eq. 26). For the
-    exponential law pure slip is unstable at every speed (MODEL.md section 5): the answer
+    exponential law pure slip is unstable at every speed (docs/model.md section 5): the answer
     exists only for a finite observation window, and grows with it; `window` is therefore a
     required part of the question, not a numerical detail.
     """

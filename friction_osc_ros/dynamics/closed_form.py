@@ -1,4 +1,4 @@
-"""The paper's closed forms in SI units (sections 3.1 and 4.3, as MODEL.md corrects them).
+"""The paper's closed forms in SI units (sections 3.1 and 4.3, as docs/model.md corrects them).
 
 Section 3.1 (moving base, Coulomb's law, no drive) assumes v0 > 0; the formulas use
 V = v0/omega, a = mu_k u0 and b = mu_s u0. Velocities passed in and returned are physical
@@ -112,7 +112,7 @@ def max_displacement(p: OscillatorParams, x0: float, xdot0: float) -> float:
 
 
 def transient_slip_modes(p: OscillatorParams, x0: float, xdot0: float) -> Optional[int]:
-    """Number n of slip modes before the first stick (eqs. 15-18, as MODEL.md corrects them).
+    """Number n of slip modes before the first stick (eqs. 15-18, as docs/model.md corrects them).
 
     n = 0 on Gamma_ts (eq. 15); on the belt line x' = v0 the n-th segment is
     u0 (mu_s + 2 (n - 1) mu_k) < |x0| <= u0 (mu_s + 2 n mu_k); off it, the discs of radius^2

@@ -216,7 +216,7 @@ class HybridEngine(ABC):
         return self._inputs.f_c * self._k
 
     def applied_force(self) -> float:
-        """Spring, drive and command force on the mass [N] (F_a k of MODEL.md)."""
+        """Spring, drive and command force on the mass [N] (F_a k of docs/model.md)."""
         return self._k * self._applied(self._t, self._x)
 
     def advance_to(self, t: float, base_velocity: Optional[float] = None,

@@ -43,7 +43,7 @@ class CoulombLaw:
 
 @dataclass(frozen=True)
 class ExponentialLaw:
-    """Negative-slope law (eq. 8 with the physical + sign, MODEL.md section 1).
+    """Negative-slope law (eq. 8 with the physical + sign, docs/model.md section 1).
 
     lambda/k = u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)] sgn(v_rel).
     """

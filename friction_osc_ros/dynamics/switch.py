@@ -1,4 +1,4 @@
-"""Switch model (Leine et al. 1998, as the paper's section 2.3 uses it; MODEL.md section 2).
+"""Switch model (Leine et al. 1998, as the paper's section 2.3 uses it; docs/model.md section 2).
 
 |v_rel| <= vbar counts as stick. Modes and vector fields (non-dimensional time, w = v_rel/omega):
 slip+/- : x' = y, y' = -x + lambda(v_rel)/k + u_s cos(eta t) + f_c
