@@ -20,6 +20,7 @@ friction_oscillator:
     step_size: 0.001  # s
     time_mode: 'realtime'
     real_time_factor: 1.0
+    clock_check_timeout: 3.5  # s
     wait_for_command: false
     command_wait_timeout: 1.0  # s
     start_paused: false

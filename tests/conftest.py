@@ -72,6 +72,10 @@ def launch(tmp_path):
     started = []
 
     def start(module='friction_osc_ros.ros.sim_node', args=(), **params):
+        if module.endswith('sim_node') and params.get('time_mode') == 'lockstep':
+            # Alone on this run's domain: skip the 3.5 s single-clock check (its own test
+            # sets it).
+            params.setdefault('clock_check_timeout', 0.0)
         node = NodeProcess(module, params, args, tmp_path / f'node{len(started)}.log')
         started.append(node)
         return node

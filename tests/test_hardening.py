@@ -5,7 +5,7 @@ import subprocess
 import sys
 import time
 
-from conftest import REPO, wait_for
+from conftest import NodeProcess, REPO, wait_for
 import pytest
 from rosprobe import Plant, stamp
 from std_srvs.srv import SetBool, Trigger
@@ -169,12 +169,28 @@ def test_paused_plant_keeps_publishing_its_state_and_clock(launch, probe):
     plant = Plant(probe)
     clocks = []
     probe.create_subscription(Clock, '/clock', clocks.append, clock_qos())
-    plant.wait_ready(paused=True)
+    plant.wait_ready()  # the first heartbeat (after the lockstep start-up check)
     plant.states.clear()
+    clocks.clear()
     plant.spin_for(2.5)
     assert len(plant.states) >= 10 and len(clocks) >= 10  # ~10 Hz heartbeats
     assert {stamp(m) for m in plant.states} == {0.0}  # the unchanged state
     assert len(plant.diagnostics) >= 1
+
+
+def test_a_second_lockstep_clock_is_refused(launch, probe, tmp_path):
+    # The first plant is past its own start-up check once it publishes.
+    first = launch(time_mode='lockstep', start_paused=True)
+    Plant(probe).wait_ready()
+    second = NodeProcess('friction_osc_ros.ros.sim_node',
+                         {'time_mode': 'lockstep', 'clock_check_timeout': 3.5},
+                         ('--ros-args', '-r', '__ns:=/other'), tmp_path / 'second.log')
+    try:
+        assert second.proc.wait(30) == 1, second.output()
+        assert 'another node publishes /clock' in second.output(), second.output()
+    finally:
+        second.stop()
+    assert first.proc.poll() is None
 
 
 def test_lockstep_stamps_lie_on_the_step_grid(launch, probe):

@@ -80,6 +80,11 @@ SPECS: tuple[ParamSpec, ...] = (
               choices=('realtime', 'lockstep'), read_only=True),
     ParamSpec('real_time_factor', 1.0, 'Simulated seconds per wall second (realtime mode)', '',
               0.01, 100.0),
+    ParamSpec('clock_check_timeout', 3.5,
+              'Lockstep: how long the start waits to discover another /clock publisher on the '
+              'domain, and refuses to start if one exists (0 = no check; a DDS discovery '
+              'announcement can take 3 s on a loaded machine)', 's', 0.0, 30.0,
+              read_only=True),
     ParamSpec('wait_for_command', False,
               'Lockstep: advance to step k+1 only after a force command answers state k',
               read_only=True),

@@ -51,8 +51,6 @@ HOUSEKEEPING_PERIOD = 0.05
 PIECE_COST = 50e-6
 MIN_REALTIME_PIECES = 8
 LOCKSTEP_PIECES = 200
-#: In lockstep, how long the start waits to discover another /clock publisher [s].
-CLOCK_DISCOVERY = 2.5
 
 
 class StartupError(Exception):
@@ -240,7 +238,8 @@ class FrictionOscillatorNode(Node):
 
     def _run(self) -> None:
         try:
-            if self._lockstep and not self._single_clock():
+            if self._lockstep and self._settings.clock_check_timeout > 0 \
+                    and not self._single_clock():
                 return
             self._publish_state([], self._engine.friction)
             if self._lockstep:
@@ -255,7 +254,7 @@ class FrictionOscillatorNode(Node):
 
     def _single_clock(self) -> bool:
         """Refuse to be a second lockstep /clock on this domain (sim time would jump back)."""
-        deadline = time.monotonic() + CLOCK_DISCOVERY
+        deadline = time.monotonic() + self._settings.clock_check_timeout
         while time.monotonic() < deadline and self._running:
             others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                       for i in self.get_publishers_info_by_topic('/clock')
