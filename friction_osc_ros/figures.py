@@ -14,9 +14,9 @@ from typing import Optional
 import numpy as np
 
 from .analysis import bifurcation_diagram, critical_base_velocity_numeric, orbit_period
+from .analysis.motion import cycle_window, dissipated_energy
 from .dynamics import closed_form, kernel, OscillatorParams, simulate
 from .plotting import plot_hysteresis, plot_phase_3d, plot_phase_portrait
-from .plotting.plots import cycle_window, dissipated_energy
 from .presets import ASSUMED, FIG10, FIG11_ETAS, FIG78
 
 #: The compiled switch-model kernel for the long sweeps when numba is installed.

@@ -6,7 +6,7 @@ damage and says so in `warnings`. JointState payloads are decoded by a small CDR
 a message against 10.7 us for mcap-ros2-support and 17.3 us for rclpy, benchmarks/bench_logs.py),
 Bool by its one data byte.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import heapq
 import json
 import math
@@ -20,7 +20,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 import numpy as np
 
-from .dynamics import Event, OscillatorParams
+from .dynamics import Event, OscillatorParams, Trajectory
 from .dynamics.params import FIELD_NAMES
 
 STATE_TOPIC = 'joint_states'
@@ -34,22 +34,8 @@ class LogError(Exception):
     """A log that cannot be read at all (one-line message)."""
 
 
-@dataclass
-class LogData:
-    """States, events and the producing parameters of one log (SI units).
-
-    `t` is in seconds from the time origin (the recorder's, or the first message).
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    friction: np.ndarray
-    stick: np.ndarray
-    events: list[Event]
-    params: Optional[OscillatorParams]
-    metadata: dict = field(default_factory=dict)
-    warnings: list[str] = field(default_factory=list)
+#: A log read into arrays: the same record type as a simulation (`dynamics.Trajectory`).
+LogData = Trajectory
 
 
 _CDR_BASE = 4  # alignment is relative to the end of the encapsulation header

@@ -201,3 +201,41 @@ def test_lockstep_stamps_lie_on_the_step_grid(launch, probe):
     for m in plant.states[:3000]:
         ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
         assert ns % 300_000 == 0
+
+
+#: A real chattering case of the switch engine (found by fuzzing 4.7k random valid parameter
+#: sets with random commands: about 0.2 % chatter, with x1' = x2 in stick as with eq. 19): the
+#: applied force slides along the static limit inside the band, and the engine cannot advance.
+CHATTERING = dict(mass=0.039165818451218554, stiffness=210.7323168171371,
+                  normal_force=0.0060790697363328925, mu_static=1.7037547471303327,
+                  mu_kinetic=1.4205605710816296, friction_law='exponential',
+                  decay=0.5344310778172822, stick_band=0.04591433777801894,
+                  base_velocity=-0.022543338684661407, drive_amplitude=0.010811879327928854,
+                  drive_frequency=16.554075704219088)
+CHATTERING_FORCE = -0.010358279645805647
+
+
+def test_an_engine_failure_halts_with_a_reason_and_reset_recovers(launch, probe):
+    from std_msgs.msg import Float64
+    launch(time_mode='lockstep', engine='switch', command_timeout=0.0, start_paused=True,
+           **CHATTERING)
+    plant = Plant(probe)
+    plant.wait_ready()
+    plant.force.publish(Float64(data=CHATTERING_FORCE))
+    plant.spin_for(0.3)
+    assert plant.call(SetBool, '/friction_oscillator/pause', SetBool.Request(data=False)).success
+    assert plant.wait(lambda: plant.diagnostic(LOOP, 'halted') not in (None, ''), 20.0)
+    assert 'chattering' in plant.diagnostic(LOOP, 'halted') and level(plant) == 2
+    held = stamp(plant.states[-1])
+    plant.states.clear()
+    plant.spin_for(1.0)
+    assert len(plant.states) >= 5 and {stamp(m) for m in plant.states} == {held}  # heartbeats
+    steps = plant.diagnostic(LOOP, 'steps')
+    plant.spin_for(1.2)
+    assert plant.diagnostic(LOOP, 'steps') == steps  # not retried
+    result = plant.call(Trigger, '/friction_oscillator/step', Trigger.Request())
+    assert not result.success
+    plant.states.clear()
+    assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
+    # It runs again from t = 0 (these parameters chatter again at 13.5 ms, even unforced).
+    assert plant.wait(lambda: any(0.0 < stamp(m) < held for m in plant.states), 10.0)

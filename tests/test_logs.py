@@ -79,3 +79,15 @@ def test_iter_messages_in_log_time_order_and_filtered(tmp_path):
     items = list(iter_messages(path, ['/joint_states'], log_time_order=True))
     assert [t for _, _, t, _ in items] == [k * 1_000_000 for k in range(1, 201)]
     assert {topic for topic, _, _, _ in items} == {'/joint_states'}
+
+
+@pytest.mark.parametrize('plots, code, warned', [('poincare', 2, True),
+                                                 ('phase,poincare', 0, True),
+                                                 (None, 0, False)])
+def test_no_poincare_panel_for_an_unforced_run(tmp_path, plots, code, warned):
+    path = write(tmp_path, state_log(300))  # no drive (no parameters recorded at all)
+    args = [sys.executable, '-m', 'friction_osc_ros.plotting.cli', path, '--no-progress',
+            '-o', str(tmp_path / 'out.png')] + ([] if plots is None else ['--plots', plots])
+    result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert result.returncode == code, result.stderr
+    assert ('Poincare section is omitted' in result.stderr) == warned, result.stderr

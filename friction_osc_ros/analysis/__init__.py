@@ -10,7 +10,9 @@ from .maps import (
                    TransitionMap,
                    with_parameter,
 )
+from .motion import cycle_window, dissipated_energy, is_forced, transition_phases
 
 __all__ = ['BifurcationDiagram', 'bifurcation_diagram', 'critical_base_velocity_numeric',
-           'Cycle', 'CycleTracker', 'orbit_period', 'OrbitEvidence', 'transition_map',
+           'Cycle', 'CycleTracker', 'cycle_window', 'dissipated_energy', 'is_forced',
+           'orbit_period', 'OrbitEvidence', 'transition_map', 'transition_phases',
            'TransitionMap', 'with_parameter']

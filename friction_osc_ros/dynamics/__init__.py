@@ -9,11 +9,11 @@ Pure numpy/scipy (no ROS). Typical use::
 """
 from . import closed_form
 from .constants import Mode
-from .engine import Advance, Event, HybridEngine, Samples
+from .engine import Advance, Event, HybridEngine, Samples, Trajectory
 from .event import EventEngine
 from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law
 from .params import FRICTION_LAWS, OscillatorParams, UNITS
-from .simulate import ENGINES, make_engine, simulate, Trajectory
+from .simulate import ENGINES, make_engine, simulate
 from .switch import SwitchEngine
 
 __all__ = [

@@ -36,14 +36,44 @@ class Event:
 
 
 @dataclass
-class Samples:
-    """Sampled motion: t [s], x [m], v = x' [m/s], friction [N], stick (bool)."""
+class Trajectory:
+    """Sampled motion, SI units: the one record type of simulations, samples and logs.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time [s].
+    x : ndarray, shape (n,)
+        Position [m].
+    v : ndarray, shape (n,)
+        Velocity x' [m/s].
+    friction : ndarray, shape (n,)
+        Friction force [N], positive along the belt's motion.
+    stick : ndarray of bool, shape (n,)
+        True where the mass sticks.
+    events : list of Event
+        Stick/slip transitions, in order.
+    params : OscillatorParams or None
+        The model that produced it, when known.
+    metadata : dict
+        Where it came from (a log's recorded metadata).
+    warnings : list of str
+        What could not be read (a damaged log).
+    """
 
     t: np.ndarray
     x: np.ndarray
     v: np.ndarray
     friction: np.ndarray
     stick: np.ndarray
+    events: list[Event] = field(default_factory=list)
+    params: Optional[OscillatorParams] = None
+    metadata: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+#: The samples of one `advance_to` call (a Trajectory without events).
+Samples = Trajectory
 
 
 #: `Advance.status` values: the target was reached; the work budget ran out first (the engine

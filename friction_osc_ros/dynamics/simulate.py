@@ -1,46 +1,14 @@
 """`simulate`: a whole trajectory from one of the steppable engines."""
-from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
-from .engine import Event, HybridEngine
+from .engine import HybridEngine, Trajectory
 from .event import EventEngine
 from .params import OscillatorParams
 from .switch import SwitchEngine
 
 ENGINES = {'switch': SwitchEngine, 'event': EventEngine}
-
-
-@dataclass
-class Trajectory:
-    """A simulated response, SI units.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n,)
-        Time [s].
-    x : ndarray, shape (n,)
-        Position [m].
-    v : ndarray, shape (n,)
-        Velocity x' [m/s].
-    friction : ndarray, shape (n,)
-        Friction force [N], positive along the belt's motion.
-    stick : ndarray of bool, shape (n,)
-        True where the mass sticks.
-    events : list of Event
-        Stick/slip transitions, in order.
-    params : OscillatorParams
-        The model that produced it.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    friction: np.ndarray
-    stick: np.ndarray
-    events: list[Event] = field(default_factory=list)
-    params: Optional[OscillatorParams] = None
 
 
 def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,

@@ -4,8 +4,12 @@ import os
 import sys
 from typing import Optional
 
+from ..analysis.motion import is_forced
 from ..logs import load_log, LogError, TIME_BASES
 from . import plots
+
+#: Every kind; the Poincare section only where there is a forcing phase.
+DEFAULT_PLOTS = 'phase,time,hysteresis,poincare,3d'
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'suffix); with several --plots and no -o, one file per plot')
     parser.add_argument('--format', choices=('png', 'svg', 'pdf'), help='image format '
                         '(default: from the -o suffix, else png)')
-    parser.add_argument('--plots', default='phase,time,hysteresis,poincare,3d',
+    parser.add_argument('--plots', default=DEFAULT_PLOTS,
                         help=f'comma-separated subset of {",".join(plots.PLOT_KINDS)}')
     parser.add_argument('--from', dest='start', type=float, help='window start [s]')
     parser.add_argument('--to', dest='end', type=float, help='window end [s]')
@@ -49,7 +53,8 @@ def render(data, kinds: list[str], path: str, fmt: str, overlay: bool) -> None:
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib.figure import Figure
-    rows = {'phase': 1, 'time': 3, 'hysteresis': 1, 'poincare': 1, '3d': 1}
+    # The 3-D view takes two rows: its axis labels need the room.
+    rows = {'phase': 1, 'time': 3, 'hysteresis': 1, 'poincare': 1, '3d': 2}
     heights = [rows[k] for k in kinds]
     fig = Figure(figsize=(8, 2.6 * sum(heights) + 0.6), layout='constrained')
     grid = fig.add_gridspec(sum(heights), 1)
@@ -73,10 +78,11 @@ def render(data, kinds: list[str], path: str, fmt: str, overlay: bool) -> None:
                 plots.plot_poincare(ax, data)
     p = data.params
     if p is not None:
-        fig.suptitle(f'{p.friction_law}: m={p.mass:g} kg, k={p.stiffness:g} N/m, '
-                     f'Fn={p.normal_force:g} N, mu_s={p.mu_static:g}, mu_k={p.mu_kinetic:g}, '
-                     f'v0={p.base_velocity:g} m/s, F0={p.drive_amplitude:g} N, '
-                     f'Omega={p.drive_frequency:g} rad/s', fontsize='small')
+        fig.suptitle(f'{p.friction_law}: $m$ = {p.mass:g} kg, $k$ = {p.stiffness:g} N/m, '
+                     f'$F_n$ = {p.normal_force:g} N, $\\mu_s$ = {p.mu_static:g}, '
+                     f'$\\mu_k$ = {p.mu_kinetic:g}, $v_0$ = {p.base_velocity:g} m/s, '
+                     f'$F_0$ = {p.drive_amplitude:g} N, $\\Omega$ = {p.drive_frequency:g} rad/s',
+                     fontsize='small')
     fig.savefig(path, format=fmt, dpi=110)
 
 
@@ -106,7 +112,14 @@ def main(argv: Optional[list[str]] = None) -> int:
             bar['bar'].close()
     for warning in data.warnings:
         print(f'phase_portrait: warning: {warning}', file=sys.stderr)
-    if 'poincare' in kinds and not any(e.kind == 'slip' for e in data.events):
+    if 'poincare' in kinds and not is_forced(data):
+        kinds.remove('poincare')
+        if args.plots != DEFAULT_PLOTS:  # asked for by name: say why it is not there
+            print('phase_portrait: warning: an unforced run has no forcing phase: the Poincare '
+                  'section is omitted', file=sys.stderr)
+        if not kinds:
+            return 2
+    elif 'poincare' in kinds and not any(e.kind == 'slip' for e in data.events):
         print('phase_portrait: warning: no stick -> slip transitions: Poincare section empty',
               file=sys.stderr)
     output = args.output or os.path.splitext(args.log)[0] + '.' + fmt

@@ -1,13 +1,14 @@
 """Plot helpers: ``plot_x(ax, data, **style) -> artists``; the caller owns the figure.
 
-`data` is anything with arrays t [s], x [m], v [m/s], friction [N], stick (bool) and a list
-`events` (a `dynamics.Trajectory` or a `logs.LogData`), plus `params` when known.
+`data` is a `dynamics.Trajectory` (a simulation, or a log read by `logs.load_log`): arrays t [s],
+x [m], v [m/s], friction [N], stick (bool), the `events` and the `params` when known.
 """
 import math
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
+from ..analysis.motion import cycle_window, dissipated_energy, transition_phases
 from ..dynamics import closed_form, OscillatorParams
 
 PLOT_KINDS = ('phase', 'time', 'hysteresis', 'poincare', '3d')
@@ -69,27 +70,6 @@ def plot_time_histories(axes, data: Any, **style: Any) -> list:
     return artists
 
 
-def cycle_window(data: Any) -> Optional[tuple[float, float]]:
-    """The last full cycle: a forcing period if driven, else between the last two breakaways."""
-    params = getattr(data, 'params', None)
-    if params is not None and params.drive_amplitude != 0 and params.drive_frequency > 0:
-        period = 2 * math.pi / params.drive_frequency
-        if data.t[-1] - data.t[0] >= period:
-            return data.t[-1] - period, data.t[-1]
-    slips = [e.t for e in data.events if e.kind == 'slip']
-    if len(slips) >= 2:
-        return slips[-2], slips[-1]
-    return None
-
-
-def dissipated_energy(data: Any, window: tuple[float, float]) -> float:
-    """Energy dissipated by friction in `window` [J]: integral of lambda (v0 - x') dt."""
-    params = getattr(data, 'params', None)
-    v0 = params.base_velocity if params is not None else 0.0
-    m = (data.t >= window[0]) & (data.t <= window[1])
-    return float(np.trapezoid(data.friction[m] * (v0 - data.v[m]), data.t[m]))
-
-
 def plot_hysteresis(ax, data: Any, **style: Any) -> list:
     """Friction plus restoring force against x over the last cycle (Fig. 8), with its energy."""
     params = getattr(data, 'params', None)
@@ -105,15 +85,6 @@ def plot_hysteresis(ax, data: Any, **style: Any) -> list:
     ax.set_xlabel('x [m]')
     ax.set_ylabel('friction + restoring force [N]')
     return artists
-
-
-def transition_phases(data: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(phase Omega t mod 2 pi [rad], x [m]) at the stick -> slip transitions (section 4.1)."""
-    params = getattr(data, 'params', None)
-    omega_drive = params.drive_frequency if params is not None else 0.0
-    slips = [e for e in data.events if e.kind == 'slip']
-    t = np.array([e.t for e in slips])
-    return np.mod(omega_drive * t, 2 * math.pi), np.array([e.x for e in slips])
 
 
 def plot_poincare(ax, data: Any, **style: Any) -> list:
@@ -135,7 +106,8 @@ def plot_phase_3d(ax, data: Any, **style: Any) -> list:
     wrap = np.concatenate(([False], np.diff(phase) < 0))
     x = np.where(wrap, np.nan, data.x)
     artists = ax.plot(x, data.v, phase, **{'lw': 0.6, **style})
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel("x' [m/s]")
-    ax.set_zlabel(r'$\Omega t$ mod $2\pi$' if omega_drive > 0 else 't [s]')
+    ax.set_xlabel('$x$ [m]')
+    ax.set_ylabel("$x'$ [m/s]")
+    ax.set_zlabel(r'$\Omega t$ mod $2\pi$ [rad]' if omega_drive > 0 else '$t$ [s]')
+    ax.set_box_aspect(None, zoom=0.85)  # room for the axis labels inside the panel
     return artists
