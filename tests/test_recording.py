@@ -108,6 +108,31 @@ def test_recording_opens_in_three_readers_with_exact_values(launch, probe, tmp_p
     assert values[-1].velocity[0] == decoded['/joint_states'][-1][1].velocity[0]
 
 
+def test_schemas_match_an_independent_type_store(launch, probe, tmp_path):
+    # Each schema section (the type, then every dependency under 'MSG: pkg/Type') parsed by
+    # rosbags' own .msg parser gives the fields of rosbags' built-in Jazzy type store.
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    path = tmp_path / 'run.mcap'
+    record_lockstep(launch, probe, path, seconds=1.0)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    summary, _, _ = read_mcap(path)
+    seen = set()
+    for schema in summary.schemas.values():
+        assert schema.encoding == 'ros2msg'
+        sections = schema.data.decode().split('=' * 80 + '\n')
+        names = [schema.name] + [section.split('\n', 1)[0].removeprefix('MSG: ')
+                                 for section in sections[1:]]
+        bodies = [sections[0]] + [section.split('\n', 1)[1] for section in sections[1:]]
+        assert len(set(names)) == len(names)  # each dependency once
+        for name, body in zip(names, bodies, strict=True):
+            full = name if '/msg/' in name else name.replace('/', '/msg/')
+            parsed = get_types_from_msg(body, full)
+            assert parsed[full] == store.fielddefs[full], full
+            seen.add(full)
+    assert {'sensor_msgs/msg/JointState', 'std_msgs/msg/Header',
+            'builtin_interfaces/msg/Time', 'geometry_msgs/msg/Wrench'} <= seen
+
+
 def test_record_never_overwrites(launch, probe, tmp_path):
     path = tmp_path / 'exists.mcap'
     path.write_bytes(b'keep me')
@@ -137,9 +162,9 @@ def test_signals_leave_a_readable_file(launch, probe, tmp_path, sig):
         assert data.t[-1] + float(data.metadata['time_origin_ns']) * 1e-9 >= last_seen - 1e-9
     else:
         assert data.warnings  # no summary: scanned
-        # At most ~1 s (FLUSH_PERIOD = 0.5 s) of what was published before the kill is lost.
+        # At most ~FLUSH_PERIOD (0.1 s of wall time) plus the writer's lag is lost.
         end = data.t[-1] + float(data.metadata.get('time_origin_ns', 0)) * 1e-9
-        assert end > last_seen - 1.0
+        assert end > last_seen - 0.35
         assert len(data.t) > 0.9 * (end - first_seen) * 1000  # no gaps before the loss
 
 
