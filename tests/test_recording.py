@@ -6,7 +6,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 from conftest import wait_for
 from mcap.reader import make_reader
@@ -295,7 +294,6 @@ def test_replayed_command_profile_reproduces_the_state_log(launch, probe, tmp_pa
     replay = launch('friction_osc_ros.ros.replay_node', bag=str(original),
                     topics="['/force_command']")
     assert wait_for(lambda: replay.proc.poll() is None and os.path.exists(replayed), 30)
-    time.sleep(1.0)
     n = 700
     assert wait_for(lambda: len(_states(replayed, live=True)) >= n, 120.0)
     node.stop()

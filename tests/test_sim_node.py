@@ -88,20 +88,19 @@ def test_parameters_valid_invalid_and_read_only(launch, probe):
 def test_pause_step_and_reset(launch, probe):
     launch(time_mode='lockstep', start_paused=True, step_size=0.002)
     plant = Plant(probe)
-    plant.wait_ready(paused=True)
-    plant.spin_for(0.5)
-    assert plant.states == [] or stamp(plant.states[-1]) == 0.0
+    plant.wait_ready()  # a paused plant republishes its state (heartbeats)
+    plant.spin_for(0.5)  # a window in which nothing may advance
+    assert {stamp(m) for m in plant.states} == {0.0}
     for _ in range(5):
         assert plant.call(Trigger, '/friction_oscillator/step', Trigger.Request()).success
-    plant.spin_for(0.3)
-    assert stamp(plant.states[-1]) == pytest.approx(0.010, abs=1e-12)
+    assert plant.wait(lambda: stamp(plant.states[-1]) == pytest.approx(0.010, abs=1e-12), 5.0)
     assert plant.call(SetBool, '/friction_oscillator/pause', SetBool.Request(data=False)).success
     assert plant.wait(lambda: stamp(plant.states[-1]) > 1.0, 20.0)
     assert not plant.call(Trigger, '/friction_oscillator/step', Trigger.Request()).success
     assert plant.call(SetBool, '/friction_oscillator/pause', SetBool.Request(data=True)).success
     assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
-    plant.spin_for(0.3)
-    assert stamp(plant.states[-1]) == 0.0 and plant.states[-1].position[0] == 0.0
+    assert plant.wait(lambda: stamp(plant.states[-1]) == 0.0
+                      and plant.states[-1].position[0] == 0.0, 5.0)
 
 
 def scripted_run(launch, probe, steps=1500):
