@@ -14,6 +14,7 @@ run: venv
 
 lint: venv
 	@$(ENV) ruff check friction_osc_ros tests benchmarks setup.py
+	@$(ENV) mypy --config-file mypy.ini
 
 test: venv lint
 	@$(ENV) python -m pytest -q tests

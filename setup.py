@@ -25,7 +25,7 @@ setup(
         # The ROS 2 Jazzy PyPI wheels, and numba for the compiled sweep kernel (optional: the
         # pure-Python path gives the same results, slower).
         'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
-        'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'ruff',
+        'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
                  'colcon-common-extensions'],
     },
     zip_safe=True,

@@ -230,7 +230,9 @@ def fig11(out: str, transient: float) -> dict:
                             traj.stick[late], [e for e in traj.events if e.t > transient], p)
         ax = fig.add_subplot(2, len(FIG11_ETAS), i + 1)
         plot_phase_portrait(ax, steady)
-        ax.get_legend().remove()
+        legend = ax.get_legend()
+        if legend is not None:
+            legend.remove()
         ax.set_title(f'eta = {eta}: j = {j}', fontsize='small')
         plot_phase_3d(fig.add_subplot(2, len(FIG11_ETAS), len(FIG11_ETAS) + i + 1,
                                       projection='3d'), steady)

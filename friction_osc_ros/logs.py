@@ -210,11 +210,11 @@ def time_span(path: str, topics: Optional[Iterable[str]] = None,
             stats = summary.statistics
             return (stats.message_start_time, stats.message_end_time) \
                 if stats.message_count else None
-    first = last = None
+    span: Optional[tuple[int, int]] = None
     for _, _, log_time, _ in iter_messages(path, topics, warnings):
-        first = log_time if first is None else min(first, log_time)
-        last = log_time if last is None else max(last, log_time)
-    return None if first is None else (first, last)
+        span = (log_time, log_time) if span is None else (min(span[0], log_time),
+                                                          max(span[1], log_time))
+    return span
 
 
 def _iter_scan(f, path: str, wanted: Optional[Callable[[str], bool]], warnings: list[str]
@@ -324,9 +324,9 @@ def read_metadata(path: str) -> dict:
     """
     try:
         with open(path, 'rb') as f:
-            for record in make_reader(f).iter_metadata():
-                if record.name == 'friction_osc_ros':
-                    return dict(record.metadata)
+            for metadata in make_reader(f).iter_metadata():
+                if metadata.name == 'friction_osc_ros':
+                    return dict(metadata.metadata)
             return {}
     except Exception:  # no usable summary: scan from the start
         pass

@@ -132,6 +132,19 @@ def test_schemas_match_an_independent_type_store(launch, probe, tmp_path):
             'builtin_interfaces/msg/Time', 'geometry_msgs/msg/Wrench'} <= seen
 
 
+def test_mcap_doctor_passes_a_finalised_recording(launch, probe, tmp_path):
+    # pymcap-cli (a fourth reader, on small-mcap, not the mcap library that wrote the file).
+    path = tmp_path / 'run.mcap'
+    record_lockstep(launch, probe, path, seconds=1.0)
+    doctor = os.path.join(os.path.dirname(sys.executable), 'pymcap-cli')
+    result = subprocess.run([doctor, 'doctor', str(path)], capture_output=True, text=True,
+                            timeout=120)
+    out = result.stdout + result.stderr
+    assert result.returncode == 0, out
+    text = ' '.join(out.split())  # rich wraps its lines
+    assert 'passed MCAP doctor checks' in text and 'SUMMARY_OFFSET_WITHOUT_GROUP' not in text
+
+
 def test_record_never_overwrites(launch, probe, tmp_path):
     path = tmp_path / 'exists.mcap'
     path.write_bytes(b'keep me')

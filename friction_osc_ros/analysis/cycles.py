@@ -28,9 +28,13 @@ class CycleTracker:
 
     def __init__(self, params: OscillatorParams, tolerance: float = 1e-3,
                  needed: int = 3) -> None:
-        self.params = params
         self.tolerance = tolerance
         self.needed = needed
+        self.reset(params)
+
+    def reset(self, params: OscillatorParams) -> None:
+        """Start over (new parameters, reset)."""
+        self.params = params
         self.cycles: list[Cycle] = []
         self._start: Optional[float] = None
         self._stick_start: Optional[float] = None
@@ -40,10 +44,6 @@ class CycleTracker:
         self._last: Optional[tuple[float, float]] = None  # (t, power)
         self._inputs: Optional[tuple[float, float]] = None
         self._inputs_constant_since = 0.0
-
-    def reset(self, params: OscillatorParams) -> None:
-        """Start over (new parameters, reset)."""
-        self.__init__(params, self.tolerance, self.needed)
 
     def update(self, t: float, x: float, v: float, friction: float, events: list[Event],
                base_velocity: float, external_force: float) -> None:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import math
 import multiprocessing
 import os
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Literal, Optional, overload, Sequence, Union
 
 import numpy as np
 
@@ -78,15 +78,16 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
     if kernel == 'numba':
         if method != 'switch':
             raise ValueError("`kernel` = 'numba' runs the switch model: use method='switch'.")
-        times, xs = switch_transitions(p, x0, xdot0, transient, n_transitions, limit,
-                                       **options)
-        return TransitionMap(times, _phases(p, times), xs, p)
+        kernel_t, kernel_x = switch_transitions(p, x0, xdot0, transient, n_transitions, limit,
+                                                **options)
+        return TransitionMap(kernel_t, _phases(p, kernel_t), kernel_x, p)
     if kernel != 'python':
         raise ValueError(f"`kernel` must be 'python' or 'numba', got {kernel!r}.")
     engine = make_engine(p, x0, xdot0, method=method, **options)
     if transient > 0:
         engine.advance_to(transient)
-    times, xs = [], []
+    times: list[float] = []
+    xs: list[float] = []
     t = engine.t
     while len(times) < n_transitions and t < limit:
         t = min(t + _CHUNK, limit)
@@ -94,8 +95,8 @@ def transition_map(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
             if event.kind == 'slip' and len(times) < n_transitions:
                 times.append(event.t)
                 xs.append(event.x)
-    times = np.asarray(times)
-    return TransitionMap(times, _phases(p, times), np.asarray(xs), p)
+    t_array = np.asarray(times)
+    return TransitionMap(t_array, _phases(p, t_array), np.asarray(xs), p)
 
 
 def _phases(p: OscillatorParams, times: np.ndarray) -> np.ndarray:
@@ -129,6 +130,20 @@ def _mismatch(values: np.ndarray, j: int, circular: bool) -> float:
         return float(np.max(np.abs(diff)))
     scale = max(float(np.max(np.abs(values))), 1e-300)
     return float(np.max(np.abs(diff)) / scale)
+
+
+@overload
+def orbit_period(p: OscillatorParams, x0: float = ..., xdot0: float = ...,
+                 max_period: int = ..., n_transitions: int = ..., transient: float = ...,
+                 tol: float = ..., method: str = ..., *, return_evidence: Literal[True],
+                 **options: Any) -> tuple[Optional[int], OrbitEvidence]: ...
+
+
+@overload
+def orbit_period(p: OscillatorParams, x0: float = ..., xdot0: float = ...,
+                 max_period: int = ..., n_transitions: int = ..., transient: float = ...,
+                 tol: float = ..., method: str = ..., return_evidence: Literal[False] = ...,
+                 **options: Any) -> Optional[int]: ...
 
 
 def orbit_period(p: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
@@ -182,10 +197,10 @@ class BifurcationDiagram:
     def save(self, path: str) -> None:
         """Write `.npz` (arrays per value) or `.csv` (one row per transition)."""
         if path.endswith('.npz'):
-            np.savez(path, parameter=self.parameter, values=self.values,
-                     j=np.array([-1 if j is None else j for j in self.j]),
-                     **{f'x_{i}': x for i, x in enumerate(self.x)},
-                     **{f'phase_{i}': ph for i, ph in enumerate(self.phase)})
+            arrays: dict[str, Any] = {f'x_{i}': x for i, x in enumerate(self.x)}
+            arrays.update({f'phase_{i}': ph for i, ph in enumerate(self.phase)})
+            np.savez(path, parameter=np.array(self.parameter), values=self.values,
+                     j=np.array([-1 if j is None else j for j in self.j]), **arrays)
             return
         if not path.endswith('.csv'):
             raise ValueError(f'`path` must end in .npz or .csv, got {path!r}.')
@@ -214,7 +229,8 @@ def _sweep_point(args: tuple) -> tuple[np.ndarray, np.ndarray, Optional[int]]:
     return tm.x, tm.phase, j
 
 
-def bifurcation_diagram(p: OscillatorParams, parameter: str, values: Sequence[float],
+def bifurcation_diagram(p: OscillatorParams, parameter: str,
+                        values: Union[Sequence[float], np.ndarray],
                         x0: float = 0.0, xdot0: float = 0.0, n_transitions: int = 100,
                         transient: float = 1000.0, max_period: int = 16,
                         tol: float = PERIOD_TOL, method: str = 'switch',
@@ -226,20 +242,20 @@ def bifurcation_diagram(p: OscillatorParams, parameter: str, values: Sequence[fl
     dask.distributed's ``Client.get_executor()``); by default a process pool over the local
     cores. Results are in the order of `values` and do not depend on the executor.
     """
-    values = np.asarray(values, dtype=float)
-    for value in values:  # validate every point before any work starts
+    grid = np.asarray(values, dtype=float)
+    for value in grid:  # validate every point before any work starts
         with_parameter(p, parameter, float(value))
     kwargs = dict(x0=x0, xdot0=xdot0, n_transitions=n_transitions, transient=transient,
                   max_period=max_period, tol=tol, method=method, **options)
-    jobs = [(p, parameter, float(v), kwargs) for v in values]
+    jobs = [(p, parameter, float(v), kwargs) for v in grid]
     owned = executor is None
-    if owned:
+    if executor is None:
         # forkserver, not fork: the caller may run threads (rclpy, a GUI) that fork would copy
         # in an inconsistent state.
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1,
                                        mp_context=multiprocessing.get_context('forkserver'))
     try:
-        results_iter = executor.map(_sweep_point, jobs)
+        results_iter: Any = executor.map(_sweep_point, jobs)
         if progress:
             from tqdm import tqdm
             results_iter = tqdm(results_iter, total=len(jobs), unit='value', leave=False)
@@ -247,7 +263,7 @@ def bifurcation_diagram(p: OscillatorParams, parameter: str, values: Sequence[fl
     finally:
         if owned:
             executor.shutdown()
-    return BifurcationDiagram(parameter, values, [r[0] for r in results],
+    return BifurcationDiagram(parameter, grid, [r[0] for r in results],
                               [r[1] for r in results], [r[2] for r in results])
 
 

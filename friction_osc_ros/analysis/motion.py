@@ -18,7 +18,7 @@ def is_forced(data: Trajectory) -> bool:
 
 def cycle_window(data: Trajectory) -> Optional[tuple[float, float]]:
     """The last full cycle [s]: a forcing period if driven, else between the last two slips."""
-    if is_forced(data):
+    if data.params is not None and is_forced(data):
         period = 2 * math.pi / data.params.drive_frequency
         if data.t[-1] - data.t[0] >= period:
             return data.t[-1] - period, data.t[-1]

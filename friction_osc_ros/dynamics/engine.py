@@ -6,7 +6,7 @@ y = dx/dt [m] (physical velocity x' = omega y). Everything that crosses the publ
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from scipy.optimize import brentq
@@ -113,7 +113,8 @@ class Advance:
         return self._samples
 
 
-Dense = Callable[[float], tuple[float, float, float, float]]
+#: Motion of one piece: t (float or array) -> (x, y, dx/dt, dy/dt).
+Dense = Callable[[Any], tuple[Any, Any, Any, Any]]
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,7 @@ class _Inputs:
 @dataclass
 class _Collector:
     dt: Optional[float]  # sample spacing, non-dimensional; None: the solver's own points
-    next_index: int
+    next_index: Optional[int]  # index of the next grid sample (None without a grid)
     chunks: list = field(default_factory=list)  # (t, x, y, lambda/k, stick) arrays per piece
     rows: list = field(default_factory=list)    # (t, x, y, lambda/k, stick) solver points
 
@@ -377,7 +378,7 @@ class HybridEngine(ABC):
         """Boundaries of `mode`."""
 
     @abstractmethod
-    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+    def _friction_over_k(self, mode: Mode, t: Any, x: Any, y: Any) -> Any:
         """Friction force over k in `mode` at (t, x, y)."""
 
     def _commit(self, t: float, x: float, y: float) -> None:
@@ -476,6 +477,7 @@ class HybridEngine(ABC):
                 x, y, _, _ = dense(t_stop)
                 self._append_row(out, t_stop, x, y)
             return
+        assert out.next_index is not None  # set with the grid
         last = math.floor(t_stop / out.dt + 1e-9)
         if last * out.dt > t_stop:
             last -= 1

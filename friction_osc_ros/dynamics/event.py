@@ -7,7 +7,7 @@ the guards (v_rel = 0, |F_a| = mu_s u0, eqs. 5-6), bracketed on pieces short aga
 fastest oscillation, grazing contacts included.
 """
 import math
-from typing import Optional
+from typing import Any, Optional
 
 from .constants import Mode, SCALE_FLOOR
 from .engine import cos, Dense, Guard, HybridEngine, sin
@@ -78,7 +78,7 @@ class EventEngine(HybridEngine):
         if mode is Mode.STICK:
             self._y = self._inputs.V  # exactly on the belt
 
-    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+    def _friction_over_k(self, mode: Mode, t: Any, x: Any, y: Any) -> Any:
         if mode is Mode.STICK:
             return -self._applied(t, x)  # eq. 5: static friction balances the applied force
         return self._slip_friction(1 if mode is Mode.SLIP_POS else -1, y)

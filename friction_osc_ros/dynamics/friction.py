@@ -16,7 +16,9 @@ from .params import OscillatorParams
 class FrictionLaw(Protocol):
     """A friction characteristic: slip force and static limit, both over k [m]."""
 
-    static_limit: float
+    @property
+    def static_limit(self) -> float:
+        """mu_s u0 [m]: the largest static friction over k (eq. 6)."""
 
     def slip_magnitude(self, speed: float) -> float:
         """|lambda|/k [m] in slip at relative speed `speed` = |v_rel| > 0 [m/s]."""

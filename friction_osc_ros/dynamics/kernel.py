@@ -32,7 +32,7 @@ from .params import OscillatorParams
 try:
     from numba import njit
 except ImportError:  # numba is optional
-    njit = None
+    njit = None  # type: ignore[assignment]
 
 _TABLEAU = (np.array(RK45.C, dtype=float), np.array(RK45.A, dtype=float),
             np.array(RK45.B, dtype=float), np.array(RK45.E, dtype=float),

@@ -6,6 +6,7 @@ solve_ivp's per-step overhead dominates for a 2-state system.
 """
 from dataclasses import dataclass
 import math
+from typing import Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -77,13 +78,15 @@ def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
         if mode in (SLIP_POS, SLIP_NEG):
             sign = 1.0 if mode == SLIP_POS else -1.0
             events = [event(lambda t, s, c=sign: c * (V - s[1]) - vbar, -1)]
-            targets = [None]
+            targets: list[Optional[Mode]] = [None]
         else:
             toward = {STICK: (1, -1), TRANS_POS: (-1, 0), TRANS_NEG: (0, 1)}[mode]
             events = [event(lambda t, s: applied(t, s) - b, toward[0]),
                       event(lambda t, s: applied(t, s) + b, toward[1])]
-            targets = {STICK: [TRANS_POS, TRANS_NEG], TRANS_POS: [STICK, TRANS_POS],
-                       TRANS_NEG: [TRANS_NEG, STICK]}[mode]
+            transitions: dict[Mode, list[Optional[Mode]]] = {
+                STICK: [TRANS_POS, TRANS_NEG], TRANS_POS: [STICK, TRANS_POS],
+                TRANS_NEG: [TRANS_NEG, STICK]}
+            targets = transitions[mode]
             if mode != STICK:  # F_a crossing the other limit is not a boundary of trans+/-
                 keep = 0 if mode == TRANS_POS else 1
                 events, targets = [events[keep]], [targets[keep]]

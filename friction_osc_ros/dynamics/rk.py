@@ -6,7 +6,7 @@ the one `solve_ivp(method='RK45')` uses; the stepping is written with plain floa
 solve_ivp RK45 at the same tolerances: benchmarks/bench_dynamics.py).
 """
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 from scipy.integrate import RK45
 
@@ -21,6 +21,8 @@ from .constants import (
 )
 
 VectorField = Callable[[float, float, float], tuple[float, float]]
+#: Coefficients of one component's quartic interpolant.
+Quartic = tuple[float, float, float, float]
 
 _C = [float(c) for c in RK45.C]
 _A = [[float(a) for a in row] for row in RK45.A]
@@ -53,14 +55,14 @@ class DenseStep:
         self.t_old, self.h, self.t_new = t_old, h, t_old + h
         self._start, self._end = start, end  # (x, y, dx, dy) at the ends
         self._kx, self._ky = kx, ky
-        self._q = None
+        self._q: Optional[tuple[Quartic, Quartic]] = None
 
     @property
     def f_new(self) -> tuple[float, float]:
         """f at the step's end (first stage of the next step)."""
         return self._end[2], self._end[3]
 
-    def __call__(self, t: float) -> tuple[float, float, float, float]:
+    def __call__(self, t: Any) -> tuple[Any, Any, Any, Any]:
         """Return (x, y, dx/dt, dy/dt) of the interpolant at `t` (float or array)."""
         if type(t) is float:
             if t == self.t_new:
@@ -178,5 +180,6 @@ class RkMotion:
 
     def committed(self, t: float, x: float, y: float) -> None:
         """The engine kept the state (t, x, y): reuse the last stage if it is the step's end."""
+        assert self._last is not None, 'committed() before piece()'
         step, field = self._last
         self._f0 = step.f_new if t == step.t_new else field(t, x, y)

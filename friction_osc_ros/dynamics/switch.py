@@ -9,11 +9,12 @@ Mode boundaries are located as signed events w = +vbar, w = -vbar, F_a = +-mu_s 
 output of an adaptive Dormand-Prince 5(4) integration whose tolerance is far below vbar.
 """
 import math
+from typing import Any, Optional
 
 from .constants import BAND_TOLERANCE_FRACTION, MAX_STEP_FRACTION, Mode, SCALE_FLOOR, SWITCH_RTOL
 from .engine import Dense, Guard, HybridEngine
 from .params import OscillatorParams
-from .rk import RkMotion
+from .rk import RkMotion, VectorField
 
 
 class SwitchEngine(HybridEngine):
@@ -37,7 +38,7 @@ class SwitchEngine(HybridEngine):
         self._band = band
         self._rk = RkMotion(rtol=rtol, atol=atol,
                             max_step=MAX_STEP_FRACTION / max(1.0, params.eta))
-        self._field = None
+        self._field: Optional[VectorField] = None
         super().__init__(params, x0, xdot0, t0)
 
         def w(y: float) -> float:
@@ -97,7 +98,7 @@ class SwitchEngine(HybridEngine):
         super()._commit(t, x, y)
         self._rk.committed(t, x, y)
 
-    def _friction_over_k(self, mode: Mode, t: float, x: float, y: float) -> float:
+    def _friction_over_k(self, mode: Mode, t: Any, x: Any, y: Any) -> Any:
         if mode is Mode.SLIP_POS:
             return self._slip_friction(1, y)
         if mode is Mode.SLIP_NEG:
@@ -111,7 +112,7 @@ class SwitchEngine(HybridEngine):
             self._field = self._vector_field(self._mode)
         return self._rk.piece(self._field, self._t, self._x, self._y, target)
 
-    def _vector_field(self, mode: Mode):
+    def _vector_field(self, mode: Mode) -> VectorField:
         V, f_c, u_s, eta, b = self._inputs.V, self._inputs.f_c, self._u_s, self._eta, self._b
         if mode in (Mode.SLIP_POS, Mode.SLIP_NEG):
             return self._slip_field(1 if mode is Mode.SLIP_POS else -1)

@@ -36,7 +36,7 @@ class ParamSpec:
         descriptor = ParameterDescriptor(name=self.name, description=text,
                                          additional_constraints=constraints,
                                          read_only=self.read_only)
-        if self.low is not None:
+        if self.low is not None and self.high is not None:
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(self.low), to_value=float(self.high), step=0.0)]
         return descriptor
@@ -150,8 +150,8 @@ def check(values: dict[str, Any]) -> Optional[str]:
             return f'`{name}` must be one of {spec.choices}, got {value!r}'
         if isinstance(value, float) and not math.isfinite(value):
             return f'`{name}` must be finite, got {value!r}'
-        if spec.low is not None and isinstance(value, (int, float)) and not (
-                spec.low <= value <= spec.high):
+        if spec.low is not None and spec.high is not None and isinstance(
+                value, (int, float)) and not spec.low <= value <= spec.high:
             unit = f' {spec.unit}' if spec.unit else ''
             return f'`{name}` must be within [{spec.low:g}, {spec.high:g}]{unit}, got {value!r}'
     if not values['joint_name']:

@@ -75,7 +75,12 @@ class McapRecorder:
         self._lock = threading.Lock()
         self._first_ns: Optional[int] = None
         self._last_ns = 0
+        #: Messages not known to be in the file: refused (queue full, after a failure or close)
+        #: or lost in a write that failed (everything since the last successful flush).
         self.dropped = 0
+        #: Messages known to be in the file (written and flushed).
+        self.recorded = 0
+        self._unflushed = 0
         #: Why recording stopped (a failed write), or None while it works.
         self.error: Optional[str] = None
         self._closed = False
@@ -129,6 +134,8 @@ class McapRecorder:
                     self._writer.add_metadata('rosbag2',
                                               {'serialized_metadata': self._bag_metadata()})
                     self._writer.finish()
+                    self._file.flush()
+                    self.recorded, self._unflushed = self.recorded + self._unflushed, 0
         except OSError as error:
             self._fail(error)
         finally:
@@ -140,6 +147,7 @@ class McapRecorder:
     def _fail(self, error: OSError) -> None:
         if self.error is None:
             self.error = f'writing {self.path} failed: {error.strerror or error}'
+        self.dropped, self._unflushed = self.dropped + self._unflushed, 0
 
     def _run(self) -> None:
         next_flush = time.monotonic() + FLUSH_PERIOD
@@ -161,11 +169,10 @@ class McapRecorder:
                 if now >= next_flush:
                     with self._lock:
                         self._writer.flush()  # closes the chunk and flushes the file
+                        self.recorded, self._unflushed = self.recorded + self._unflushed, 0
                     next_flush = now + FLUSH_PERIOD
             except OSError as error:  # ENOSPC, EIO...: stop recording, keep the plant running
                 self._fail(error)
-                if item is not None:
-                    self.dropped += 1
 
     def _write_now(self, topic: str, message: Any, stamp_ns: int) -> None:
         channel = self._channels.get(topic)
@@ -173,6 +180,7 @@ class McapRecorder:
             self.dropped += 1
             return
         data = serialize_message(message)
+        self._unflushed += 1  # from here on, it is in the file only after a flush
         with self._lock:
             self._writer.add_message(channel_id=channel.id, log_time=stamp_ns, data=data,
                                      publish_time=stamp_ns, sequence=channel.count)

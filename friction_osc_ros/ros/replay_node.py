@@ -72,14 +72,15 @@ class ReplayNode(Node):
         self._remap = remap
         self.warnings: list[str] = []
         self._channels = logs.channels(path, self.warnings)
-        self._bounds = logs.time_span(path, self._wanted, self.warnings)
-        if self._bounds is None:
+        span = logs.time_span(path, None, self.warnings)  # the bag's timeline, as ros2 bag play
+        if span is None:
             raise LogError(f'{path}: no messages to replay')
-        first, last = self._bounds
-        self._offset_ns = round(offset * 1e9) if offset <= (last - first) * 1e-9 else None
-        if self._offset_ns is None:
+        self._first_ns, self._last_ns = span
+        length = (self._last_ns - self._first_ns) * 1e-9
+        if offset > length:  # compared in seconds: 1e300 never becomes an integer
             raise LogError(f'`start_offset` {offset:g} s is past the end of the bag '
-                           f'({(last - first) * 1e-9:.9g} s long)')
+                           f'({length:.9g} s long)')
+        self._offset_ns = round(offset * 1e9)
         self._outputs: dict[str, Any] = {}
         self._skipped: set[str] = set()
         self._publish_clock_enabled = value['publish_clock']
@@ -97,7 +98,7 @@ class ReplayNode(Node):
                             + round(value['wait_for_subscribers'] * 1e9))
         self._start_wall: Optional[int] = None
         self._matched_at: Optional[int] = None
-        self._stream: Optional[Iterator] = None
+        self._stream: Iterator = iter(())
         self._next: Optional[tuple] = None
         self._reported = len(self.warnings)
         self.create_timer(TICK, self._tick)
@@ -127,18 +128,19 @@ class ReplayNode(Node):
         return self._outputs[topic]
 
     def _open_stream(self) -> None:
-        first = self._bounds[0] + self._offset_ns
+        first = self._first_ns + self._offset_ns
         stream = logs.iter_messages(self._path, self._wanted, self.warnings,
                                     log_time_order=True)
         self._stream = (m for m in stream if m[2] >= first)
         self._next = next(self._stream, None)
 
     def _playback_ns(self, now: int) -> int:
-        return self._bounds[0] + self._offset_ns + round((now - self._start_wall) * self._rate)
+        assert self._start_wall is not None
+        return self._first_ns + self._offset_ns + round((now - self._start_wall) * self._rate)
 
     def _publish_clock(self) -> None:
-        if self._start_wall is not None and not self.done:
-            ns = min(self._playback_ns(self.get_clock().now().nanoseconds), self._bounds[1])
+        if self._clock_pub is not None and self._start_wall is not None and not self.done:
+            ns = min(self._playback_ns(self.get_clock().now().nanoseconds), self._last_ns)
             self._clock_pub.publish(messages.clock(ns))
 
     def _tick(self) -> None:

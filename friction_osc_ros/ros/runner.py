@@ -71,7 +71,7 @@ def ros_arguments_error(args: list[str]) -> Optional[str]:
 
 
 def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
-         fatal: tuple[type, ...] = (), exit_code: int = 1) -> None:
+         fatal: tuple[type[BaseException], ...] = (), exit_code: int = 1) -> None:
     """Init, build the node, spin until a stop signal, clean up; bad start-up -> one line.
 
     `fatal` are the node's own start-up errors (exit `exit_code`); rclpy's parameter and

@@ -532,8 +532,7 @@ class FrictionOscillatorNode(Node):
             self._loop.join(timeout=2.0)
         if self._recorder is not None:
             self._recorder.close()
-            text = (f'recorded {sum(self._recorder.counts.values())} messages to '
-                    f'{self._recorder.path}')
+            text = f'recorded {self._recorder.recorded} messages to {self._recorder.path}'
             if self._recorder.error:
                 text += (f' before the recording stopped ({self._recorder.error}; '
                          f'{self._recorder.dropped} dropped)')
