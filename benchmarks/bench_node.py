@@ -118,7 +118,7 @@ def main() -> None:
     # Lockstep: as fast as it goes, every topic at every 1 ms step (recording too).
     for record in (False, True):
         node = NodeProcess('friction_osc_ros.ros.sim_node',
-                           {'time_mode': 'lockstep', 'record': record,
+                           {'time_mode': 'lockstep', 'record': record, 'clock_check_timeout': 0.0,
                             'record_path': f'/tmp/bench_lock_{os.getpid()}.mcap'}, log_path=None)
         spin(3.0)
         received.clear()

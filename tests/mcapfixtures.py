@@ -63,8 +63,11 @@ def bool_cdr(value: bool) -> bytes:
 
 
 def state_log(n: int = 500, chunk_size: int = 4096, step_ns: int = 1_000_000,
-              finish: bool = True) -> bytes:
-    """A log of `n` one-joint states x = k, v = 2k, effort = 3k at k * step_ns (k >= 1)."""
+              finish: bool = True, extra_topics: tuple[str, ...] = ()) -> bytes:
+    """A log of `n` one-joint states x = k, v = 2k, effort = 3k at k * step_ns (k >= 1).
+
+    `extra_topics` get a std_msgs/Bool each step (names are not validated: a foreign bag).
+    """
     out = io.BytesIO()
     writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
     writer.start(profile='ros2', library='tests')
@@ -72,8 +75,11 @@ def state_log(n: int = 500, chunk_size: int = 4096, step_ns: int = 1_000_000,
     bs = writer.register_schema('std_msgs/msg/Bool', 'ros2msg', BOOL_DEF.encode())
     joint = writer.register_channel('/joint_states', 'cdr', js)
     stick = writer.register_channel('/stick', 'cdr', bs)
+    extra = [writer.register_channel(topic, 'cdr', bs) for topic in extra_topics]
     for k in range(1, n + 1):
         ns = k * step_ns
+        for channel in extra:
+            writer.add_message(channel, ns, bool_cdr(True), ns)
         writer.add_message(joint, ns, joint_state_cdr(ns, ['mass'], [k], [2.0 * k], [3.0 * k]),
                            ns)
         writer.add_message(stick, ns, bool_cdr(k % 2 == 0), ns)

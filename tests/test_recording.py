@@ -261,6 +261,32 @@ def _replay(bag, *params):
                            *params], capture_output=True, text=True, timeout=60)
 
 
+def test_replay_skips_bad_topic_names_in_a_bag_and_is_named_replay_node(probe, tmp_path):
+    from mcapfixtures import state_log
+    path = tmp_path / 'foreign.mcap'
+    path.write_bytes(state_log(3000, extra_topics=('/bad topic!', '/9starts_with_digit')))
+    states = []
+    probe.create_subscription(JointState, '/joint_states', states.append, 1000)
+    log = tmp_path / 'replay.log'
+    with open(log, 'w') as output:
+        proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.ros.replay_node',
+                                 '--ros-args', '-p', f'bag:={path}',
+                                 '-p', 'wait_for_subscribers:=5.0'],
+                                stdout=output, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        names = set()
+        assert wait_for(lambda: names.update(probe.get_node_names()) or 'replay_node' in names,
+                        20.0, spin=probe.spin)
+        assert wait_for(lambda: proc.poll() is not None, 60.0, spin=probe.spin)
+        out = log.read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert 'Traceback' not in out and out.count('is not replayed') == 2, out
+    assert len(states) > 1000
+
+
 def test_replay_never_imports_what_a_schema_name_names():
     from friction_osc_ros.ros.msgdefs import message_class
     for name in ('this/msg/Float64', 'os/msg/Float64', 'antigravity/msg/X', 'std_msgs/Float64',
