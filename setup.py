@@ -14,6 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
     ],
     python_requires='>=3.10',
     # ROS packages (rclpy, message packages) are not listed here: on a ROS install they come
@@ -41,6 +42,7 @@ setup(
             'replay_node = friction_osc_ros.entry:replay_node',
             'phase_portrait = friction_osc_ros.entry:phase_portrait',
             'friction_osc_figures = friction_osc_ros.entry:friction_osc_figures',
+            'friction_osc_test = friction_osc_ros.entry:friction_osc_test',
         ],
     },
 )

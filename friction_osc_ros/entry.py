@@ -45,6 +45,11 @@ def phase_portrait() -> None:
     _run('plotting.cli')
 
 
+def friction_osc_test() -> None:
+    """The `friction_osc_test` scenario runner."""
+    _run('testing.cli')
+
+
 def friction_osc_figures() -> None:
     """The `friction_osc_figures` figure generator."""
     _run('figures')

@@ -74,13 +74,19 @@ def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
     return sec * 1_000_000_000 + nsec, values[0], values[1], values[2]
 
 
+#: The plant's exact state beside the measured one (`sensors` realism).
+GROUND_TRUTH_TOPIC = 'ground_truth/joint_states'
+
+
 def _topic_name(topic: str) -> str:
+    """The role of a topic for `load_log`: 'joint_states', 'ground_truth', 'stick', ..."""
+    if topic.rstrip('/').endswith('/' + GROUND_TRUTH_TOPIC) or topic == GROUND_TRUTH_TOPIC:
+        return 'ground_truth'
     return topic.rsplit('/', 1)[-1]
 
 
-#: A topic name (its last segment) that `load_log` reads, with the schema it accepts.
-_LOADED = {STATE_TOPIC: 'sensor_msgs/msg/JointState', 'stick': 'std_msgs/msg/Bool',
-           'events': 'sensor_msgs/msg/JointState'}
+#: The roles that `load_log` reads.
+_LOADED = (STATE_TOPIC, 'ground_truth', 'stick', 'events')
 
 
 @dataclass(frozen=True)
@@ -349,13 +355,17 @@ def params_from_metadata(metadata: dict) -> Optional[OscillatorParams]:
 
 
 def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
-             end: Optional[float] = None, progress: Optional[Callable] = None) -> LogData:
+             end: Optional[float] = None, progress: Optional[Callable] = None,
+             ground_truth: bool = False) -> LogData:
     """Read states (joint_states), stick flags and events of a log.
 
     Parameters
     ----------
     path : str
         MCAP file.
+    ground_truth : bool
+        Read the exact state (`ground_truth/joint_states`) instead of what the sensors measured
+        (`joint_states`; the two are equal without sensor realism).
     time_base : {'log', 'header'}
         Message log time, or the header stamp of each message.
     start, end : float, optional
@@ -367,8 +377,9 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     Raises
     ------
     LogError
-        Not an MCAP file, unreadable, or without any joint_states message.
+        Not an MCAP file, unreadable, or without any state message.
     """
+    state_role = 'ground_truth' if ground_truth else STATE_TOPIC
     if time_base not in TIME_BASES:
         raise ValueError(f'`time_base` must be one of {TIME_BASES}, got {time_base!r}.')
     warnings: list[str] = []
@@ -385,7 +396,7 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
             progress(100_000)
         name = _topic_name(topic)
         try:
-            if name == STATE_TOPIC and schema == 'sensor_msgs/msg/JointState':
+            if name == state_role and schema == 'sensor_msgs/msg/JointState':
                 ns, p0, v0, e0 = parse_joint_state(data)
                 stamps.append(log_time if time_base == 'log' else ns)
                 x.append(p0)
@@ -403,7 +414,8 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
                 unparseable.add(topic)
                 warnings.append(f'{topic}: a message could not be parsed (skipped)')
     if not stamps:
-        raise LogError(f'{path}: no {STATE_TOPIC} messages (is this a friction_osc_ros log?)')
+        topic = GROUND_TRUTH_TOPIC if ground_truth else STATE_TOPIC
+        raise LogError(f'{path}: no {topic} messages (is this a friction_osc_ros log?)')
     order = np.argsort(np.asarray(stamps, dtype=np.int64), kind='stable')
     stamps_ns = np.asarray(stamps, dtype=np.int64)[order]
     origin = int(metadata.get('time_origin_ns', stamps_ns[0]))

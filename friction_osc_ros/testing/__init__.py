@@ -1,0 +1,23 @@
+"""Controller tests as a product: scenarios, realism, verdicts (see config/scenarios/).
+
+    from friction_osc_ros.testing import Scenario, run_scenario
+    result = run_scenario(Scenario.load('config/scenarios/pid_hunting.yaml'),
+                          controller=lambda t, x, v: 3.0 * (0.8 - x))
+    result.passed, [(a.name, a.value, a.limit) for a in result.assessments]
+
+Pure numpy/scipy for a Python controller; writing a log (`log_path`) needs rclpy.
+"""
+from .run import (
+    AssessmentResult,
+    BAD_SCENARIO,
+    FAILED,
+    INCOMPLETE,
+    junit_xml,
+    PASSED,
+    run_scenario,
+    ScenarioResult,
+)
+from .scenario import Profile, Scenario, ScenarioError
+
+__all__ = ['AssessmentResult', 'BAD_SCENARIO', 'FAILED', 'INCOMPLETE', 'junit_xml', 'PASSED',
+           'Profile', 'run_scenario', 'Scenario', 'ScenarioError', 'ScenarioResult']

@@ -1,0 +1,101 @@
+"""friction_osc_test: run a controller-test scenario, print one line per assessment, exit 0/1/2/3.
+
+    friction_osc_test SCENARIO.yaml [--controller CONTROLLER] [--seed N] [--junit FILE.xml]
+                      [--report FILE.html] [--log FILE.mcap]
+
+CONTROLLER is `python:MODULE:NAME` or `python:MODULE:FACTORY(ARGS)` (a callable
+`(t, x_measured, v_measured) -> force`, run in-process without DDS; ARGS are Python literals) or
+`none` (no control). Exit codes: 0 every assessment passed, 1 one failed, 2 the scenario or the
+command line is wrong (one line naming the key and the file), 3 the run could not complete (the
+reason is printed; the partial results are kept).
+"""
+import argparse
+import ast
+import importlib
+import re
+import sys
+import time
+from typing import Optional
+
+from .run import BAD_SCENARIO, junit_xml, run_scenario, ScenarioResult
+from .scenario import Scenario, ScenarioError
+
+_PYTHON = re.compile(r'^python:([A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$', re.DOTALL)
+
+
+class UsageError(ValueError):
+    """A bad command line (exit 2)."""
+
+
+def python_controller(spec: str):
+    """The callable named by `python:MODULE:NAME` or `python:MODULE:FACTORY(literal args)`."""
+    match = _PYTHON.match(spec)
+    if match is None:
+        raise UsageError(f'--controller {spec!r}: expected python:MODULE:NAME or '
+                         'python:MODULE:FACTORY(ARGS)')
+    module_name, name, call, args = match.groups()
+    try:
+        target = getattr(importlib.import_module(module_name), name)
+    except (ImportError, AttributeError) as error:
+        raise UsageError(f'--controller {spec!r}: {error}') from None
+    if call is None:
+        return target
+    try:
+        values = ast.literal_eval(f'({args},)') if args.strip() else ()
+    except (ValueError, SyntaxError):
+        raise UsageError(f'--controller {spec!r}: the arguments must be Python literals'
+                         ) from None
+    return target(*values)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line interface."""
+    parser = argparse.ArgumentParser(prog='friction_osc_test', description=__doc__.split(
+        '\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('scenario', help='scenario YAML file')
+    parser.add_argument('--controller', default='none',
+                        help="'python:MODULE:NAME[(ARGS)]' or 'none' (default)")
+    parser.add_argument('--seed', type=int, help="override the scenario's seed")
+    parser.add_argument('--junit', help='write a JUnit XML file')
+    parser.add_argument('--report', help='write a self-contained HTML report')
+    parser.add_argument('--log', help='write the run as an MCAP log')
+    return parser
+
+
+def print_result(result: ScenarioResult, wall: float) -> None:
+    """One line per assessment, then the verdict."""
+    for a in result.assessments:
+        verdict = {True: 'PASS', False: 'FAIL', None: 'ERROR'}[a.passed]
+        expected = '' if a.expected is None else f' (closed form {a.expected:.6g})'
+        print(f'{verdict:5} {a.name}: value {a.value:.6g}, limit {a.limit:.6g}, margin '
+              f'{a.margin:.6g}{expected} - {a.message}')
+    status = {0: 'passed', 1: 'failed', 3: 'incomplete'}[result.exit_code]
+    tail = f': {result.message}' if result.message else ''
+    print(f'{result.scenario.name}: {status} (seed {result.seed}, '
+          f'{result.scenario.duration:g} s simulated in {wall:.2f} s){tail}')
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Entry point; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = Scenario.load(args.scenario)
+        controller = None if args.controller == 'none' else python_controller(args.controller)
+    except (ScenarioError, UsageError) as error:
+        print(f'friction_osc_test: {error}', file=sys.stderr)
+        return BAD_SCENARIO
+    start = time.perf_counter()
+    result = run_scenario(scenario, controller=controller, seed=args.seed, log_path=args.log)
+    wall = time.perf_counter() - start
+    print_result(result, wall)
+    if args.junit:
+        with open(args.junit, 'w', encoding='utf-8') as f:
+            f.write(junit_xml(result))
+    if args.report:
+        from .report import write_report
+        write_report(result, args.report)
+    return result.exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

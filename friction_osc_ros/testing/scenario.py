@@ -1,0 +1,377 @@
+"""Controller-test scenarios: one YAML file = one test (pure: no ROS).
+
+A scenario names the plant, a timeline of inputs in simulated time, the sensor and actuator
+realism, the controller's period and the assessments. Every key is checked: an unknown key, a
+wrong type or a bad value is a `ScenarioError` naming the key and the file.
+"""
+from dataclasses import dataclass, field, fields
+import math
+import os
+from typing import Any, Optional
+
+import yaml
+
+from ..dynamics import OscillatorParams
+from ..dynamics.params import FIELD_NAMES
+from ..presets import FIG10, FIG78, MOVING_BASE_COULOMB, MOVING_BASE_EXPONENTIAL
+from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
+
+#: Plant presets by name (the config/*.yaml files of the same names).
+PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
+           'moving_base_exponential': MOVING_BASE_EXPONENTIAL,
+           'forced_fixed_base_fig7': FIG78,
+           'forced_moving_base_fig9_11': FIG10.replace(drive_frequency=1.25)}
+#: sim_node parameters a scenario's `plant.params` may set besides the model's fields.
+PLANT_EXTRAS = ('initial_position', 'initial_velocity', 'engine')
+SIGNALS = ('x', 'v', 'friction', 'force_command', 'force_applied', 'x_measured', 'v_measured',
+           'stick')
+#: Keys of each assessment kind (besides `kind` and an optional `name`).
+ASSESSMENT_KEYS = {
+    'no_stick_after': ('t',),
+    'stick_fraction': ('after', 'below'),
+    'settles': ('signal', 'target', 'tolerance', 'by', 'hold'),
+    'max_abs': ('signal', 'limit'),
+    'rms_error': ('signal', 'reference', 'after', 'below'),
+    'limit_cycle_amplitude': ('signal', 'after', 'below'),
+    'stick_duration': ('after', 'tolerance'),
+}
+_TOP = ('name', 'description', 'plant', 'duration', 'step_size', 'controller', 'inputs',
+        'sensors', 'actuator', 'seed', 'assessments')
+
+
+class ScenarioError(ValueError):
+    """A scenario that is wrong: the message names the key and the file."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of an input profile from `at` [s]: a value, a ramp or a sine."""
+
+    at: float
+    value: Optional[float] = None
+    ramp_to: Optional[float] = None
+    over: float = 0.0
+    sine: Optional[tuple[float, float, float]] = None  # offset, amplitude, frequency [Hz]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A piecewise input in simulated time; before the first segment it is `initial`."""
+
+    segments: tuple[Segment, ...] = ()
+    initial: float = 0.0
+
+    def value_at(self, t: float) -> float:
+        """The input at time `t` [s] (a segment applies from its `at` on, exactly).
+
+        A ramp starts from the value the profile had at its `at`.
+        """
+        value = self.initial
+        segments = self.segments
+        for i, segment in enumerate(segments):
+            if segment.at > t:
+                break
+            nxt = segments[i + 1].at if i + 1 < len(segments) else math.inf
+            value = _evaluate(segment, value, min(t, nxt))
+        return value
+
+    def breakpoints(self) -> list[float]:
+        """The times [s] at which the profile changes its law (applied exactly there)."""
+        points = [s.at for s in self.segments]
+        points += [s.at + s.over for s in self.segments if s.ramp_to is not None and s.over > 0]
+        return sorted(points)
+
+
+def _evaluate(segment: Segment, start: float, t: float) -> float:
+    """Value of `segment` at time `t`, starting from `start` (the value at its `at`)."""
+    if segment.value is not None:
+        return segment.value
+    if segment.ramp_to is not None:
+        fraction = 1.0 if segment.over <= 0 else min((t - segment.at) / segment.over, 1.0)
+        return start + (segment.ramp_to - start) * fraction
+    assert segment.sine is not None
+    offset, amplitude, frequency = segment.sine
+    return offset + amplitude * math.sin(2 * math.pi * frequency * (t - segment.at))
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """One assessment: `kind` and its keys (see ASSESSMENT_KEYS)."""
+
+    kind: str
+    name: str
+    options: dict
+
+
+@dataclass
+class Scenario:
+    """A controller test (see `Scenario.load` and config/scenarios/)."""
+
+    path: str
+    name: str
+    params: OscillatorParams
+    initial_position: float = 0.0
+    initial_velocity: float = 0.0
+    engine: str = 'switch'
+    duration: float = 10.0
+    step_size: float = 0.001
+    controller_period: float = 0.001
+    base_velocity: Profile = field(default_factory=Profile)
+    disturbance_force: Profile = field(default_factory=Profile)
+    parameter_changes: tuple[tuple[float, dict], ...] = ()
+    sensors: dict[str, SensorSpec] = field(default_factory=dict)
+    actuator: ActuatorSpec = field(default_factory=ActuatorSpec)
+    seed: int = 0
+    assessments: tuple[Assessment, ...] = ()
+    description: str = ''
+
+    @property
+    def steps(self) -> int:
+        """Number of steps of `step_size` in `duration`."""
+        return round(self.duration / self.step_size)
+
+    @property
+    def steps_per_command(self) -> int:
+        """Steps between two controller commands."""
+        return round(self.controller_period / self.step_size)
+
+    @classmethod
+    def load(cls, path: str) -> 'Scenario':
+        """Read and check a scenario file.
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the key and the file.
+        """
+        try:
+            with open(path, encoding='utf-8') as f:
+                data = yaml.safe_load(f)
+        except OSError as error:
+            raise ScenarioError(f'{path}: {error.strerror}') from None
+        except yaml.YAMLError as error:
+            raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
+        return cls.from_dict(data, path)
+
+    @classmethod
+    def from_dict(cls, data: Any, path: str = '<scenario>') -> 'Scenario':
+        """Build and check a scenario from its parsed YAML (`path` names it in errors)."""
+        return _Parser(path).scenario(data)
+
+
+class _Parser:
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.base = os.path.dirname(os.path.abspath(path))
+
+    def fail(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(f'{self.path}: `{key}` {message}')
+
+    def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f'must be a mapping, got {value!r}')
+        unknown = sorted(set(value) - set(allowed))
+        if unknown:
+            raise self.fail(f'{key}.{unknown[0]}' if key else unknown[0],
+                            f'is not a known key (known: {", ".join(allowed)})')
+        return value
+
+    def number(self, value: Any, key: str, low: float = -math.inf, high: float = math.inf,
+               strict_low: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise self.fail(key, f'must be a finite number, got {value!r}')
+        if value < low or value > high or (strict_low and value == low):
+            bound = f'> {low:g}' if strict_low else f'in [{low:g}, {high:g}]'
+            raise self.fail(key, f'must be {bound}, got {value!r}')
+        return float(value)
+
+    def scenario(self, data: Any) -> Scenario:
+        data = self.mapping(data, '', _TOP)
+        for required in ('plant', 'duration', 'assessments'):
+            if required not in data:
+                raise self.fail(required, 'is required')
+        plant = self.plant(data['plant'])
+        duration = self.number(data['duration'], 'duration', 0.0, 1e6, strict_low=True)
+        step = self.number(data.get('step_size', 0.001), 'step_size', 1e-6, 1.0)
+        controller = self.mapping(data.get('controller', {}), 'controller', ('period',))
+        period = self.number(controller.get('period', step), 'controller.period', step, duration)
+        if abs(period / step - round(period / step)) > 1e-9:
+            raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
+                            f'got {period!r}')
+        seed = data.get('seed', 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise self.fail('seed', f'must be a non-negative integer, got {seed!r}')
+        params, extras = plant
+        inputs = self.inputs(data.get('inputs', {}), params)
+        sensors = self.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
+        actuator = self.mapping(data.get('actuator', {}), 'actuator', ('force',))
+        assessments = data['assessments']
+        if not isinstance(assessments, list) or not assessments:
+            raise self.fail('assessments', 'must be a non-empty list')
+        return Scenario(
+            path=self.path, name=str(data.get('name', os.path.splitext(
+                os.path.basename(self.path))[0])), params=params, duration=duration,
+            step_size=step, controller_period=period, seed=seed,
+            sensors={name: self.sensor(spec, f'sensors.{name}')
+                     for name, spec in sensors.items()},
+            actuator=self.spec(ActuatorSpec, actuator.get('force', {}), 'actuator.force'),
+            assessments=tuple(self.assessment(a, f'assessments[{i}]')
+                              for i, a in enumerate(assessments)),
+            description=str(data.get('description', '')), **extras, **inputs)
+
+    def plant(self, value: Any) -> tuple[OscillatorParams, dict]:
+        value = self.mapping(value, 'plant', ('preset', 'params'))
+        params = MOVING_BASE_COULOMB
+        if 'preset' in value:
+            if value['preset'] not in PRESETS:
+                raise self.fail('plant.preset', f'must be one of {sorted(PRESETS)}, got '
+                                f'{value["preset"]!r}')
+            params = PRESETS[value['preset']]
+        overrides = self.mapping(value.get('params', {}), 'plant.params',
+                                 FIELD_NAMES + PLANT_EXTRAS)
+        extras = {k: overrides.pop(k) for k in PLANT_EXTRAS if k in overrides}
+        try:
+            params = params.replace(**overrides)
+        except (ValueError, TypeError) as error:
+            raise self.fail('plant.params', str(error)) from None
+        for key in ('initial_position', 'initial_velocity'):
+            if key in extras:
+                extras[key] = self.number(extras[key], f'plant.params.{key}')
+        if extras.get('engine', 'switch') not in ('switch', 'event'):
+            raise self.fail('plant.params.engine', f"must be 'switch' or 'event', got "
+                            f"{extras['engine']!r}")
+        return params, extras
+
+    def profile(self, value: Any, key: str, initial: float) -> Profile:
+        if not isinstance(value, list):
+            raise self.fail(key, f'must be a list of segments, got {value!r}')
+        segments: list[Segment] = []
+        for i, item in enumerate(value):
+            k = f'{key}[{i}]'
+            item = self.mapping(item, k, ('at', 'value', 'step', 'ramp_to', 'over', 'sine'))
+            if 'at' not in item:
+                raise self.fail(f'{k}.at', 'is required')
+            at = self.number(item['at'], f'{k}.at', 0.0)
+            kinds = [name for name in ('value', 'step', 'ramp_to', 'sine') if name in item]
+            if len(kinds) != 1:
+                raise self.fail(k, 'needs exactly one of value, step, ramp_to, sine')
+            if 'over' in item and kinds[0] != 'ramp_to':
+                raise self.fail(f'{k}.over', 'goes with ramp_to')
+            if kinds[0] in ('value', 'step'):
+                segment = Segment(at, value=self.number(item[kinds[0]], f'{k}.{kinds[0]}'))
+            elif kinds[0] == 'ramp_to':
+                segment = Segment(at, ramp_to=self.number(item['ramp_to'], f'{k}.ramp_to'),
+                                  over=self.number(item.get('over', 0.0), f'{k}.over', 0.0))
+            else:
+                sine = self.mapping(item['sine'], f'{k}.sine',
+                                    ('offset', 'amplitude', 'frequency'))
+                segment = Segment(at, sine=(
+                    self.number(sine.get('offset', 0.0), f'{k}.sine.offset'),
+                    self.number(sine.get('amplitude', 0.0), f'{k}.sine.amplitude'),
+                    self.number(sine.get('frequency', 0.0), f'{k}.sine.frequency', 0.0)))
+            if segments and at < segments[-1].at:
+                raise self.fail(f'{k}.at', 'must not come before the previous segment')
+            segments.append(segment)
+        return Profile(tuple(segments), initial)
+
+    def inputs(self, value: Any, params: OscillatorParams) -> dict:
+        value = self.mapping(value, 'inputs', ('base_velocity', 'disturbance_force',
+                                               'parameters', 'from_log'))
+        out: dict[str, Any] = {}
+        if 'base_velocity' in value:
+            out['base_velocity'] = self.profile(value['base_velocity'], 'inputs.base_velocity',
+                                                params.base_velocity)
+        else:
+            out['base_velocity'] = Profile((), params.base_velocity)
+        if 'disturbance_force' in value:
+            out['disturbance_force'] = self.profile(value['disturbance_force'],
+                                                    'inputs.disturbance_force', 0.0)
+        changes = []
+        for i, item in enumerate(value.get('parameters', []) or []):
+            k = f'inputs.parameters[{i}]'
+            item = self.mapping(item, k, ('at', 'set'))
+            at = self.number(item.get('at'), f'{k}.at', 0.0)
+            updates = self.mapping(item.get('set'), f'{k}.set', FIELD_NAMES)
+            try:
+                params.replace(**updates)
+            except (ValueError, TypeError) as error:
+                raise self.fail(f'{k}.set', str(error)) from None
+            changes.append((at, dict(updates)))
+        out['parameter_changes'] = tuple(sorted(changes, key=lambda c: c[0]))
+        if 'from_log' in value:
+            out.update(self.from_log(value['from_log'], out['base_velocity']))
+        return out
+
+    def from_log(self, value: Any, base: Profile) -> dict:
+        from ..logs import iter_messages, LogError, read_metadata
+        value = self.mapping(value, 'inputs.from_log', ('path', 'topics'))
+        if 'path' not in value:
+            raise self.fail('inputs.from_log.path', 'is required')
+        path = os.path.join(self.base, value['path'])
+        topics = value.get('topics', ['base_velocity'])
+        if not isinstance(topics, list) or not set(topics) <= {'base_velocity'}:
+            raise self.fail('inputs.from_log.topics', f"must be a list of 'base_velocity' "
+                            f'(the recorded belt speed), got {topics!r}')
+        segments: list[Segment] = []
+        try:
+            origin = int(read_metadata(path).get('time_origin_ns', 0))
+            segments = [Segment((t - origin) * 1e-9, value=_float64(data))
+                        for topic, _, t, data in iter_messages(
+                            path, lambda topic: topic.rsplit('/', 1)[-1] == 'base_velocity',
+                            log_time_order=True)]
+        except LogError as error:
+            raise self.fail('inputs.from_log.path', str(error)) from None
+        segments = [s for s in segments if s.at >= 0 and math.isfinite(s.value or 0.0)]
+        return {'base_velocity': Profile(tuple(segments), base.initial)}
+
+    def spec(self, cls: type, value: Any, key: str) -> Any:
+        names = tuple(f.name for f in fields(cls))
+        value = self.mapping(value, key, names)
+        try:
+            return cls(**value)
+        except (ValueError, TypeError) as error:
+            text = str(error)
+            name = text.split('`')[1] if text.count('`') >= 2 else ''
+            raise self.fail(f'{key}.{name}' if name else key,
+                            text.split('` ', 1)[-1].rstrip('.')) from None
+
+    def sensor(self, value: Any, key: str) -> SensorSpec:
+        value = self.mapping(value, key, ('noise', 'delay', 'dropout'))
+        noise = self.spec(NoiseSpec, value.get('noise', {}), f'{key}.noise')
+        if 'noise' in value and 'type' not in value['noise']:
+            raise self.fail(f'{key}.noise.type', 'is required (one of gaussian, '
+                            'gaussian_quantized, none)')
+        rest = {k: v for k, v in value.items() if k != 'noise'}
+        spec = self.spec(SensorSpec, rest, key)
+        return SensorSpec(noise=noise, delay=spec.delay, dropout=spec.dropout)
+
+    def assessment(self, value: Any, key: str) -> Assessment:
+        if not isinstance(value, dict) or 'kind' not in value:
+            raise self.fail(key, 'must be a mapping with a `kind`')
+        kind = value['kind']
+        if kind not in ASSESSMENT_KEYS:
+            raise self.fail(f'{key}.kind', f'must be one of {sorted(ASSESSMENT_KEYS)}, '
+                            f'got {kind!r}')
+        keys = ASSESSMENT_KEYS[kind]
+        value = self.mapping(value, key, ('kind', 'name') + keys)
+        options = {}
+        for name in keys:
+            if name not in value:
+                raise self.fail(f'{key}.{name}', f'is required by {kind}')
+            if name == 'signal':
+                if value[name] not in SIGNALS:
+                    raise self.fail(f'{key}.signal', f'must be one of {SIGNALS}, got '
+                                    f'{value[name]!r}')
+                options[name] = value[name]
+            else:
+                options[name] = self.number(value[name], f'{key}.{name}')
+        label = value.get('name') or kind + ''.join(
+            f' {k}={options[k]}' for k in keys if k in ('signal', 't', 'after', 'by'))
+        return Assessment(kind, str(label), options)
+
+
+def _float64(data: bytes) -> float:
+    """The value of a CDR std_msgs/Float64."""
+    import struct
+    return struct.unpack_from('<d', data, 4)[0]
