@@ -94,6 +94,9 @@ tr.error td:nth-child(2){{color:#777}}img{{max-width:100%}}pre{{background:#f6f6
 {''.join(rows)}</table>
 {images}
 <h2>Scenario</h2><pre>{html.escape(source)}</pre>
+<script>/* for headless checks: how many figures decoded */
+window.addEventListener('load', () => {{document.body.dataset.figures =
+  [...document.images].filter(i => i.complete && i.naturalWidth > 0).length;}});</script>
 </body></html>
 """
     with open(path, 'w', encoding='utf-8') as f:
