@@ -35,6 +35,7 @@ setup(
     description='Dry-friction oscillator with moving base as a ROS 2 plant and workbench.',
     license='Apache-2.0',
     entry_points={
+        'pytest11': ['friction_osc_ros = friction_osc_ros.testing.pytest_plugin'],
         'console_scripts': [
             # Through `entry`: signals are caught before the heavy imports (see entry.py).
             'sim_node = friction_osc_ros.entry:sim_node',

@@ -78,6 +78,34 @@ def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
 GROUND_TRUTH_TOPIC = 'ground_truth/joint_states'
 
 
+def parse_wrench_force_x(data: bytes) -> tuple[int, float]:
+    """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped."""
+    sec, nsec = _STAMP.unpack_from(data, _CDR_BASE)
+    o = _CDR_BASE + 8
+    (n,) = _UINT32.unpack_from(data, o)  # frame_id, with its NUL
+    o = _CDR_BASE + (o + 4 + n - _CDR_BASE + 7) // 8 * 8
+    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(data, o)[0]
+
+
+def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(log time [ns], value) of every message on `topic`, in log-time order.
+
+    The value is force.x of a WrenchStamped, data of a Float64, position[0] of a JointState.
+    """
+    readers = {'geometry_msgs/msg/WrenchStamped': lambda d: parse_wrench_force_x(d)[1],
+               'std_msgs/msg/Float64': lambda d: _DOUBLE.unpack_from(d, _CDR_BASE)[0],
+               'sensor_msgs/msg/JointState': lambda d: parse_joint_state(d)[1]}
+    times, values = [], []
+    for _, schema, log_time, data in iter_messages(path, [topic], warnings, log_time_order=True):
+        reader = readers.get(schema)
+        if reader is None:
+            raise LogError(f'{path}: {topic} is a {schema}, not a numeric message it reads')
+        times.append(log_time)
+        values.append(reader(data))
+    return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=float)
+
+
 def _topic_name(topic: str) -> str:
     """The role of a topic for `load_log`: 'joint_states', 'ground_truth', 'stick', ..."""
     if topic.rstrip('/').endswith('/' + GROUND_TRUTH_TOPIC) or topic == GROUND_TRUTH_TOPIC:

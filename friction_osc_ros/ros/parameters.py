@@ -106,6 +106,12 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('record_path', '',
               "MCAP file to write ('' = bags/friction_oscillator_<time>.mcap); never overwritten",
               read_only=True),
+    ParamSpec('scenario', '',
+              "A controller-test scenario (YAML, config/scenarios/) to play: its plant, inputs "
+              "and realism replace the parameters above; lockstep, one force_command per "
+              "controller period; the node exits 0 at its end ('' = none)", read_only=True),
+    ParamSpec('scenario_seed', -1, "Seed of the scenario's random streams (-1 = the "
+              "scenario's own)", read_only=True),
 )
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
 PHYSICS_FIELDS = FIELD_NAMES

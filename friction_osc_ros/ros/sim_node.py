@@ -51,6 +51,10 @@ HOUSEKEEPING_PERIOD = 0.05
 PIECE_COST = 50e-6
 MIN_REALTIME_PIECES = 8
 LOCKSTEP_PIECES = 200
+#: Scenario mode: how long the plant waits for a controller to connect [s] (wall time), and how
+#: long after the match it waits before state 0 (the other side of a reliable match).
+CONTROLLER_DISCOVERY = 30.0
+DISCOVERY_SETTLE = 0.5
 
 
 class StartupError(Exception):
@@ -65,6 +69,9 @@ class FrictionOscillatorNode(Node):
         for spec in parameters.SPECS:
             self.declare_parameter(spec.name, spec.default, spec.descriptor())
         values = self._read_values()
+        self._scenario: Optional[Any] = None  # a testing.Scenario in scenario mode
+        if values['scenario']:
+            values = self._scenario_values(values)
         reason = parameters.check(values)
         if reason is not None:
             raise StartupError(f'invalid parameters: {reason}')
@@ -84,6 +91,11 @@ class FrictionOscillatorNode(Node):
         self._pub_diag = self.create_publisher(messages.DiagnosticArray, '/diagnostics', qos)
         self._pub_clock = (self.create_publisher(messages.Clock, '/clock', clock_qos())
                            if self._lockstep else None)
+        # The exact state and the forces (the sensor and actuator models in between).
+        self._pub_truth = self.create_publisher(messages.JointState, 'ground_truth/joint_states',
+                                                qos)
+        self._pub_command = self.create_publisher(messages.WrenchStamped, 'actuator/command', qos)
+        self._pub_actuator = self.create_publisher(messages.WrenchStamped, 'actuator/force', qos)
         lost = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
         self._sub_base = self.create_subscription(Float64, 'base_velocity',
                                                   self._on_base_velocity, qos,
@@ -136,6 +148,20 @@ class FrictionOscillatorNode(Node):
         self._loop.start()
 
     # ------------------------------------------------------------------ parameters
+    def _scenario_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The parameters a scenario sets: its plant, lockstep, one command per period."""
+        from ..testing.scenario import Scenario, ScenarioError
+        try:
+            self._scenario = sc = Scenario.load(values['scenario'])
+        except ScenarioError as error:
+            raise StartupError(str(error)) from None
+        return dict(values, **sc.params.as_dict(), initial_position=sc.initial_position,
+                    initial_velocity=sc.initial_velocity, engine=sc.engine,
+                    step_size=sc.step_size, time_mode='lockstep', wait_for_command=True,
+                    command_timeout=0.0, start_paused=False,
+                    max_base_velocity=max(values['max_base_velocity'],
+                                          abs(sc.params.base_velocity)))
+
     def _read_values(self) -> dict[str, Any]:
         return {spec.name: self.get_parameter(spec.name).value for spec in parameters.SPECS}
 
@@ -241,6 +267,9 @@ class FrictionOscillatorNode(Node):
             if self._lockstep and self._settings.clock_check_timeout > 0 \
                     and not self._single_clock():
                 return
+            if self._scenario is not None:
+                self._run_scenario()
+                return
             self._publish_state([], self._engine.friction)
             if self._lockstep:
                 self._run_lockstep()
@@ -251,6 +280,93 @@ class FrictionOscillatorNode(Node):
                 return  # shutting down (SIGINT/SIGTERM): publishers are already gone
             self.get_logger().fatal(f'plant loop stopped: {error!r}')
             self.fatal = f'plant loop stopped: {error!r}'
+
+    # ------------------------------------------------------------------ scenario mode
+    def _run_scenario(self) -> None:
+        """Play the scenario against the controller on joint_states/force_command, then stop.
+
+        Each controller period the plant publishes what the sensors deliver and waits for one
+        force_command (at most command_wait_timeout of wall time: a controller that does not
+        answer ends the run); the actuator shapes it; `ground_truth/joint_states`,
+        `actuator/command` and `actuator/force` carry the exact state and the forces.
+        """
+        from ..testing.run import ScenarioPlant
+        sc = self._scenario
+        assert sc is not None
+        seed = sc.seed if self._settings.scenario_seed < 0 else self._settings.scenario_seed
+        plant = ScenarioPlant(sc, seed)
+        if not self._controller_connected():
+            return
+        every, dt, command = sc.steps_per_command, sc.step_size, 0.0
+        events: list[Event] = []
+        for k in range(sc.steps + 1):
+            if not self._running:
+                return
+            self._requests.serve()
+            self._housekeeping()
+            t = k * dt
+            self._engine, self._grid.index = plant.engine, k
+            ns = self._grid.stamp_ns(k)
+            measured = plant.measure(t)
+            self._publish_scenario_state(ns, events, measured)
+            if k == sc.steps:
+                break
+            if k % every == 0 and measured is not None:
+                timeout = self._settings.command_wait_timeout
+                if not self._answers.wait(timeout, lambda: not self._running):
+                    if self._running:
+                        self.fatal = (f'the controller did not answer the state at t = {t:.6g} s '
+                                      f'within {timeout:g} s of wall time')
+                    return
+                answer = self._answers.pop()
+                if answer is not None:
+                    command = answer
+            applied = plant.actuator.apply(t, dt, command)
+            self._publish_forces(ns, command, applied)
+            events, failure = plant.advance(t, (k + 1) * dt, applied)  # as run_scenario
+            self.stats['steps'] += 1
+            if failure is not None:
+                self.fatal = f'the plant failed at t = {t:.6g} s: {failure}'
+                return
+        self.get_logger().info(f'scenario {sc.name} done: {sc.duration:g} s simulated')
+        self.done = True
+
+    def _controller_connected(self) -> bool:
+        """Wait for a controller on joint_states and force_command before state 0."""
+        deadline = time.monotonic() + CONTROLLER_DISCOVERY
+        while self._running and time.monotonic() < deadline:
+            if self._pub_joint.get_subscription_count() > 0 and self.count_publishers(
+                    self._sub_force.topic_name) > 0:
+                time.sleep(DISCOVERY_SETTLE)  # the other side of the match completes later
+                return True
+            time.sleep(HOUSEKEEPING_PERIOD)
+        if self._running:
+            self.fatal = (f'no controller subscribed to {self._pub_joint.topic_name} and '
+                          f'publishing {self._sub_force.topic_name} within '
+                          f'{CONTROLLER_DISCOVERY:g} s')
+        return False
+
+    def _publish_scenario_state(self, ns: int, events: list[Event],
+                                measured: Optional[tuple[float, float]]) -> None:
+        engine, name = self._engine, self._settings.joint_name
+        friction = engine.friction
+        self._publish(self._pub_clock, messages.clock(ns), ns)
+        for event in events:
+            event_ns = self._stamp_ns(event.t)
+            self._publish(self._pub_events, messages.joint_state(
+                event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
+        self._publish(self._pub_truth, messages.joint_state(ns, name, engine.x, engine.v,
+                                                            friction), ns)
+        if measured is not None:
+            x, v = measured
+            self._publish(self._pub_joint, messages.joint_state(ns, name, x, v, friction), ns)
+        self._publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
+        self._publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
+
+    def _publish_forces(self, ns: int, command: float, applied: float) -> None:
+        name = self._settings.joint_name
+        self._publish(self._pub_command, messages.friction_wrench(ns, name, command), ns)
+        self._publish(self._pub_actuator, messages.friction_wrench(ns, name, applied), ns)
 
     def _single_clock(self) -> bool:
         """Refuse to be a second lockstep /clock on this domain (sim time would jump back)."""
@@ -423,8 +539,9 @@ class FrictionOscillatorNode(Node):
             event_ns = self._stamp_ns(event.t)
             publish(self._pub_events, messages.joint_state(
                 event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
-        publish(self._pub_joint, messages.joint_state(ns, name, engine.x, engine.v, friction),
-                ns)
+        joint = messages.joint_state(ns, name, engine.x, engine.v, friction)
+        publish(self._pub_joint, joint, ns)
+        publish(self._pub_truth, joint, ns)  # without sensor models, the measured state
         publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
         publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
 
@@ -513,6 +630,9 @@ class FrictionOscillatorNode(Node):
         recorder = McapRecorder(path, {'friction_osc_ros': parameters_metadata(
             parameters.settings_values(s), parameters.units(), extra)})
         publishers = [(self._pub_joint, messages.JointState),
+                      (self._pub_truth, messages.JointState),
+                      (self._pub_command, messages.WrenchStamped),
+                      (self._pub_actuator, messages.WrenchStamped),
                       (self._pub_friction, messages.WrenchStamped),
                       (self._pub_stick, messages.Bool), (self._pub_events, messages.JointState),
                       (self._pub_diag, messages.DiagnosticArray)]

@@ -3,11 +3,13 @@
     friction_osc_test SCENARIO.yaml [--controller CONTROLLER] [--seed N] [--junit FILE.xml]
                       [--report FILE.html] [--log FILE.mcap]
 
-CONTROLLER is `python:MODULE:NAME` or `python:MODULE:FACTORY(ARGS)` (a callable
-`(t, x_measured, v_measured) -> force`, run in-process without DDS; ARGS are Python literals) or
-`none` (no control). Exit codes: 0 every assessment passed, 1 one failed, 2 the scenario or the
-command line is wrong (one line naming the key and the file), 3 the run could not complete (the
-reason is printed; the partial results are kept).
+CONTROLLER is a command that starts a ROS 2 node (any language; run with use_sim_time on an
+isolated ROS domain, against sim_node in lockstep), `python:MODULE:NAME` or
+`python:MODULE:FACTORY(ARGS)` (a callable `(t, x_measured, v_measured) -> force`, run
+in-process without DDS; ARGS are Python literals), or `none` (no control). Exit codes: 0 every
+assessment passed, 1 one failed, 2 the scenario or the command line is wrong (one line naming
+the key and the file), 3 the run could not complete (the reason is printed; the partial log is
+kept).
 """
 import argparse
 import ast
@@ -54,7 +56,12 @@ def build_parser() -> argparse.ArgumentParser:
         '\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('scenario', help='scenario YAML file')
     parser.add_argument('--controller', default='none',
-                        help="'python:MODULE:NAME[(ARGS)]' or 'none' (default)")
+                        help="a command starting a ROS 2 node, 'python:MODULE:NAME[(ARGS)]' or "
+                             "'none' (default)")
+    parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID of a ROS controller run '
+                        '(default: a random one, isolated)')
+    parser.add_argument('--wall-timeout', type=float, help='wall-clock guard of a ROS '
+                        'controller run [s] (default: 60 + 5 x the duration)')
     parser.add_argument('--seed', type=int, help="override the scenario's seed")
     parser.add_argument('--junit', help='write a JUnit XML file')
     parser.add_argument('--report', help='write a self-contained HTML report')
@@ -78,14 +85,29 @@ def print_result(result: ScenarioResult, wall: float) -> None:
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
+    ros = args.controller != 'none' and not args.controller.startswith('python:')
     try:
         scenario = Scenario.load(args.scenario)
-        controller = None if args.controller == 'none' else python_controller(args.controller)
+        controller = None if args.controller == 'none' or ros else python_controller(
+            args.controller)
+        if ros and not args.controller.strip():
+            raise UsageError('--controller: an empty command')
     except (ScenarioError, UsageError) as error:
         print(f'friction_osc_test: {error}', file=sys.stderr)
         return BAD_SCENARIO
     start = time.perf_counter()
-    result = run_scenario(scenario, controller=controller, seed=args.seed, log_path=args.log)
+    if ros:
+        from .ros_run import run_ros_scenario
+        try:
+            result = run_ros_scenario(scenario, args.controller, seed=args.seed,
+                                      log_path=args.log, domain=args.domain,
+                                      guard=args.wall_timeout)
+        except ValueError as error:
+            print(f'friction_osc_test: {error}', file=sys.stderr)
+            return BAD_SCENARIO
+    else:
+        result = run_scenario(scenario, controller=controller, seed=args.seed,
+                              log_path=args.log)
     wall = time.perf_counter() - start
     print_result(result, wall)
     if args.junit:

@@ -61,8 +61,12 @@ class ScenarioResult:
         return self.exit_code == PASSED
 
 
-class _Plant:
-    """The engine with the scenario's inputs, parameter changes and realism, on its grid."""
+class ScenarioPlant:
+    """The engine with the scenario's inputs, parameter changes and realism, on its grid.
+
+    Shared by `run_scenario` (a Python controller, in-process) and sim_node's scenario mode
+    (a ROS controller over DDS), so both run the same plant.
+    """
 
     def __init__(self, scenario: Scenario, seed: int) -> None:
         self.s = scenario
@@ -76,6 +80,7 @@ class _Plant:
                                       + scenario.disturbance_force.breakpoints()
                                       + [at for at, _ in scenario.parameter_changes]))
         self._changes = list(scenario.parameter_changes)
+        self._velocity: Optional[float] = None
 
     def _apply_changes(self, t: float) -> None:
         while self._changes and self._changes[0][0] <= t + 1e-12:
@@ -84,19 +89,38 @@ class _Plant:
             e = self.engine
             self.engine = make_engine(self.params, e.x, e.v, method=self.s.engine, t0=e.t)
 
-    def advance(self, t0: float, t1: float, force: float) -> Optional[str]:
-        """Advance from t0 to t1 with the controller's force held; an error message or None."""
+    def measure(self, t: float) -> Optional[tuple[float, float]]:
+        """The measurement message of step `t`: (position [m], velocity [m/s]), or None.
+
+        A message goes out when the position sensor delivers a sample and the velocity sensor
+        has delivered one (its latest is used); otherwise nothing is sent at this step, and the
+        controller is not asked (its command is held), over DDS and in-process alike.
+        """
+        position = self.sensors['position'].measure(t, self.engine.x)
+        velocity = self.sensors['velocity'].measure(t, self.engine.v)
+        if velocity is not None:
+            self._velocity = velocity
+        if position is None or self._velocity is None:
+            return None
+        return position, self._velocity
+
+    def advance(self, t0: float, t1: float, force: float) -> tuple[list[Event], Optional[str]]:
+        """Advance from t0 to t1 with the actuator's force held: (events, error message or None).
+
+        The step is split at the timeline's breakpoints; the disturbance acts beside the force.
+        """
         cuts = [b for b in self.breakpoints if t0 < b < t1 - 1e-12] + [t1]
-        start = t0
+        start, events = t0, []
         for end in cuts:
             self._apply_changes(start)
             total = force + self.s.disturbance_force.value_at(start)
             step = self.engine.advance_to(end, base_velocity=self.s.base_velocity.value_at(start),
                                           external_force=total)
+            events += step.events
             if step.status == 'failed':
-                return step.message
+                return events, step.message
             start = end
-        return None
+        return events, None
 
 
 def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
@@ -108,9 +132,9 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
     scenario : Scenario
         The test.
     controller : callable, optional
-        Called every controller period with the time [s] and the latest measured position [m]
-        and velocity [m/s] (NaN before the first delivered sample); returns the force command
-        [N]. None: no control (zero command).
+        Called every controller period at which a measurement is delivered, with the time [s]
+        and the measured position [m] and velocity [m/s]; returns the force command [N], held
+        until the next call. None: no control (zero command).
     seed : int, optional
         Overrides the scenario's seed.
     log_path : str, optional
@@ -124,31 +148,31 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
         the arrays hold what ran).
     """
     seed = scenario.seed if seed is None else seed
-    plant = _Plant(scenario, seed)
+    plant = ScenarioPlant(scenario, seed)
+    text = ''
+
     n, dt, every = scenario.steps, scenario.step_size, scenario.steps_per_command
     names = ('t', 'x', 'v', 'friction', 'stick', 'force_command', 'force_applied',
              'x_measured', 'v_measured')
     rows = {name: np.full(n + 1, np.nan) for name in names}
     rows['stick'] = np.zeros(n + 1, dtype=bool)
     command, measured = 0.0, [math.nan, math.nan]
-    message, code, k = '', PASSED, 0
+    code, k = PASSED, 0
     for k in range(n + 1):
         t = k * dt
         engine = plant.engine
-        for i, (name, value) in enumerate((('position', engine.x), ('velocity', engine.v))):
-            sample = plant.sensors[name].measure(t, value)
-            if sample is not None:
-                measured[i] = sample
-        if controller is not None and k % every == 0 and k < n:
+        sample = plant.measure(t)
+        if sample is not None:
+            measured = list(sample)
+        if controller is not None and k % every == 0 and k < n and sample is not None:
             try:
                 command = float(controller(t, measured[0], measured[1]))
             except Exception as error:  # the controller under test failed: the run stops
-                message, code = f'controller raised {error.__class__.__name__}: {error}', \
-                    INCOMPLETE
+                text, code = f'controller raised {error.__class__.__name__}: {error}', INCOMPLETE
                 break
             if not math.isfinite(command):
-                message, code = f'controller returned a non-finite force {command!r} at ' \
-                                f't = {t:.6g} s', INCOMPLETE
+                text, code = (f'controller returned a non-finite force {command!r} at '
+                              f't = {t:.6g} s', INCOMPLETE)
                 break
         applied = plant.actuator.apply(t, dt, command)
         for name, value in (('t', t), ('x', engine.x), ('v', engine.v),
@@ -159,20 +183,20 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
         rows['stick'][k] = engine.stick
         if k == n:
             break
-        failure = plant.advance(t, (k + 1) * dt, applied)
+        _, failure = plant.advance(t, (k + 1) * dt, applied)
         if failure is not None:
-            message, code = f'plant failed: {failure}', INCOMPLETE
+            text, code = f'plant failed: {failure}', INCOMPLETE
             break
     completed = code == PASSED
     end = k + 1 if completed else k
     signals = {name: values[:end] for name, values in rows.items()}
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], _events(signals), scenario.params)
-    results = [evaluate(a, signals, log, scenario) if completed else _not_evaluated(a, message)
+    results = [evaluate(a, signals, log, scenario) if completed else _not_evaluated(a, text)
                for a in scenario.assessments]
     if completed and not all(r.passed for r in results):
         code = FAILED
-    result = ScenarioResult(scenario, seed, results, log, signals, code, message)
+    result = ScenarioResult(scenario, seed, results, log, signals, code, text)
     if log_path is not None:
         from .record import write_log
         write_log(result, log_path)
@@ -217,7 +241,7 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
     if a.kind == 'no_stick_after':
         m = t > o['t']
         stuck = float(np.count_nonzero(signals['stick'][m]) * scenario.step_size)
-        return result(stuck == 0, stuck, 0.0, -stuck, f'{stuck:.6g} s of stick after '
+        return result(stuck == 0, stuck, 0.0, 0.0 - stuck, f'{stuck:.6g} s of stick after '
                       f't = {o["t"]:g} s', (o['t'], t[-1]))
     if a.kind == 'stick_fraction':
         m = t > o['after']

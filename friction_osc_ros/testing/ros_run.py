@@ -1,0 +1,156 @@
+"""Running a scenario against a ROS 2 controller: the plant and the controller as processes.
+
+The plant (sim_node with `scenario:=`) plays the scenario in lockstep on an isolated ROS domain
+and records everything; the controller is any command (any language) started with
+`use_sim_time`, in its own process group. The verdicts come from the recorded log, so they are
+the same assessments as `run_scenario`'s.
+"""
+import math
+import os
+import random
+import shlex
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Optional
+
+import numpy as np
+
+from ..dynamics import Trajectory
+from ..logs import load_log, LogError, read_series
+from .run import _events, _not_evaluated, evaluate, FAILED, INCOMPLETE, PASSED, ScenarioResult
+from .scenario import Scenario
+
+
+def default_guard(scenario: Scenario) -> float:
+    """A generous wall-time guard for `scenario` [s]: 60 s plus 5 s per simulated second."""
+    return 60.0 + 5.0 * scenario.duration
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+            return proc.wait(timeout)
+        except (subprocess.TimeoutExpired, ProcessLookupError):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            return proc.wait()
+    return proc.returncode
+
+
+def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarray], Trajectory]:
+    """The run's signals on the step grid, from a scenario-mode recording."""
+    truth = load_log(path, ground_truth=True)
+    t = truth.t
+    signals = {'t': t, 'x': truth.x, 'v': truth.v, 'friction': truth.friction,
+               'stick': truth.stick}
+    ns = np.round(t * 1e9).astype(np.int64)
+
+    def held(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+        idx = np.searchsorted(times, ns, side='right') - 1
+        out = np.full(len(ns), np.nan)
+        ok = idx >= 0
+        out[ok] = values[idx[ok]]
+        return out
+
+    try:
+        measured = load_log(path)
+        m_ns = np.round(measured.t * 1e9).astype(np.int64)
+        signals['x_measured'] = held(m_ns, measured.x)
+        signals['v_measured'] = held(m_ns, measured.v)
+    except LogError:
+        signals['x_measured'] = signals['v_measured'] = np.full(len(t), np.nan)
+    for name, topic in (('force_command', '/actuator/command'),
+                        ('force_applied', '/actuator/force')):
+        times, values = read_series(path, topic)
+        signals[name] = held(times, values)
+    log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, _events(signals),
+                     scenario.params, truth.metadata, truth.warnings)
+    return signals, log
+
+
+def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = None,
+                     log_path: Optional[str] = None, domain: Optional[int] = None,
+                     guard: Optional[float] = None, verbose: bool = True) -> ScenarioResult:
+    """Run `scenario` against the ROS 2 controller started by `command` (a shell-like string).
+
+    Returns a `ScenarioResult` whose `exit_code` is 0/1 (verdicts), or 3 when the controller
+    crashed or did not answer, the plant failed, or the wall-clock `guard` [s] ran out; the
+    partial log is kept at `log_path` (a temporary file if None).
+    """
+    guard = default_guard(scenario) if guard is None else guard
+    domain = random.Random().randrange(120, 230) if domain is None else domain
+    if log_path is None:
+        log_path = os.path.join(tempfile.mkdtemp(prefix='friction_osc_test_'), 'run.mcap')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    if verbose:
+        print(f'friction_osc_test: ROS_DOMAIN_ID {domain}, wall-clock guard {guard:g} s, '
+              f'log {log_path}', flush=True)
+    plant_cmd = [sys.executable, '-m', 'friction_osc_ros.ros.sim_node', '--ros-args',
+                 '-p', f'scenario:={os.path.abspath(scenario.path)}', '-p', 'record:=true',
+                 '-p', f'record_path:={log_path}', '-p', 'clock_check_timeout:=0.0']
+    if seed is not None:
+        plant_cmd += ['-p', f'scenario_seed:={seed}']
+    controller_cmd = shlex.split(command) + ['--ros-args', '-p', 'use_sim_time:=true']
+    logs_dir = os.path.dirname(os.path.abspath(log_path))
+    os.makedirs(logs_dir, exist_ok=True)
+    plant_out = open(os.path.join(logs_dir, 'plant.log'), 'w')
+    controller_out = open(os.path.join(logs_dir, 'controller.log'), 'w')
+    message = ''
+    start = time.monotonic()
+    plant = subprocess.Popen(plant_cmd, env=env, stdout=plant_out, stderr=subprocess.STDOUT,
+                             start_new_session=True)
+    try:
+        controller = subprocess.Popen(controller_cmd, env=env, stdout=controller_out,
+                                      stderr=subprocess.STDOUT, start_new_session=True)
+    except OSError as error:
+        _stop(plant)
+        plant_out.close()
+        controller_out.close()
+        raise ValueError(f'--controller {command!r}: {error.strerror}') from None
+    try:
+        while plant.poll() is None:
+            if controller.poll() is not None:
+                message = f'the controller exited with code {controller.returncode}'
+                break
+            if time.monotonic() - start > guard:
+                message = f'the wall-clock guard of {guard:g} s ran out'
+                break
+            time.sleep(0.05)
+    finally:
+        plant_code = _stop(plant)
+        _stop(controller)
+        plant_out.close()
+        controller_out.close()
+    if not message and plant_code != 0:
+        with open(os.path.join(logs_dir, 'plant.log')) as f:
+            lines = [line.strip() for line in f if line.startswith('sim_node:')]
+        message = lines[-1].removeprefix('sim_node: ') if lines else \
+            f'the plant exited with code {plant_code}'
+    seed = scenario.seed if seed is None else seed
+    try:
+        signals, log = signals_from_log(log_path, scenario)
+    except LogError as error:
+        empty = np.empty(0)
+        signals = {name: empty for name in ('t', 'x', 'v', 'friction', 'force_command',
+                                            'force_applied', 'x_measured', 'v_measured')}
+        signals['stick'] = np.empty(0, dtype=bool)
+        log = Trajectory(empty, empty, empty, empty, signals['stick'], [], scenario.params)
+        message = message or f'no usable log: {error}'
+    complete = not message and len(signals['t']) and math.isclose(
+        float(signals['t'][-1]), scenario.duration, abs_tol=scenario.step_size / 2)
+    if not message and not complete:
+        message = 'the run ended before the scenario did'
+    if complete:
+        results = [evaluate(a, signals, log, scenario) for a in scenario.assessments]
+        code = PASSED if all(r.passed for r in results) else FAILED
+    else:
+        results = [_not_evaluated(a, message) for a in scenario.assessments]
+        code = INCOMPLETE
+    return ScenarioResult(scenario, seed, results, log, signals, code, message, log_path)

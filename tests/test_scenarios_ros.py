@@ -1,0 +1,72 @@
+"""Scenarios against ROS 2 controllers over real DDS: the runner, its exit codes, the fixture."""
+import os
+import sys
+import xml.etree.ElementTree as ET
+
+from conftest import REPO
+import numpy as np
+import pytest
+import yaml
+
+from friction_osc_ros.testing import controllers, junit_xml, run_scenario, Scenario
+from friction_osc_ros.testing.ros_run import run_ros_scenario
+
+SHORT = {'name': 'short_belt', 'plant': {'preset': 'moving_base_coulomb'}, 'duration': 2.0,
+         'inputs': {'base_velocity': [{'at': 0.0, 'value': 0.5}, {'at': 1.0, 'value': 0.4}]},
+         'sensors': {'position': {'noise': {'type': 'gaussian', 'stddev': 1e-4}, 'delay': 0.002}},
+         'actuator': {'force': {'min': -0.2, 'max': 0.2, 'rate_limit': 50.0}}, 'seed': 4,
+         'assessments': [{'kind': 'max_abs', 'signal': 'force_applied', 'limit': 0.2},
+                         {'kind': 'max_abs', 'signal': 'x', 'limit': 5.0}]}
+SILENT = ('import rclpy, time; from std_msgs.msg import Float64; '
+          'from sensor_msgs.msg import JointState; rclpy.init(); '
+          "n = rclpy.create_node('silent'); n.create_publisher(Float64, 'force_command', 10); "
+          "n.create_subscription(JointState, 'joint_states', lambda m: None, 10); "
+          'rclpy.spin(n)')
+
+
+@pytest.fixture
+def short(tmp_path):
+    path = tmp_path / 'short.yaml'
+    path.write_text(yaml.safe_dump(SHORT))
+    return Scenario.load(str(path))
+
+
+def test_a_ros_controller_gives_the_same_run_as_the_same_law_in_process(short, tmp_path):
+    ros = run_ros_scenario(short, 'demo_controller --ros-args -p damping:=0.8',
+                           log_path=str(tmp_path / 'ros' / 'run.mcap'), verbose=False)
+    assert ros.exit_code == 0, ros.message
+    local = run_scenario(short, controller=controllers.damping(0.8))
+    assert len(ros.signals['t']) == len(local.signals['t']) == short.steps + 1
+    for name in ('x', 'v', 'friction', 'stick', 'force_applied', 'x_measured'):
+        np.testing.assert_array_equal(ros.signals[name], local.signals[name], err_msg=name)
+    assert [a.value for a in ros.assessments] == [a.value for a in local.assessments]
+
+
+def test_a_crashing_or_silent_controller_ends_as_3_with_true_junit_counts(short, tmp_path):
+    crashed = run_ros_scenario(short, f'{sys.executable} -c "import sys; sys.exit(7)"',
+                               log_path=str(tmp_path / 'a' / 'run.mcap'), verbose=False)
+    assert crashed.exit_code == 3 and 'exited with code 7' in crashed.message
+    silent = run_ros_scenario(short, f'{sys.executable} -c "{SILENT}"',
+                              log_path=str(tmp_path / 'b' / 'run.mcap'), verbose=False)
+    assert silent.exit_code == 3 and 'did not answer' in silent.message, silent.message
+    suite = ET.fromstring(junit_xml(silent)).find('testsuite')
+    assert (suite.get('tests'), suite.get('errors'), suite.get('failures')) == ('2', '2', '0')
+    assert os.path.exists(tmp_path / 'b' / 'run.mcap')  # the partial log is kept
+
+
+def test_the_wall_clock_guard_ends_a_stuck_run(short, tmp_path):
+    result = run_ros_scenario(short, f'{sys.executable} -c "import time; time.sleep(60)"',
+                              log_path=str(tmp_path / 'run.mcap'), guard=3.0, verbose=False)
+    assert result.exit_code == 3 and 'guard' in result.message
+
+
+def test_the_friction_plant_fixture_in_a_users_test(pytester):
+    pytester.makepyfile(test_user="""
+from friction_osc_ros.testing import controllers
+
+def test_damping_passes(friction_plant):
+    result = friction_plant.run(%r, controller=controllers.damping(0.8))
+    assert result.passed, friction_plant.summary(result)
+""" % os.path.join(REPO, 'config', 'scenarios', 'belt_speed_steps.yaml'))
+    outcome = pytester.runpytest_subprocess('-q', '-p', 'no:cacheprovider')
+    outcome.assert_outcomes(passed=1)
