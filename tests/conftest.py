@@ -8,6 +8,8 @@ from typing import Callable
 
 import pytest
 
+pytest_plugins = ['pytester']  # the friction_plant fixture is tested in a pytester run
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # One ROS domain per test run, discovery on this host only. Set before rclpy is imported.
 os.environ['ROS_DOMAIN_ID'] = os.environ.get('FRICTION_OSC_TEST_DOMAIN',
