@@ -30,3 +30,5 @@ friction_oscillator:
     joint_name: 'mass'
     record: false
     record_path: ''
+    scenario: ''
+    scenario_seed: -1

@@ -51,7 +51,8 @@ def test_default_config_mirrors_the_declared_parameters():
     assert declared == {spec.name: spec.default for spec in SPECS}
 
 
-@pytest.mark.parametrize('name', sorted(os.listdir(os.path.join(REPO, 'config'))))
+@pytest.mark.parametrize('name', sorted(n for n in os.listdir(os.path.join(REPO, 'config'))
+                                         if n.endswith('.yaml')))
 def test_presets_are_valid_parameter_sets(name):
     from friction_osc_ros.ros import parameters
     with open(os.path.join(REPO, 'config', name)) as f:

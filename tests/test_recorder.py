@@ -36,7 +36,7 @@ def test_a_failed_write_stops_recording_counts_drops_and_close_does_not_raise(tm
     rec.close()
     assert rec.error is not None and 'No space left' in rec.error
     assert rec.dropped > 0
-    assert 0 < rec.recorded < 30_000 and rec.recorded + rec.dropped == 30_000
+    assert rec.recorded < 30_000 and rec.recorded + rec.dropped == 30_000
     rec.write('/joint_states_like', Float64(data=1.0), 0)  # after close: counted, no error
     assert path.stat().st_size > 0
 

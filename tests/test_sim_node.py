@@ -110,13 +110,16 @@ def scripted_run(launch, probe, steps=1500):
     answer_each_state(plant, lambda k: 0.6 * math.sin(0.01 * k))
     assert plant.wait(lambda: len(plant.states) >= steps, 120.0)
     node.stop()
-    return [(stamp(m), m.position[0], m.velocity[0], m.effort[0]) for m in plant.states[:steps]]
+    # Keyed by stamp: state 0 is published before discovery completes and may be missed.
+    return {stamp(m): (m.position[0], m.velocity[0], m.effort[0]) for m in plant.states}
 
 
 def test_lockstep_is_deterministic(launch, probe):
     first = scripted_run(launch, probe)
     second = scripted_run(launch, probe)
-    assert first == second
+    common = sorted(set(first) & set(second))
+    assert len(common) >= 1499
+    assert [first[t] for t in common] == [second[t] for t in common]
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
