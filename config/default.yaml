@@ -31,4 +31,5 @@ friction_oscillator:
     record: false
     record_path: ''
     scenario: ''
-    scenario_seed: -1
+    realism: ''
+    seed: -1

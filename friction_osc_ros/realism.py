@@ -160,6 +160,30 @@ class Sensor:
         return delivered
 
 
+class StateSensors:
+    """The position and velocity sensors of the plant, and when a state message goes out.
+
+    A message goes out when the position sensor delivers a sample and the velocity sensor has
+    delivered one (its latest is used); otherwise nothing is sent at that step (and a
+    controller is not asked). Shared by the in-process runner and sim_node.
+    """
+
+    def __init__(self, specs: dict[str, SensorSpec], seed: int) -> None:
+        self.position = Sensor(specs.get('position', SensorSpec()), seed, 'position')
+        self.velocity = Sensor(specs.get('velocity', SensorSpec()), seed, 'velocity')
+        self._velocity: Optional[float] = None
+
+    def measure(self, t: float, x: float, v: float) -> Optional[tuple[float, float]]:
+        """The (position [m], velocity [m/s]) message of time `t` [s], or None."""
+        position = self.position.measure(t, x)
+        velocity = self.velocity.measure(t, v)
+        if velocity is not None:
+            self._velocity = velocity
+        if position is None or self._velocity is None:
+            return None
+        return position, self._velocity
+
+
 class Actuator:
     """The force actuator in simulated time: `apply(t, dt, command)` -> force over the step."""
 

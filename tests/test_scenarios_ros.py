@@ -70,3 +70,30 @@ def test_damping_passes(friction_plant):
 """ % os.path.join(REPO, 'config', 'scenarios', 'belt_speed_steps.yaml'))
     outcome = pytester.runpytest_subprocess('-q', '-p', 'no:cacheprovider')
     outcome.assert_outcomes(passed=1)
+
+
+def test_plain_sim_node_with_a_realism_file(launch, probe, tmp_path):
+    from rosprobe import Plant
+    from std_msgs.msg import Float64
+
+    from friction_osc_ros.logs import load_log, read_series
+    realism = tmp_path / 'rig.yaml'
+    realism.write_text(yaml.safe_dump({'sensors': {'position': {'delay': 0.003}},
+                                       'actuator': {'force': {'max': 0.3}}, 'seed': 2}))
+    path = tmp_path / 'run.mcap'
+    node = launch(time_mode='lockstep', realism=str(realism), record=True,
+                  record_path=str(path), command_timeout=0.0)
+    plant = Plant(probe)
+    plant.wait_ready()
+    plant.force.publish(Float64(data=1.0))
+    plant.spin_for(1.0)
+    assert node.stop() == 0, node.output()
+    measured, truth = load_log(str(path)), load_log(str(path), ground_truth=True)
+    index = {round(t * 1e9): i for i, t in enumerate(truth.t)}
+    delayed = [(x, truth.x[index[round((t - 0.003) * 1e9)]]) for t, x in zip(
+        measured.t, measured.x, strict=True) if round((t - 0.003) * 1e9) in index]
+    assert len(delayed) > 500
+    assert all(a == b for a, b in delayed)  # exactly the true position 3 steps earlier
+    _, applied = read_series(str(path), '/actuator/force')
+    _, command = read_series(str(path), '/actuator/command')
+    assert command.max() == 1.0 and applied.max() == 0.3  # saturated

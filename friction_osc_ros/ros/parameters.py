@@ -110,8 +110,12 @@ SPECS: tuple[ParamSpec, ...] = (
               "A controller-test scenario (YAML, config/scenarios/) to play: its plant, inputs "
               "and realism replace the parameters above; lockstep, one force_command per "
               "controller period; the node exits 0 at its end ('' = none)", read_only=True),
-    ParamSpec('scenario_seed', -1, "Seed of the scenario's random streams (-1 = the "
-              "scenario's own)", read_only=True),
+    ParamSpec('realism', '',
+              "Sensor and actuator realism (YAML with the `sensors`, `actuator` and `seed` keys "
+              "of a scenario): joint_states then carries what the sensors measure "
+              "('' = none)", read_only=True),
+    ParamSpec('seed', -1, "Seed of the realism's random streams (-1 = the file's own)",
+              read_only=True),
 )
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
 PHYSICS_FIELDS = FIELD_NAMES

@@ -134,6 +134,8 @@ class FrictionOscillatorNode(Node):
         self._step_events: list[Event] = []
         self._pacer: Optional[RealtimePacer] = None
         self._engine = self._new_engine(s, s.initial_position, s.initial_velocity, 0.0)
+        self._realism = self._load_realism(s) if s.realism and self._scenario is None else None
+        self._new_realism()
         self._tracker = CycleTracker(self._engine.params)
         self._origin_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._recorder = self._open_recorder(s) if s.record else None
@@ -161,6 +163,28 @@ class FrictionOscillatorNode(Node):
                     command_timeout=0.0, start_paused=False,
                     max_base_velocity=max(values['max_base_velocity'],
                                           abs(sc.params.base_velocity)))
+
+    def _load_realism(self, s: Any) -> Any:
+        """The realism file's sensors and actuator (a testing.scenario.Realism)."""
+        from ..testing.scenario import load_realism, ScenarioError
+        try:
+            return load_realism(s.realism)
+        except ScenarioError as error:
+            raise StartupError(f'parameter `realism`: {error}') from None
+
+    def _new_realism(self) -> None:
+        """Fresh sensor and actuator models (start, reset): the same seed, the same noise."""
+        from ..realism import Actuator, StateSensors
+        self._sensors: Optional[StateSensors] = None
+        self._actuator: Optional[Actuator] = None
+        self._last_measured: Optional[Any] = None
+        self._state_sent = True
+        r = self._realism
+        if r is None:
+            return
+        seed = r.seed if self._settings.seed < 0 else self._settings.seed
+        self._sensors = StateSensors(r.sensors, seed)
+        self._actuator = Actuator(r.actuator)
 
     def _read_values(self) -> dict[str, Any]:
         return {spec.name: self.get_parameter(spec.name).value for spec in parameters.SPECS}
@@ -247,6 +271,7 @@ class FrictionOscillatorNode(Node):
         with self._command_lock:
             self._base_velocity, self._force, self._force_time = s.base_velocity, 0.0, 0.0
         self._grid.index, self._in_step, self.halted = 0, False, None
+        self._new_realism()
         if not self._lockstep:
             self._origin_ns = self.get_clock().now().nanoseconds
         self._resync()
@@ -293,7 +318,7 @@ class FrictionOscillatorNode(Node):
         from ..testing.run import ScenarioPlant
         sc = self._scenario
         assert sc is not None
-        seed = sc.seed if self._settings.scenario_seed < 0 else self._settings.scenario_seed
+        seed = sc.seed if self._settings.seed < 0 else self._settings.seed
         plant = ScenarioPlant(sc, seed)
         if not self._controller_connected():
             return
@@ -410,7 +435,7 @@ class FrictionOscillatorNode(Node):
             if self._paused or self.halted:
                 self._answers.wait(HOUSEKEEPING_PERIOD, self._requests.pending)
                 continue
-            if self._settings.wait_for_command and not self._in_step:
+            if self._settings.wait_for_command and not self._in_step and self._state_sent:
                 # PX4-style lockstep: hold until a command answers the state last published.
                 if wait_started is None:
                     wait_started = time.monotonic()
@@ -428,8 +453,20 @@ class FrictionOscillatorNode(Node):
                     and self.stats['steps'] % YIELD_EVERY == 0:
                 time.sleep(0)  # free-running: let the executor thread take the GIL now and then
 
-    def _inputs(self) -> tuple[float, float]:
-        """Base velocity and force for the step that starts now (consumes one answer)."""
+    def _inputs(self, dt: float) -> tuple[float, float]:
+        """Base velocity and force for the step of `dt` s that starts now (consumes an answer).
+
+        With realism, the force is what the actuator model makes of the command.
+        """
+        base_velocity, command = self._command_now()
+        if self._actuator is None:
+            return base_velocity, command
+        applied = self._actuator.apply(self._engine.t, dt, command)
+        ns = self._state_stamp_ns()
+        self._publish_forces(ns, command, applied)
+        return base_velocity, applied
+
+    def _command_now(self) -> tuple[float, float]:
         engine, s = self._engine, self._settings
         answer = self._answers.pop() if s.wait_for_command else None
         with self._command_lock:
@@ -444,7 +481,7 @@ class FrictionOscillatorNode(Node):
         """Advance to the next point k * step_size of the grid; False if the budget ran out."""
         if not self._in_step:
             self._apply_pending_settings()
-            self._step_inputs = self._inputs()
+            self._step_inputs = self._inputs(self._grid.step_ns * 1e-9)
             self._in_step = True
         if not self._advance(self._grid.time_of(self._grid.index + 1), LOCKSTEP_PIECES):
             return False
@@ -454,7 +491,7 @@ class FrictionOscillatorNode(Node):
     def _step_by(self, dt: float, budget: Optional[int] = None) -> bool:
         """Realtime step of `dt` simulated seconds; the remainder is dropped if over budget."""
         self._apply_pending_settings()
-        self._step_inputs = self._inputs()
+        self._step_inputs = self._inputs(dt)
         complete = self._advance(self._engine.t + dt, budget)
         if not complete and not self.halted:
             self._lagging.add()
@@ -539,11 +576,26 @@ class FrictionOscillatorNode(Node):
             event_ns = self._stamp_ns(event.t)
             publish(self._pub_events, messages.joint_state(
                 event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
-        joint = messages.joint_state(ns, name, engine.x, engine.v, friction)
-        publish(self._pub_joint, joint, ns)
-        publish(self._pub_truth, joint, ns)  # without sensor models, the measured state
+        truth = messages.joint_state(ns, name, engine.x, engine.v, friction)
+        publish(self._pub_truth, truth, ns)
+        measured = truth if self._sensors is None else (
+            self._last_measured if not record else self._measure(ns, friction))
+        self._state_sent = measured is not None
+        if measured is not None:  # a sensor sample that did not arrive: no message
+            publish(self._pub_joint, measured, ns)
         publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
         publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
+
+    def _measure(self, ns: int, friction: float) -> Optional[Any]:
+        """joint_states as the sensors deliver it now, or None (ScenarioPlant's rule)."""
+        assert self._sensors is not None
+        engine = self._engine
+        sample = self._sensors.measure(engine.t, engine.x, engine.v)
+        if sample is None:
+            return None
+        self._last_measured = messages.joint_state(ns, self._settings.joint_name, *sample,
+                                                   friction)
+        return self._last_measured
 
     def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
         publisher.publish(msg)

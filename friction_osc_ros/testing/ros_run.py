@@ -96,7 +96,7 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
                  '-p', f'scenario:={os.path.abspath(scenario.path)}', '-p', 'record:=true',
                  '-p', f'record_path:={log_path}', '-p', 'clock_check_timeout:=0.0']
     if seed is not None:
-        plant_cmd += ['-p', f'scenario_seed:={seed}']
+        plant_cmd += ['-p', f'seed:={seed}']
     controller_cmd = shlex.split(command) + ['--ros-args', '-p', 'use_sim_time:=true']
     logs_dir = os.path.dirname(os.path.abspath(log_path))
     os.makedirs(logs_dir, exist_ok=True)

@@ -14,7 +14,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..dynamics import closed_form, Event, make_engine, Trajectory
-from ..realism import Actuator, Sensor, SensorSpec
+from ..realism import Actuator, StateSensors
 from .scenario import Assessment, Scenario
 
 #: Exit codes of a run (and of `friction_osc_test`).
@@ -73,14 +73,12 @@ class ScenarioPlant:
         self.params = scenario.params
         self.engine = make_engine(scenario.params, scenario.initial_position,
                                   scenario.initial_velocity, method=scenario.engine)
-        self.sensors = {name: Sensor(scenario.sensors.get(name, SensorSpec()), seed, name)
-                        for name in ('position', 'velocity')}
+        self.sensors = StateSensors(scenario.sensors, seed)
         self.actuator = Actuator(scenario.actuator)
         self.breakpoints = sorted(set(scenario.base_velocity.breakpoints()
                                       + scenario.disturbance_force.breakpoints()
                                       + [at for at, _ in scenario.parameter_changes]))
         self._changes = list(scenario.parameter_changes)
-        self._velocity: Optional[float] = None
 
     def _apply_changes(self, t: float) -> None:
         while self._changes and self._changes[0][0] <= t + 1e-12:
@@ -92,17 +90,10 @@ class ScenarioPlant:
     def measure(self, t: float) -> Optional[tuple[float, float]]:
         """The measurement message of step `t`: (position [m], velocity [m/s]), or None.
 
-        A message goes out when the position sensor delivers a sample and the velocity sensor
-        has delivered one (its latest is used); otherwise nothing is sent at this step, and the
-        controller is not asked (its command is held), over DDS and in-process alike.
+        Without a message the controller is not asked (its command is held), over DDS and
+        in-process alike (`realism.StateSensors`).
         """
-        position = self.sensors['position'].measure(t, self.engine.x)
-        velocity = self.sensors['velocity'].measure(t, self.engine.v)
-        if velocity is not None:
-            self._velocity = velocity
-        if position is None or self._velocity is None:
-            return None
-        return position, self._velocity
+        return self.sensors.measure(t, self.engine.x, self.engine.v)
 
     def advance(self, t0: float, t1: float, force: float) -> tuple[list[Event], Optional[str]]:
         """Advance from t0 to t1 with the actuator's force held: (events, error message or None).

@@ -159,6 +159,40 @@ class Scenario:
         return _Parser(path).scenario(data)
 
 
+@dataclass(frozen=True)
+class Realism:
+    """Sensor specs by name ('position', 'velocity'), the actuator spec and the seed."""
+
+    sensors: dict[str, SensorSpec]
+    actuator: ActuatorSpec
+    seed: int
+
+
+def load_realism(path: str) -> Realism:
+    """Read a realism file: the `sensors`, `actuator` and `seed` keys of a scenario.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key and the file.
+    """
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml.safe_load(f)
+    except OSError as error:
+        raise ScenarioError(f'{path}: {error.strerror}') from None
+    except yaml.YAMLError as error:
+        raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
+    parser = _Parser(path)
+    data = parser.mapping({} if data is None else data, '', ('sensors', 'actuator', 'seed'))
+    sensors = parser.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
+    actuator = parser.mapping(data.get('actuator', {}), 'actuator', ('force',))
+    return Realism({name: parser.sensor(spec, f'sensors.{name}')
+                    for name, spec in sensors.items()},
+                   parser.spec(ActuatorSpec, actuator.get('force', {}), 'actuator.force'),
+                   parser.seed(data.get('seed', 0)))
+
+
 class _Parser:
     def __init__(self, path: str) -> None:
         self.path = path
@@ -199,9 +233,7 @@ class _Parser:
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
                             f'got {period!r}')
-        seed = data.get('seed', 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise self.fail('seed', f'must be a non-negative integer, got {seed!r}')
+        seed = self.seed(data.get('seed', 0))
         params, extras = plant
         inputs = self.inputs(data.get('inputs', {}), params)
         sensors = self.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
@@ -219,6 +251,11 @@ class _Parser:
             assessments=tuple(self.assessment(a, f'assessments[{i}]')
                               for i, a in enumerate(assessments)),
             description=str(data.get('description', '')), **extras, **inputs)
+
+    def seed(self, seed: Any) -> int:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise self.fail('seed', f'must be a non-negative integer, got {seed!r}')
+        return seed
 
     def plant(self, value: Any) -> tuple[OscillatorParams, dict]:
         value = self.mapping(value, 'plant', ('preset', 'params'))
