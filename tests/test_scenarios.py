@@ -256,3 +256,37 @@ def test_the_report_opens_in_a_headless_browser_with_its_figures(tmp_path):
     assert 'data-figures="2"' in dom.stdout, dom.stderr[-2000:]
     assert 'disturbance_rejection: PASSED' in dom.stdout
     assert dom.stdout.count('<tr class="pass">') == 3
+
+
+def test_parameter_changes_apply_at_their_time(tmp_path):
+    # The belt stops sticking when mu_static drops to mu_kinetic at t = 10 s (no stick-slip).
+    s = scenario(tmp_path, duration=30.0, plant={'preset': 'moving_base_coulomb',
+                                                 'params': {'engine': 'event'}},
+                 inputs={'parameters': [{'at': 10.0, 'set': {'mu_static': 0.8}}]})
+    r = run_scenario(s)
+    t, stick = r.signals['t'], r.signals['stick']
+    assert stick[t < 10.0].any()
+    late = t > 20.0
+    assert stick[late].all() or not stick[late].any()  # no more stick-slip cycles
+
+
+def test_recorded_belt_speed_is_replayed_from_a_log(tmp_path):
+    import io
+
+    from mcap.writer import Writer
+    out = io.BytesIO()
+    writer = Writer(out)
+    writer.start(profile='ros2', library='tests')
+    schema = writer.register_schema('std_msgs/msg/Float64', 'ros2msg', b'float64 data\n')
+    channel = writer.register_channel('/base_velocity', 'cdr', schema)
+    import struct
+    for at, value in ((0.0, 0.2), (2.0, 0.6)):
+        ns = round(at * 1e9)
+        writer.add_message(channel, ns, b'\x00\x01\x00\x00' + struct.pack('<d', value), ns)
+    writer.finish()
+    (tmp_path / 'rec.mcap').write_bytes(out.getvalue())
+    s = scenario(tmp_path, inputs={'from_log': {'path': 'rec.mcap',
+                                                'topics': ['base_velocity']}})
+    assert s.base_velocity.value_at(1.0) == 0.2 and s.base_velocity.value_at(2.0) == 0.6
+    with pytest.raises(ScenarioError, match='inputs.from_log.path'):
+        scenario(tmp_path, inputs={'from_log': {'path': 'missing.mcap'}})
