@@ -97,3 +97,12 @@ def test_plain_sim_node_with_a_realism_file(launch, probe, tmp_path):
     _, applied = read_series(str(path), '/actuator/force')
     _, command = read_series(str(path), '/actuator/command')
     assert command.max() == 1.0 and applied.max() == 0.3  # saturated
+
+
+def test_run_scenario_takes_a_command_list_and_the_log_keeps_the_seed(short, tmp_path):
+    from friction_osc_ros.logs import read_metadata
+    path = tmp_path / 'run.mcap'
+    result = run_scenario(short, controller=['demo_controller', '--ros-args', '-p',
+                                             'damping:=0.8'], seed=9, log_path=str(path))
+    assert result.exit_code == 0 and result.seed == 9, result.message
+    assert read_metadata(str(path))['seed'] == '9'

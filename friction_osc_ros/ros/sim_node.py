@@ -679,6 +679,9 @@ class FrictionOscillatorNode(Node):
         extra = {'package_version': __version__, 'time_mode': s.time_mode,
                  'engine': s.engine, 'time_origin_ns': str(self._origin_ns),
                  'joint_name': s.joint_name, 'node': self._name}
+        realism = self._scenario or self._realism
+        if realism is not None:  # the seed the random streams really use
+            extra['seed'] = str(realism.seed if s.seed < 0 else s.seed)
         recorder = McapRecorder(path, {'friction_osc_ros': parameters_metadata(
             parameters.settings_values(s), parameters.units(), extra)})
         publishers = [(self._pub_joint, messages.JointState),

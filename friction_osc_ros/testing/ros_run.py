@@ -20,13 +20,17 @@ import numpy as np
 
 from ..dynamics import Trajectory
 from ..logs import load_log, LogError, read_series
-from .run import _events, _not_evaluated, evaluate, FAILED, INCOMPLETE, PASSED, ScenarioResult
+from .run import (
+    _events,
+    _not_evaluated,
+    default_guard,
+    evaluate,
+    FAILED,
+    INCOMPLETE,
+    PASSED,
+    ScenarioResult,
+)
 from .scenario import Scenario
-
-
-def default_guard(scenario: Scenario) -> float:
-    """A generous wall-time guard for `scenario` [s]: 60 s plus 5 s per simulated second."""
-    return 60.0 + 5.0 * scenario.duration
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:

@@ -8,7 +8,9 @@ controller give identical arrays.
 """
 from dataclasses import dataclass, field
 import math
-from typing import Callable, Optional
+import shlex
+import time
+from typing import Callable, Optional, Sequence, Union
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -114,18 +116,24 @@ class ScenarioPlant:
         return events, None
 
 
-def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
-                 seed: Optional[int] = None, log_path: Optional[str] = None) -> ScenarioResult:
-    """Run `scenario` against a Python `controller(t, x_measured, v_measured) -> force [N]`.
+def run_scenario(scenario: Scenario,
+                 controller: Union[None, Controller, Sequence[str], str] = None,
+                 seed: Optional[int] = None, log_path: Optional[str] = None,
+                 guard: Optional[float] = None) -> ScenarioResult:
+    """Run `scenario` against a controller: a Python callable in-process, or a ROS 2 command.
 
     Parameters
     ----------
     scenario : Scenario
         The test.
-    controller : callable, optional
-        Called every controller period at which a measurement is delivered, with the time [s]
-        and the measured position [m] and velocity [m/s]; returns the force command [N], held
-        until the next call. None: no control (zero command).
+    controller : callable, list of str or str, optional
+        A callable `(t, x_measured, v_measured) -> force [N]`, called every controller period
+        at which a measurement is delivered, its command held until the next call; or the
+        command (argv list, or one string) of a ROS 2 controller node, run over DDS against
+        sim_node in scenario mode (`testing.ros_run`); None: no control (zero command).
+    guard : float, optional
+        Wall-clock guard [s] (default: 60 s + 5 s per simulated second): a run that takes
+        longer ends as incomplete (3).
     seed : int, optional
         Overrides the scenario's seed.
     log_path : str, optional
@@ -135,9 +143,17 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
     -------
     ScenarioResult
         `exit_code` 0 (every assessment passed), 1 (one failed), 3 (the run could not
-        complete: the controller raised or returned a non-finite force, or the plant failed;
-        the arrays hold what ran).
+        complete: the controller raised, returned a non-finite force, crashed or did not
+        answer, the plant failed, or the guard ran out; the arrays hold what ran).
     """
+    if isinstance(controller, (str, list, tuple)):
+        from .ros_run import run_ros_scenario
+        line = controller if isinstance(controller, str) else shlex.join(controller)
+        return run_ros_scenario(scenario, line, seed=seed, log_path=log_path, guard=guard,
+                                verbose=False)
+    control = controller if callable(controller) else None
+    guard = default_guard(scenario) if guard is None else guard
+    deadline = time.monotonic() + guard
     seed = scenario.seed if seed is None else seed
     plant = ScenarioPlant(scenario, seed)
     text = ''
@@ -155,9 +171,9 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
         sample = plant.measure(t)
         if sample is not None:
             measured = list(sample)
-        if controller is not None and k % every == 0 and k < n and sample is not None:
+        if control is not None and k % every == 0 and k < n and sample is not None:
             try:
-                command = float(controller(t, measured[0], measured[1]))
+                command = float(control(t, measured[0], measured[1]))
             except Exception as error:  # the controller under test failed: the run stops
                 text, code = f'controller raised {error.__class__.__name__}: {error}', INCOMPLETE
                 break
@@ -173,6 +189,9 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
             rows[name][k] = value
         rows['stick'][k] = engine.stick
         if k == n:
+            break
+        if k % 1000 == 0 and time.monotonic() > deadline:
+            text, code = f'the wall-clock guard of {guard:g} s ran out', INCOMPLETE
             break
         _, failure = plant.advance(t, (k + 1) * dt, applied)
         if failure is not None:
@@ -193,6 +212,11 @@ def run_scenario(scenario: Scenario, controller: Optional[Controller] = None,
         write_log(result, log_path)
         result.log_path = log_path
     return result
+
+
+def default_guard(scenario: Scenario) -> float:
+    """The default wall-clock guard of a run [s]: 60 s plus 5 s per simulated second."""
+    return 60.0 + 5.0 * scenario.duration
 
 
 def _events(signals: dict[str, np.ndarray]) -> list[Event]:
