@@ -15,6 +15,10 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + PACKAGE + '/config/ros2_control',
+         sorted(glob('config/ros2_control/*.yaml'))),
+        ('share/' + PACKAGE + '/urdf', sorted(glob('urdf/*.urdf'))),
+        ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     python_requires='>=3.10',
     # ROS packages (rclpy, message packages) are not listed here: on a ROS install they come
@@ -27,6 +31,7 @@ setup(
         # pure-Python path gives the same results, slower).
         'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
+                 'urdf-parser-py',
                  'colcon-common-extensions'],
     },
     zip_safe=True,

@@ -91,24 +91,27 @@ def stamp(msg):
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def answer_each_state(plant, force_of_step, step_size=0.001):
+def answer_each_state(plant, force_of_step, step_size=0.001, publisher=None, wrap=None):
     """Act as a lockstep controller: answer state k with force_of_step(k), once per k.
 
     State 0 is published before discovery completes, so it is answered unprompted once the
-    plant subscribes. Returns (answered steps, the subscription).
+    plant subscribes. `publisher` and `wrap(force) -> message` send the answer another way
+    (default: Float64 on force_command). Returns (answered steps, the subscription).
     """
     from sensor_msgs.msg import JointState
+    publisher = plant.force if publisher is None else publisher
+    wrap = (lambda force: Float64(data=force)) if wrap is None else wrap
     answered = []
 
     def answer(msg):
         k = round(stamp(msg) / step_size)
         if k not in answered:
             answered.append(k)
-            plant.force.publish(Float64(data=force_of_step(k)))
+            publisher.publish(wrap(force_of_step(k)))
 
     subscription = plant.probe.create_subscription(JointState, 'joint_states', answer, 1000)
-    assert plant.wait(lambda: plant.force.get_subscription_count() > 0, 20.0)
+    assert plant.wait(lambda: publisher.get_subscription_count() > 0, 20.0)
     if 0 not in answered:
         answered.append(0)
-        plant.force.publish(Float64(data=force_of_step(0)))
+        publisher.publish(wrap(force_of_step(0)))
     return answered, subscription

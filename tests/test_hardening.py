@@ -97,7 +97,9 @@ def test_reset_and_resume_in_realtime_refuse_no_step(launch, probe):
 
 
 def test_a_stall_warns_and_the_status_returns_to_ok(launch, probe):
-    node = launch(rate=500.0)
+    # 50 Hz: an overrun is a tick later than a whole period (20 ms), which this noisy machine
+    # does not produce by itself; the 0.5 s stop does.
+    node = launch(rate=50.0)
     plant = Plant(probe)
     plant.wait_ready()
     os.killpg(node.proc.pid, signal.SIGSTOP)  # a VM stall of 0.5 s

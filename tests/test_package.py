@@ -23,12 +23,16 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path):
     assert result.returncode == 0, result.stdout + result.stderr
     install = tmp_path / 'install' / PACKAGE
     for executable in ('sim_node', 'replay_node', 'demo_controller', 'phase_portrait',
-                       'friction_osc_figures'):
+                       'friction_osc_figures', 'friction_osc_test'):
         path = install / 'lib' / PACKAGE / executable
         assert path.is_file() and path.stat().st_mode & stat.S_IXUSR, executable
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).exists()
     assert (install / 'share' / PACKAGE / 'package.xml').is_file()
-    assert (install / 'share' / PACKAGE / 'config' / 'default.yaml').is_file()
+    share = install / 'share' / PACKAGE
+    for data in ('config/default.yaml', 'config/scenarios/pid_hunting.yaml',
+                 'config/ros2_control/controllers.yaml', 'urdf/friction_oscillator.urdf',
+                 'launch/ros2_control.launch.py'):
+        assert (share / data).is_file(), data
 
 
 def test_package_xml_is_format3_ament_python_with_dependencies():

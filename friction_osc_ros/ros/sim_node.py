@@ -102,6 +102,11 @@ class FrictionOscillatorNode(Node):
                                                   event_callbacks=lost)
         self._sub_force = self.create_subscription(Float64, 'force_command', self._on_force,
                                                    qos, event_callbacks=lost)
+        # ros2_control's topic-based hardware interface (JointStateTopicSystem) commands the
+        # joint's effort as a JointState: the same command path as force_command.
+        self._sub_joint_commands = self.create_subscription(
+            messages.JointState, 'joint_commands', self._on_joint_commands, qos,
+            event_callbacks=lost)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
         self.create_service(Trigger, '~/step', self._srv_step)
@@ -120,7 +125,7 @@ class FrictionOscillatorNode(Node):
         #: A reason the node must exit (found by the loop thread), or None; the runner checks it.
         self.fatal: Optional[str] = None
         self.stats = {'steps': 0, 'rejected_commands': 0, 'lost_commands': 0,
-                      'command_waits': 0}
+                      'command_waits': 0, 'ignored_joint_commands': 0}
         self._overruns = RecentCounter()
         self._engine_errors = RecentCounter()
         self._lagging = RecentCounter()
@@ -218,13 +223,43 @@ class FrictionOscillatorNode(Node):
 
     def _on_force(self, msg: Float64) -> None:
         self._record(self._sub_force.topic_name, msg)
-        accepted = self._accept(msg.data, self._settings.max_force, 'force_command')
+        self._command(msg.data, 'force_command')
+
+    def _on_joint_commands(self, msg: Any) -> None:
+        """A JointState command: the effort of our joint is the force [N].
+
+        Messages for other joints only are ignored (and counted); position or velocity commands
+        for our joint are rejected: the plant is force-controlled.
+        """
+        self._record(self._sub_joint_commands.topic_name, msg)
+        name = self._settings.joint_name
+        if name not in msg.name:
+            self.stats['ignored_joint_commands'] += 1
+            return
+        i = list(msg.name).index(name)
+        reason = None
+        if len(msg.position) > i or len(msg.velocity) > i:
+            reason = ('carries a position or velocity command: the plant is force-controlled '
+                      '(command the effort interface)')
+        elif len(msg.effort) <= i:
+            reason = 'has no effort for the joint'
+        if reason is not None:
+            self.stats['rejected_commands'] += 1
+            self._warn('joint_commands', f'rejected joint_commands for {name!r}: it {reason}')
+            if self._settings.wait_for_command:
+                self._answers.put(None)  # it still answers the state (the force is kept)
+            return
+        self._command(msg.effort[i], 'joint_commands')
+
+    def _command(self, value: float, what: str) -> None:
+        """A force command from either topic: limits, counting, the lockstep handshake."""
+        accepted = self._accept(value, self._settings.max_force, what)
         if self._settings.wait_for_command:
             # Each command answers one state, in order (a rejected one keeps the force).
-            self._answers.put(float(msg.data) if accepted else None)
+            self._answers.put(float(value) if accepted else None)
         elif accepted:
             with self._command_lock:
-                self._force, self._force_time = float(msg.data), self._engine.t
+                self._force, self._force_time = float(value), self._engine.t
 
     def _on_message_lost(self, info: Any) -> None:
         self.stats['lost_commands'] += info.total_count_change
@@ -697,6 +732,8 @@ class FrictionOscillatorNode(Node):
             recorder.add_topic(publisher.topic_name, message_class, publisher.qos_profile)
         for subscription in (self._sub_base, self._sub_force):
             recorder.add_topic(subscription.topic_name, Float64, subscription.qos_profile)
+        recorder.add_topic(self._sub_joint_commands.topic_name, messages.JointState,
+                           self._sub_joint_commands.qos_profile)
         return recorder
 
     def shutdown(self) -> None:
