@@ -95,9 +95,8 @@ def rclpy_context():
     rclpy.try_shutdown()
 
 
-@pytest.fixture
-def probe(rclpy_context):
-    """A probe node in this process with a helper to spin it."""
+def make_probe():
+    """A probe node in this process with a helper to spin it; `close(node)` destroys it."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     node = rclpy.create_node(f'probe_{os.getpid()}_{time.monotonic_ns()}')
@@ -105,6 +104,17 @@ def probe(rclpy_context):
     executor.add_node(node)
     node.spin = lambda timeout=0.01: executor.spin_once(timeout_sec=timeout)
     node.executor_ = executor
-    yield node
-    executor.remove_node(node)
+    return node
+
+
+def close(node) -> None:
+    node.executor_.remove_node(node)
     node.destroy_node()
+
+
+@pytest.fixture
+def probe(rclpy_context):
+    """A probe node in this process (see make_probe), destroyed at teardown."""
+    node = make_probe()
+    yield node
+    close(node)

@@ -34,8 +34,14 @@ def test_effort_commands_drive_the_plant_in_realtime(launch, probe):
     plant.wait_ready()
     publisher = interface_publisher(probe)
     assert plant.wait(lambda: publisher.get_subscription_count() > 0, 20.0)
-    publisher.publish(command(probe, [0.5]))
+    # As the controller manager's write() at update_rate 500 Hz: one command per cycle.
+    import time
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        publisher.publish(command(probe, [0.5]))
+        probe.spin(0.002)
     assert plant.wait(lambda: abs(plant.states[-1].effort[0] + 0.5) < 1e-9, 5.0)
+    assert plant.diagnostic('friction_oscillator: loop', 'rejected_commands') in (None, '0')
     # Other joints only: ignored and counted. Position commands: rejected, with the reason.
     publisher.publish(command(probe, [9.0], names=('other_joint',)))
     publisher.publish(command(probe, [0.7], position=[1.0]))

@@ -103,20 +103,25 @@ def test_pause_step_and_reset(launch, probe):
                       and plant.states[-1].position[0] == 0.0, 5.0)
 
 
-def scripted_run(launch, probe, steps=1500):
-    """Lockstep plant waiting for each command; the probe answers state k with u(k)."""
-    node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=5.0)
-    plant = Plant(probe)
-    answer_each_state(plant, lambda k: 0.6 * math.sin(0.01 * k))
-    assert plant.wait(lambda: len(plant.states) >= steps, 120.0)
-    node.stop()
+def scripted_run(launch, steps=1500):
+    """Lockstep plant waiting for each command; a fresh probe answers state k with u(k)."""
+    from conftest import close, make_probe
+    probe = make_probe()  # its own: the previous run's answering subscription must not answer
+    try:
+        node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=5.0)
+        plant = Plant(probe)
+        answer_each_state(plant, lambda k: 0.6 * math.sin(0.01 * k))
+        assert plant.wait(lambda: len(plant.states) >= steps, 120.0)
+        node.stop()
+    finally:
+        close(probe)
     # Keyed by stamp: state 0 is published before discovery completes and may be missed.
     return {stamp(m): (m.position[0], m.velocity[0], m.effort[0]) for m in plant.states}
 
 
-def test_lockstep_is_deterministic(launch, probe):
-    first = scripted_run(launch, probe)
-    second = scripted_run(launch, probe)
+def test_lockstep_is_deterministic(launch, rclpy_context):
+    first = scripted_run(launch)
+    second = scripted_run(launch)
     common = sorted(set(first) & set(second))
     assert len(common) >= 1499
     assert [first[t] for t in common] == [second[t] for t in common]

@@ -1,11 +1,15 @@
 """sim_node: the friction oscillator as a real-time ROS 2 plant (node `friction_oscillator`).
 
-Subscriptions: base_velocity (std_msgs/Float64, m/s), force_command (std_msgs/Float64, N).
+Subscriptions: base_velocity (std_msgs/Float64, m/s), force_command (std_msgs/Float64, N),
+joint_commands (sensor_msgs/JointState: the effort of joint_name, as ros2_control's topic-based
+hardware interface writes it).
 Publications (simulation stamps): joint_states (sensor_msgs/JointState: position x [m],
-velocity x' [m/s], effort friction [N]), friction (geometry_msgs/WrenchStamped, force.x [N]),
+velocity x' [m/s], effort friction [N]; what the sensors measure with realism),
+ground_truth/joint_states (the exact state), friction (geometry_msgs/WrenchStamped, force.x [N]),
 stick (std_msgs/Bool), events (sensor_msgs/JointState, one per transition: name = ['stick'] or
 ['slip'], position = [x], velocity = [x'], effort = [friction], stamp = transition time),
-/diagnostics (~1 Hz, diagnostic_updater's convention), /clock in lockstep mode.
+/diagnostics (~1 Hz, diagnostic_updater's convention), /clock in lockstep mode, and with
+realism or a scenario actuator/command and actuator/force (WrenchStamped, force.x [N]).
 Services: ~/reset (Trigger), ~/pause (SetBool), ~/step (Trigger).
 
 The loop runs in its own thread on a steady clock (`pacing`); the executor thread only receives
