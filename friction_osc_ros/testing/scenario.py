@@ -144,14 +144,7 @@ class Scenario:
         ScenarioError
             One line naming the key and the file.
         """
-        try:
-            with open(path, encoding='utf-8') as f:
-                data = yaml.safe_load(f)
-        except OSError as error:
-            raise ScenarioError(f'{path}: {error.strerror}') from None
-        except yaml.YAMLError as error:
-            raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
-        return cls.from_dict(data, path)
+        return cls.from_dict(_read_yaml(path), path)
 
     @classmethod
     def from_dict(cls, data: Any, path: str = '<scenario>') -> 'Scenario':
@@ -176,21 +169,20 @@ def load_realism(path: str) -> Realism:
     ScenarioError
         One line naming the key and the file.
     """
+    data = _read_yaml(path)
+    parser = _Parser(path)
+    data = parser.mapping({} if data is None else data, '', ('sensors', 'actuator', 'seed'))
+    return parser.realism(data)
+
+
+def _read_yaml(path: str) -> Any:
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
+            return yaml.safe_load(f)
     except OSError as error:
         raise ScenarioError(f'{path}: {error.strerror}') from None
     except yaml.YAMLError as error:
         raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
-    parser = _Parser(path)
-    data = parser.mapping({} if data is None else data, '', ('sensors', 'actuator', 'seed'))
-    sensors = parser.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
-    actuator = parser.mapping(data.get('actuator', {}), 'actuator', ('force',))
-    return Realism({name: parser.sensor(spec, f'sensors.{name}')
-                    for name, spec in sensors.items()},
-                   parser.spec(ActuatorSpec, actuator.get('force', {}), 'actuator.force'),
-                   parser.seed(data.get('seed', 0)))
 
 
 class _Parser:
@@ -233,24 +225,29 @@ class _Parser:
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
                             f'got {period!r}')
-        seed = self.seed(data.get('seed', 0))
         params, extras = plant
         inputs = self.inputs(data.get('inputs', {}), params)
-        sensors = self.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
-        actuator = self.mapping(data.get('actuator', {}), 'actuator', ('force',))
+        realism = self.realism(data)
         assessments = data['assessments']
         if not isinstance(assessments, list) or not assessments:
             raise self.fail('assessments', 'must be a non-empty list')
         return Scenario(
             path=self.path, name=str(data.get('name', os.path.splitext(
                 os.path.basename(self.path))[0])), params=params, duration=duration,
-            step_size=step, controller_period=period, seed=seed,
-            sensors={name: self.sensor(spec, f'sensors.{name}')
-                     for name, spec in sensors.items()},
-            actuator=self.spec(ActuatorSpec, actuator.get('force', {}), 'actuator.force'),
+            step_size=step, controller_period=period, seed=realism.seed,
+            sensors=realism.sensors, actuator=realism.actuator,
             assessments=tuple(self.assessment(a, f'assessments[{i}]')
                               for i, a in enumerate(assessments)),
             description=str(data.get('description', '')), **extras, **inputs)
+
+    def realism(self, data: dict) -> Realism:
+        """The `sensors`, `actuator` and `seed` keys of a scenario or a realism file."""
+        sensors = self.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
+        actuator = self.mapping(data.get('actuator', {}), 'actuator', ('force',))
+        return Realism({name: self.sensor(spec, f'sensors.{name}')
+                        for name, spec in sensors.items()},
+                       self.spec(ActuatorSpec, actuator.get('force', {}), 'actuator.force'),
+                       self.seed(data.get('seed', 0)))
 
     def seed(self, seed: Any) -> int:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
