@@ -11,7 +11,7 @@ import heapq
 import json
 import math
 import struct
-from typing import Callable, Iterable, Iterator, Optional, Union
+from typing import Any, Callable, Iterable, Iterator, Optional, Union
 import zlib
 
 from mcap.exceptions import McapError
@@ -26,6 +26,7 @@ from .dynamics.params import FIELD_NAMES
 STATE_TOPIC = 'joint_states'
 TIME_BASES = ('log', 'header')
 _UINT32 = struct.Struct('<I')
+_UINT64 = struct.Struct('<Q')
 _STAMP = struct.Struct('<iI')
 _DOUBLE = struct.Struct('<d')
 
@@ -303,6 +304,30 @@ def _chunk_records(f, index, decompressor) -> bytes:
     return records
 
 
+def _walk(records: bytes, wanted: dict) -> list[tuple[str, str, int, bytes]]:
+    """The wanted channels' messages of a decompressed chunk, walking its records."""
+    out = []
+    o, end = 0, len(records)
+    while o < end:
+        opcode, length = _RECORD_HEAD.unpack_from(records, o)
+        o += 9
+        if o + length > end:
+            raise McapError('record runs past the end of its chunk')
+        if opcode == _MESSAGE_OPCODE:
+            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
+            target = wanted.get(channel_id)
+            if target is not None:
+                out.append((target[0], target[1], log_time, records[o + 22:o + length]))
+        o += length
+    return out
+
+
+def _damaged(path: str, index: Any, error: Exception) -> str:
+    return (f'{path}: chunk at byte {index.chunk_start_offset} (messages '
+            f'{index.message_start_time * 1e-9:.9g}-{index.message_end_time * 1e-9:.9g} s '
+            f'log time) is damaged ({error.__class__.__name__}: {error}): skipped')
+
+
 def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
                   log_time_order: bool) -> Iterator:
     """Messages of the `wanted` channels, walking each chunk's records with struct.
@@ -321,25 +346,9 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
                 yield heapq.heappop(pending)[2]
         try:
             records = _chunk_records(f, index, decompressor)
-            out = []
-            o, end = 0, len(records)
-            while o < end:
-                opcode, length = _RECORD_HEAD.unpack_from(records, o)
-                o += 9
-                if o + length > end:
-                    raise McapError('record runs past the end of its chunk')
-                if opcode == _MESSAGE_OPCODE:
-                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
-                    target = wanted.get(channel_id)
-                    if target is not None:
-                        out.append((target[0], target[1], log_time,
-                                    records[o + 22:o + length]))
-                o += length
+            out = _walk(records, wanted)
         except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
-            warnings.append(
-                f'{path}: chunk at byte {index.chunk_start_offset} (messages '
-                f'{index.message_start_time * 1e-9:.9g}-{index.message_end_time * 1e-9:.9g} s '
-                f'log time) is damaged ({error.__class__.__name__}: {error}): skipped')
+            warnings.append(_damaged(path, index, error))
             continue
         if log_time_order:
             for n, item in enumerate(out):
@@ -348,6 +357,94 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
             yield from out
     while pending:
         yield heapq.heappop(pending)[2]
+
+
+_MESSAGE_INDEX_HEAD = struct.Struct('<BQHI')  # opcode, length, channel id, records length
+_MESSAGE_INDEX_ENTRY = np.dtype([('log_time', '<u8'), ('offset', '<u8')])
+_BYTES = {4: np.arange(4), 8: np.arange(8)}
+
+
+def _gather(buf: np.ndarray, positions: np.ndarray, dtype: str) -> np.ndarray:
+    """The `dtype` values at byte `positions` of `buf` (one per position)."""
+    size = np.dtype(dtype).itemsize
+    return buf[positions[:, None] + _BYTES[size]].copy().view(dtype).ravel()
+
+
+def _channel_offsets(f, index, wanted: dict) -> Optional[dict[int, np.ndarray]]:
+    """Record offsets in the chunk of each wanted channel, in file order.
+
+    From the chunk's MessageIndex records; None when the file has none (then the records are
+    walked).
+    """
+    if not index.message_index_offsets:
+        return None
+    out = {}
+    for channel_id, position in index.message_index_offsets.items():
+        if channel_id not in wanted:
+            continue
+        f.seek(position)
+        head = f.read(_MESSAGE_INDEX_HEAD.size)
+        opcode, _, cid, length = _MESSAGE_INDEX_HEAD.unpack(head)
+        if opcode != 0x07 or cid != channel_id:
+            raise McapError(f'bad message index at byte {position}')
+        entries = np.frombuffer(f.read(length), dtype=_MESSAGE_INDEX_ENTRY)
+        out[channel_id] = np.sort(entries['offset'].astype(np.int64))
+    return out
+
+
+def _joint_state_layout(data: bytes) -> Optional[tuple[tuple[int, ...], tuple[int, int, int]]]:
+    """Offsets of a one-joint JointState's CDR length fields and of its three values.
+
+    (position[0], velocity[0], effort[0]); None for any other shape.
+    """
+    base = _CDR_BASE
+    lengths = [base + 8]  # frame_id length
+    o = _names_offset(data)
+    lengths.append(o)  # names count
+    if _UINT32.unpack_from(data, o)[0] != 1:
+        return None
+    o += 4
+    lengths.append(o)  # the name's length
+    o += 4 + _UINT32.unpack_from(data, o)[0]
+    values = []
+    for _ in range(3):
+        o = base + (o - base + 3) // 4 * 4
+        lengths.append(o)
+        if _UINT32.unpack_from(data, o)[0] != 1:
+            return None
+        o += 4
+        o = base + (o - base + 7) // 8 * 8
+        values.append(o)
+        o += 8
+    if o != len(data):
+        return None
+    return tuple(lengths), (values[0], values[1], values[2])
+
+
+def _bulk_joint_states(buf: np.ndarray, records: bytes, offsets: np.ndarray
+                       ) -> Optional[tuple[np.ndarray, ...]]:
+    """(log time, stamp, position, velocity, effort) of a chunk's JointStates, in bulk.
+
+    None when they are not one-joint states of one layout (then they are decoded one by one).
+    """
+    lengths = _gather(buf, offsets + 1, '<u8')
+    if len(offsets) == 0 or (lengths != lengths[0]).any() or (buf[offsets] != _MESSAGE_OPCODE
+                                                              ).any():
+        return None
+    start = int(offsets[0]) + 9 + 22
+    layout = _joint_state_layout(records[start:start + int(lengths[0]) - 22])
+    if layout is None:
+        return None
+    data = offsets + 31
+    for position in layout[0]:
+        first = _UINT32.unpack_from(records, start + position)[0]
+        if (_gather(buf, data + position, '<u4') != first).any():
+            return None
+    log_time = _gather(buf, offsets + 15, '<u8').astype(np.int64)
+    stamp = (_gather(buf, data + _CDR_BASE, '<i4').astype(np.int64) * 1_000_000_000
+             + _gather(buf, data + _CDR_BASE + 4, '<u4'))
+    x, v, e = (_gather(buf, data + p, '<f8') for p in layout[1])
+    return log_time, stamp, x, v, e
 
 
 def read_metadata(path: str) -> dict:
@@ -412,44 +509,25 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
         raise ValueError(f'`time_base` must be one of {TIME_BASES}, got {time_base!r}.')
     warnings: list[str] = []
     metadata = read_metadata(path)
-    stamps, x, v, eff = [], [], [], []
-    stick_t, stick_v = [], []
-    events: list[tuple[int, str, float, float]] = []
-    unparseable: set[str] = set()
-    count = 0
-    for topic, schema, log_time, data in iter_messages(path, _is_loaded, warnings,
-                                                       progress=progress):
-        count += 1
-        if progress and count % 100_000 == 0:
-            progress(100_000)
-        name = _topic_name(topic)
-        try:
-            if name == state_role and schema == 'sensor_msgs/msg/JointState':
-                ns, p0, v0, e0 = parse_joint_state(data)
-                stamps.append(log_time if time_base == 'log' else ns)
-                x.append(p0)
-                v.append(v0)
-                eff.append(e0)
-            elif name == 'stick' and schema == 'std_msgs/msg/Bool':
-                stick_t.append(log_time)
-                stick_v.append(data[4] != 0)
-            elif name == 'events' and schema == 'sensor_msgs/msg/JointState':
-                ns, p0, v0, _ = parse_joint_state(data)
-                kind = _first_name(data)
-                events.append((log_time if time_base == 'log' else ns, kind, p0, v0))
-        except (struct.error, IndexError, UnicodeDecodeError):
-            if topic not in unparseable:
-                unparseable.add(topic)
-                warnings.append(f'{topic}: a message could not be parsed (skipped)')
-    if not stamps:
+    columns = _Columns(state_role, time_base, warnings)
+    with _open(path) as f:
+        summary = _summary(f, path, [])
+        if summary is not None:
+            _load_indexed(f, path, summary, columns, warnings, progress)
+    if summary is None:  # no usable summary: the streaming scan (it says so in `warnings`)
+        for message in iter_messages(path, _is_loaded, warnings, progress=progress):
+            columns.message(*message)
+    stamps, x, v, eff, stick_t, stick_v = columns.arrays()
+    events = columns.events
+    if not len(stamps):
         topic = GROUND_TRUTH_TOPIC if ground_truth else STATE_TOPIC
         raise LogError(f'{path}: no {topic} messages (is this a friction_osc_ros log?)')
-    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind='stable')
-    stamps_ns = np.asarray(stamps, dtype=np.int64)[order]
+    order = np.argsort(stamps, kind='stable')
+    stamps_ns = stamps[order]
     origin = int(metadata.get('time_origin_ns', stamps_ns[0]))
     t = (stamps_ns - origin) * 1e-9
-    xs, vs, fs = (np.asarray(a)[order] for a in (x, v, eff))
-    stick = _stick_at(stamps_ns, np.asarray(stick_t, dtype=np.int64), np.asarray(stick_v))
+    xs, vs, fs = (a[order] for a in (x, v, eff))
+    stick = _stick_at(stamps_ns, stick_t, stick_v)
     mask = np.ones(len(t), dtype=bool)
     if start is not None:
         mask &= t >= start
@@ -461,6 +539,117 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
         raise LogError(f'{path}: no states in the time window [{start}, {end}] s')
     return LogData(t[mask], xs[mask], vs[mask], fs[mask], stick[mask], ev,
                    params_from_metadata(metadata), metadata, warnings)
+
+
+class _Columns:
+    """What load_log collects: states, stick flags, events; per message or in bulk."""
+
+    def __init__(self, state_role: str, time_base: str, warnings: list[str]) -> None:
+        self.state_role, self.header = state_role, time_base == 'header'
+        self.warnings = warnings
+        self.states: list[tuple[np.ndarray, ...]] = []
+        self.sticks: list[tuple[np.ndarray, np.ndarray]] = []
+        self.events: list[tuple[int, str, float, float]] = []
+        self._rows: list[tuple[int, float, float, float]] = []
+        self._stick_rows: list[tuple[int, bool]] = []
+        self._unparseable: set[str] = set()
+
+    def message(self, topic: str, schema: str, log_time: int, data: bytes) -> None:
+        """One message, decoded by hand (the fallback of the bulk path, and the scan's path)."""
+        name = _topic_name(topic)
+        try:
+            if name == self.state_role and schema == 'sensor_msgs/msg/JointState':
+                ns, p0, v0, e0 = parse_joint_state(data)
+                self._rows.append((ns if self.header else log_time, p0, v0, e0))
+            elif name == 'stick' and schema == 'std_msgs/msg/Bool':
+                self._stick_rows.append((log_time, data[4] != 0))
+            elif name == 'events' and schema == 'sensor_msgs/msg/JointState':
+                ns, p0, v0, _ = parse_joint_state(data)
+                self.events.append((ns if self.header else log_time, _first_name(data), p0, v0))
+        except (struct.error, IndexError, UnicodeDecodeError):
+            if topic not in self._unparseable:
+                self._unparseable.add(topic)
+                self.warnings.append(f'{topic}: a message could not be parsed (skipped)')
+
+    def _flush(self) -> None:
+        if self._rows:
+            t, x, v, e = zip(*self._rows, strict=True)
+            self.states.append((np.asarray(t, dtype=np.int64), np.asarray(x, dtype=float),
+                                np.asarray(v, dtype=float), np.asarray(e, dtype=float)))
+            self._rows = []
+        if self._stick_rows:
+            t, flag = zip(*self._stick_rows, strict=True)
+            self.sticks.append((np.asarray(t, dtype=np.int64), np.asarray(flag, dtype=bool)))
+            self._stick_rows = []
+
+    def bulk_states(self, log_time: np.ndarray, stamp: np.ndarray, x: np.ndarray,
+                    v: np.ndarray, e: np.ndarray) -> None:
+        """A chunk's states decoded in bulk (kept in file order with the per-message ones)."""
+        self._flush()
+        self.states.append((stamp if self.header else log_time, x, v, e))
+
+    def bulk_sticks(self, log_time: np.ndarray, flag: np.ndarray) -> None:
+        """A chunk's stick flags decoded in bulk."""
+        self._flush()
+        self.sticks.append((log_time, flag))
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """(stamps, x, v, effort, stick times, stick flags), in the order read."""
+        self._flush()
+
+        def join(parts: list, i: int, dtype: Any) -> np.ndarray:
+            return np.concatenate([p[i] for p in parts]) if parts else np.empty(0, dtype)
+
+        return (join(self.states, 0, np.int64), join(self.states, 1, float),
+                join(self.states, 2, float), join(self.states, 3, float),
+                join(self.sticks, 0, np.int64), join(self.sticks, 1, bool))
+
+
+def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[str],
+                  progress: Optional[Callable]) -> None:
+    """The indexed read of load_log, chunk by chunk.
+
+    One-joint JointStates and Bools are decoded in bulk with numpy at the offsets of the chunk's
+    message index; anything else message by message.
+    """
+    import zstandard
+    decompressor = zstandard.ZstdDecompressor()
+    if progress:
+        progress(summary.statistics.message_count if summary.statistics else None)
+    wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
+                    if c.schema_id in summary.schemas else '')
+              for cid, c in summary.channels.items() if _is_loaded(c.topic)}
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        try:
+            records = _chunk_records(f, index, decompressor)
+            offsets = _channel_offsets(f, index, wanted)
+        except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
+            warnings.append(_damaged(path, index, error))
+            continue
+        if offsets is None:  # no message index in this file: walk the records
+            for message in _walk(records, wanted):
+                columns.message(*message)
+            continue
+        buf = np.frombuffer(records, dtype=np.uint8)
+        for channel_id, where in offsets.items():
+            topic, schema = wanted[channel_id]
+            role = _topic_name(topic)
+            if role == columns.state_role and schema == 'sensor_msgs/msg/JointState':
+                bulk = _bulk_joint_states(buf, records, where)
+                if bulk is not None:
+                    columns.bulk_states(*bulk)
+                    continue
+            elif role == 'stick' and schema == 'std_msgs/msg/Bool':
+                lengths = _gather(buf, where + 1, '<u8')
+                if len(where) and (lengths == 22 + 5).all():
+                    columns.bulk_sticks(_gather(buf, where + 15, '<u8').astype(np.int64),
+                                        buf[where + 31 + _CDR_BASE] != 0)
+                    continue
+            for o in where:
+                o = int(o)
+                length = _UINT64.unpack_from(records, o + 1)[0]
+                log_time = _UINT64.unpack_from(records, o + 15)[0]
+                columns.message(topic, schema, log_time, records[o + 31:o + 9 + length])
 
 
 def _first_name(data: bytes) -> str:

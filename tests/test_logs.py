@@ -91,3 +91,37 @@ def test_no_poincare_panel_for_an_unforced_run(tmp_path, plots, code, warned):
     result = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert result.returncode == code, result.stderr
     assert ('Poincare section is omitted' in result.stderr) == warned, result.stderr
+
+
+def test_bulk_decoding_gives_the_arrays_of_the_per_message_path(tmp_path, monkeypatch):
+    import io
+
+    from mcap.writer import CompressionType, Writer
+    from mcapfixtures import bool_cdr, joint_state_cdr, JOINT_STATE_DEF
+
+    import friction_osc_ros.logs as logs
+    out = io.BytesIO()
+    writer = Writer(out, chunk_size=2048, compression=CompressionType.ZSTD)
+    writer.start(profile='ros2', library='tests')
+    js = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg', JOINT_STATE_DEF.encode())
+    bs = writer.register_schema('std_msgs/msg/Bool', 'ros2msg', b'bool data\n')
+    joint = writer.register_channel('/joint_states', 'cdr', js)
+    stick = writer.register_channel('/stick', 'cdr', bs)
+    for k in range(1, 400):
+        ns = k * 1_000_000
+        # some chunks mix layouts (another joint name, a frame_id): the per-message fallback
+        name, frame = ('mass', '') if k % 97 else ('slider_joint', 'base')
+        writer.add_message(joint, ns, joint_state_cdr(ns - 7, [name], [k * 0.5], [-k * 1.0],
+                                                      [k * 0.25], frame), ns)
+        writer.add_message(stick, ns, bool_cdr(k % 3 == 0), ns)
+    writer.finish()
+    path = tmp_path / 'mixed.mcap'
+    path.write_bytes(out.getvalue())
+    for time_base in ('log', 'header'):
+        bulk = load_log(str(path), time_base=time_base)
+        with monkeypatch.context() as patch:
+            patch.setattr(logs, '_summary', lambda f, p, w: None)
+            scanned = load_log(str(path), time_base=time_base)
+        for name in ('t', 'x', 'v', 'friction', 'stick'):
+            np.testing.assert_array_equal(getattr(bulk, name), getattr(scanned, name))
+        assert len(bulk.t) == 399 and bulk.warnings == []
