@@ -1,9 +1,13 @@
 """Reading a 1 h log at 1 kHz (3.6 M state messages) with the offline loader.
 
 The log is synthesised with the same layout the recorder writes in realtime mode
-(joint_states, friction, stick at every step); BENCH_LOG_MINUTES shortens it.
+(joint_states, ground_truth/joint_states, friction, stick at every step); BENCH_LOG_MINUTES
+shortens it.
 """
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -26,6 +30,7 @@ def synthesise(path: str, n: int) -> None:
         writer.start(profile='ros2', library='bench')
         channels = {}
         for topic, name in (('/joint_states', 'sensor_msgs/msg/JointState'),
+                            ('/ground_truth/joint_states', 'sensor_msgs/msg/JointState'),
                             ('/friction', 'geometry_msgs/msg/WrenchStamped'),
                             ('/stick', 'std_msgs/msg/Bool')):
             sid = writer.register_schema(name, 'ros2msg', message_definition(name).encode())
@@ -38,7 +43,9 @@ def synthesise(path: str, n: int) -> None:
             js.position[0] = 1e-3 * (i % 7000)
             js.velocity[0] = 0.5
             js.effort[0] = 0.8
-            writer.add_message(channels['/joint_states'], ns, serialize_message(js), ns)
+            state = serialize_message(js)
+            writer.add_message(channels['/joint_states'], ns, state, ns)
+            writer.add_message(channels['/ground_truth/joint_states'], ns, state, ns)
             wrench.wrench.force.x = 0.8
             writer.add_message(channels['/friction'], ns, serialize_message(wrench), ns)
             stick = serialize_message(Bool(data=i % 7000 < 800))
@@ -50,19 +57,29 @@ def main() -> None:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    from friction_osc_ros.logs import load_log, parse_joint_state
+    from friction_osc_ros.logs import parse_joint_state
     n = int(MINUTES * 60 * 1000)
     path = os.path.join(tempfile.mkdtemp(), 'hour.mcap')
     start = time.perf_counter()
     synthesise(path, n)
     row('logs', f'synthesise {n / 1e6:.2f} M-state log [s] ({os.path.getsize(path) / 1e6:.0f} MB)',
         f'{time.perf_counter() - start:.1f}')
-    start = time.perf_counter()
-    data = load_log(path)
-    elapsed = time.perf_counter() - start
-    assert len(data.t) == n
-    row('logs', f'load_log of {MINUTES:g} min at 1 kHz [s]', f'{elapsed:.1f}',
-        '<= 30 s for 60 min')
+    # In a fresh process, so that its peak RSS is the loader's alone (medians of 3).
+    code = ('import sys, time, resource; from friction_osc_ros.logs import load_log; '
+            't = time.perf_counter(); d = load_log(sys.argv[1]); '
+            'print(time.perf_counter() - t, len(d.t), '
+            'resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)')
+    runs = []
+    for _ in range(3):
+        out = subprocess.run([sys.executable, '-c', code, path], capture_output=True,
+                             text=True, check=True).stdout.split()
+        runs.append((float(out[0]), int(out[1]), float(out[2])))
+    assert all(r[1] == n for r in runs)
+    row('logs', f'load_log of {MINUTES:g} min at 1 kHz [s] (median of 3)',
+        f'{statistics.median(r[0] for r in runs):.1f}', '<= 6 s for 60 min')
+    row('logs', f'load_log of {MINUTES:g} min: peak RSS of the process [MB]',
+        f'{statistics.median(r[2] for r in runs):.0f}', '<= 400 MB for 60 min')
+
     js = JointState(name=['mass'], position=[0.1], velocity=[0.2], effort=[0.3])
     from rclpy.serialization import serialize_message
     raw = serialize_message(js)
