@@ -616,9 +616,10 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
     decompressor = zstandard.ZstdDecompressor()
     if progress:
         progress(summary.statistics.message_count if summary.statistics else None)
+    roles = (columns.state_role, 'stick', 'events')  # not the other state topic
     wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
                     if c.schema_id in summary.schemas else '')
-              for cid, c in summary.channels.items() if _is_loaded(c.topic)}
+              for cid, c in summary.channels.items() if _topic_name(c.topic) in roles}
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         try:
             records = _chunk_records(f, index, decompressor)
@@ -641,7 +642,8 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
                     continue
             elif role == 'stick' and schema == 'std_msgs/msg/Bool':
                 lengths = _gather(buf, where + 1, '<u8')
-                if len(where) and (lengths == 22 + 5).all():
+                # (the CDR of a Bool is 5 bytes, or 8 with the padding rclpy writes)
+                if len(where) and lengths[0] >= 22 + 5 and (lengths == lengths[0]).all():
                     columns.bulk_sticks(_gather(buf, where + 15, '<u8').astype(np.int64),
                                         buf[where + 31 + _CDR_BASE] != 0)
                     continue

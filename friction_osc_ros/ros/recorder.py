@@ -107,8 +107,9 @@ class McapRecorder:
     def write(self, topic: str, message: Any, stamp_ns: int) -> None:
         """Queue `message` on `topic` with log_time = publish_time = `stamp_ns` (never blocks).
 
-        After a failed write, after `close()`, or with the queue full, the message is counted
-        in `dropped` instead.
+        `message` is a message object (serialized here, by rclpy) or its CDR bytes (as
+        published: a message is then serialized once). After a failed write, after `close()`,
+        or with the queue full, the message is counted in `dropped` instead.
         """
         if self._closed or self.error is not None:
             self.dropped += 1
@@ -179,7 +180,7 @@ class McapRecorder:
         if channel is None:
             self.dropped += 1
             return
-        data = serialize_message(message)
+        data = message if isinstance(message, bytes) else serialize_message(message)
         self._unflushed += 1  # from here on, it is in the file only after a flush
         with self._lock:
             self._writer.add_message(channel_id=channel.id, log_time=stamp_ns, data=data,

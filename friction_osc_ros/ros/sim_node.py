@@ -26,6 +26,7 @@ from typing import Any, Optional
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -637,9 +638,12 @@ class FrictionOscillatorNode(Node):
         return self._last_measured
 
     def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
-        publisher.publish(msg)
-        if self._recorder is not None:
-            self._recorder.write(publisher.topic_name, msg, stamp_ns)
+        if self._recorder is None:
+            publisher.publish(msg)
+            return
+        data = serialize_message(msg)  # once: the same bytes go out and into the log
+        publisher.publish(data)
+        self._recorder.write(publisher.topic_name, data, stamp_ns)
 
     def _record(self, topic: str, msg: Any) -> None:
         if self._recorder is not None:
