@@ -522,20 +522,25 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     if not len(stamps):
         topic = GROUND_TRUTH_TOPIC if ground_truth else STATE_TOPIC
         raise LogError(f'{path}: no {topic} messages (is this a friction_osc_ros log?)')
-    order = np.argsort(stamps, kind='stable')
-    stamps_ns = stamps[order]
+    if (np.diff(stamps) < 0).any():  # out of order in the file: sort (stable)
+        order = np.argsort(stamps, kind='stable')
+        stamps, x, v, eff = stamps[order], x[order], v[order], eff[order]
+    stamps_ns, xs, vs, fs = stamps, x, v, eff
     origin = int(metadata.get('time_origin_ns', stamps_ns[0]))
     t = (stamps_ns - origin) * 1e-9
-    xs, vs, fs = (a[order] for a in (x, v, eff))
     stick = _stick_at(stamps_ns, stick_t, stick_v)
-    mask = np.ones(len(t), dtype=bool)
-    if start is not None:
-        mask &= t >= start
-    if end is not None:
-        mask &= t <= end
+    del stamps_ns
+    mask: Any = slice(None)  # no copies without a window
+    if start is not None or end is not None:
+        inside = np.ones(len(t), dtype=bool)
+        if start is not None:
+            inside &= t >= start
+        if end is not None:
+            inside &= t <= end
+        mask = inside
     ev = [Event((ns - origin) * 1e-9, kind, p0, v0) for ns, kind, p0, v0 in sorted(events)]
     ev = [e for e in ev if (start is None or e.t >= start) and (end is None or e.t <= end)]
-    if not mask.any():
+    if not len(t[mask]):
         raise LogError(f'{path}: no states in the time window [{start}, {end}] s')
     return LogData(t[mask], xs[mask], vs[mask], fs[mask], stick[mask], ev,
                    params_from_metadata(metadata), metadata, warnings)
@@ -597,12 +602,19 @@ class _Columns:
         """(stamps, x, v, effort, stick times, stick flags), in the order read."""
         self._flush()
 
-        def join(parts: list, i: int, dtype: Any) -> np.ndarray:
-            return np.concatenate([p[i] for p in parts]) if parts else np.empty(0, dtype)
+        def join(parts: list, dtypes: tuple) -> list[np.ndarray]:
+            columns: list = [list(c) for c in zip(*parts, strict=True)] if parts else \
+                [[] for _ in dtypes]
+            parts.clear()
+            out = []
+            for i, dtype in enumerate(dtypes):
+                out.append(np.concatenate(columns[i]) if columns[i] else np.empty(0, dtype))
+                columns[i] = None  # free that column's pieces before the next is joined
+            return out
 
-        return (join(self.states, 0, np.int64), join(self.states, 1, float),
-                join(self.states, 2, float), join(self.states, 3, float),
-                join(self.sticks, 0, np.int64), join(self.sticks, 1, bool))
+        states = join(self.states, (np.int64, float, float, float))
+        sticks = join(self.sticks, (np.int64, bool))
+        return (*states, *sticks)
 
 
 def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[str],
@@ -668,6 +680,8 @@ def _stick_at(stamps: np.ndarray, stick_t: np.ndarray, stick_v: np.ndarray) -> n
     """Stick flag at each state stamp (the last /stick message at or before it)."""
     if len(stick_t) == 0:
         return np.zeros(len(stamps), dtype=bool)
+    if np.array_equal(stick_t, stamps):  # one flag per state (the recorder's layout)
+        return stick_v
     order = np.argsort(stick_t, kind='stable')
     stick_t, stick_v = stick_t[order], stick_v[order]
     idx = np.searchsorted(stick_t, stamps, side='right') - 1
