@@ -1,10 +1,11 @@
 """Reading our MCAP logs (and any rosbag2 MCAP with our topics) into numpy arrays, without ROS.
 
-Reads with the `mcap` library: the summary first (indexed, fast), and, when the file is damaged or
-has no summary (a killed recorder), a forward scan that keeps every complete record before the
-damage and says so in `warnings`. JointState payloads are decoded by a small CDR reader (1.45 us
-a message against 10.7 us for mcap-ros2-support and 17.3 us for rclpy, benchmarks/bench_logs.py),
-Bool by its one data byte.
+Reads with the `mcap` library: the summary first (indexed), and, when the file is damaged or has
+no summary (a killed recorder), a forward scan that keeps every complete record before the damage
+and says so in `warnings`. With the index, each chunk's one-joint JointStates and Bools are
+decoded in bulk with numpy at the offsets of its message index (a 1 h, 1 kHz log in a few
+seconds, benchmarks/bench_logs.py); anything else, and the scan, go message by message through a
+small CDR reader (1.4 us a message against 7-12 us for mcap-ros2-support and rclpy).
 """
 from dataclasses import dataclass
 import heapq
