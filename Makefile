@@ -13,7 +13,7 @@ run: venv
 	@$(ENV) mkdir -p bags && exec sim_node --ros-args --params-file $(PARAMS) -p record:=true
 
 lint: venv
-	@$(ENV) ruff check friction_osc_ros tests benchmarks setup.py
+	@$(ENV) ruff check friction_osc_ros tests benchmarks launch setup.py
 	@$(ENV) mypy --config-file mypy.ini
 
 test: venv lint

@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
 <!-- The friction oscillator for ros2_control: a mass on a prismatic joint along the belt (x),
-     driven through ros-controls' topic-based hardware interface. sim_node (namespace /plant)
-     publishes /plant/joint_states and takes the joint's effort from /plant/joint_commands.
+     driven through ros-controls' topic-based hardware interface. sim_node (remapped by
+     launch/ros2_control.launch.py) publishes /plant/joint_states and takes the joint's effort
+     from /plant/joint_commands.
      trigger_joint_command_threshold -1: the interface compares position commands with position
      states before it publishes; an effort-only joint has no position command, so without it no
      command would be sent while |x| <= 1e-5 m. -->
