@@ -69,6 +69,19 @@ def test_command_queue_is_fifo_and_wait_times_out():
     assert queue.pop() is None
 
 
+def test_idle_sleeps_even_with_answers_queued_and_wakes_on_request():
+    import time
+    queue = CommandQueue()
+    queue.put(1.0)
+    start = time.monotonic()
+    queue.idle(0.05)
+    assert time.monotonic() - start >= 0.04  # a paused loop does not spin on a queued answer
+    threading.Timer(0.05, queue.wake).start()
+    start = time.monotonic()
+    queue.idle(5.0)
+    assert time.monotonic() - start < 2.0
+
+
 def test_a_timed_out_request_never_runs_later():
     ran = []
     requests = RequestQueue(wake=lambda: None)

@@ -146,6 +146,11 @@ class CommandQueue(Generic[T]):
                 self.condition.wait(remaining)
             return True
 
+    def idle(self, timeout: float) -> None:
+        """Sleep up to `timeout` s, or until woken (queued answers do not end it: paused)."""
+        with self.condition:
+            self.condition.wait(timeout)
+
     def wake(self) -> None:
         """Wake a waiting loop (a request or a stop arrived)."""
         with self.condition:

@@ -473,7 +473,7 @@ class FrictionOscillatorNode(Node):
             self._requests.serve()
             self._housekeeping()
             if self._paused or self.halted:
-                self._answers.wait(HOUSEKEEPING_PERIOD, self._requests.pending)
+                self._answers.idle(HOUSEKEEPING_PERIOD)  # not a busy loop with answers queued
                 continue
             if self._settings.wait_for_command and not self._in_step and self._state_sent:
                 # PX4-style lockstep: hold until a command answers the state last published.
