@@ -1,9 +1,15 @@
 """Engines against a straightforward solve_ivp implementation, on the same simulations."""
 import time
 
-from common import best_of, row
+from common import best_of, row, VelocityStickField
 
-from friction_osc_ros.dynamics import closed_form, make_engine, OscillatorParams, simulate
+from friction_osc_ros.dynamics import (
+    closed_form,
+    make_engine,
+    OscillatorParams,
+    simulate,
+    SwitchEngine,
+)
 from friction_osc_ros.dynamics.reference import simulate_solve_ivp
 
 P = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
@@ -15,6 +21,13 @@ def stick_error(times, kinds, p):
              if ka == 'stick' and kb == 'slip']
     exact = closed_form.steady_stick_duration(p)
     return abs(pairs[-1][1] - pairs[-1][0] - exact) / exact
+
+
+def steady_stick(events) -> float:
+    """Duration of the last complete stick phase [s]."""
+    pairs = [(a.t, b.t) for a, b in zip(events, events[1:], strict=False)
+             if a.kind == 'stick' and b.kind == 'slip']
+    return pairs[-1][1] - pairs[-1][0]
 
 
 def main() -> None:
@@ -55,6 +68,15 @@ def main() -> None:
         f'{stick_error(*results[(True, "RK45")], P):.1e}')
     row('dynamics', 'speed-up switch engine vs solve_ivp RK45',
         f'{t_ivp_switch / t_switch:.0f}x', '>= 10x')
+    # Eq. 19's stick field against x1' = x2: steady stick-duration error, exponential law.
+    p = P.replace(friction_law='exponential', decay=1.0)
+    exact = steady_stick(simulate(p, 60.0, method='event', sample_dt=None).events)
+    for vbar in (1e-4, 1e-5):
+        q = p.replace(stick_band=vbar)
+        eq19 = abs(steady_stick(SwitchEngine(q).advance_to(60.0).events) - exact)
+        old = abs(steady_stick(VelocityStickField(q).advance_to(60.0).events) - exact)
+        row('dynamics', f"stick-duration error, vbar {vbar:g}: eq. 19 / x1' = x2 [s]",
+            f'{eq19:.2e} / {old:.2e}')
     for method in ('switch', 'event'):
         for law in ('coulomb', 'exponential'):
             engine = make_engine(P.replace(friction_law=law), method=method)

@@ -1,5 +1,7 @@
-"""Shared benchmark helpers: timing and the figures table."""
+"""Shared benchmark helpers: timing, the figures table, the earlier stick field."""
 import time
+
+from friction_osc_ros.dynamics import Mode, SwitchEngine
 
 ROWS: list[tuple[str, str, str, str]] = []
 
@@ -18,3 +20,13 @@ def best_of(fn, repeat: int = 3) -> float:
         fn()
         best = min(best, time.perf_counter() - start)
     return best
+
+
+class VelocityStickField(SwitchEngine):
+    """The switch engine with the stick field x1' = x2 (the package's form before eq. 19)."""
+
+    def _vector_field(self, mode):
+        if mode is Mode.STICK:
+            V = self._inputs.V
+            return lambda t, x, y: (y, V - y)
+        return super()._vector_field(mode)
