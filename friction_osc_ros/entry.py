@@ -8,6 +8,7 @@ Each executable's own `main()` then installs the handlers that finalise its work
 import importlib
 import signal
 import sys
+from typing import Callable
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -25,31 +26,19 @@ def _run(module: str) -> None:
         sys.exit(0)
 
 
-def sim_node() -> None:
-    """`ros2 run friction_osc_ros sim_node`."""
-    _run('ros.sim_node')
+def _entry(module: str, what: str) -> Callable[[], None]:
+    """The console-script function that runs `friction_osc_ros.<module>.main()`."""
+
+    def run() -> None:
+        _run(module)
+
+    run.__doc__ = what
+    return run
 
 
-def replay_node() -> None:
-    """`ros2 run friction_osc_ros replay_node`."""
-    _run('ros.replay_node')
-
-
-def demo_controller() -> None:
-    """`ros2 run friction_osc_ros demo_controller`."""
-    _run('ros.demo_controller')
-
-
-def phase_portrait() -> None:
-    """The `phase_portrait` plot tool."""
-    _run('plotting.cli')
-
-
-def friction_osc_test() -> None:
-    """The `friction_osc_test` scenario runner."""
-    _run('testing.cli')
-
-
-def friction_osc_figures() -> None:
-    """The `friction_osc_figures` figure generator."""
-    _run('figures')
+sim_node = _entry('ros.sim_node', '`ros2 run friction_osc_ros sim_node`.')
+replay_node = _entry('ros.replay_node', '`ros2 run friction_osc_ros replay_node`.')
+demo_controller = _entry('ros.demo_controller', '`ros2 run friction_osc_ros demo_controller`.')
+phase_portrait = _entry('plotting.cli', 'The `phase_portrait` plot tool.')
+friction_osc_test = _entry('testing.cli', 'The `friction_osc_test` scenario runner.')
+friction_osc_figures = _entry('figures', 'The `friction_osc_figures` figure generator.')

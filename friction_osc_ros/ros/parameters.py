@@ -189,12 +189,6 @@ def check(values: dict[str, Any]) -> Optional[str]:
     return None
 
 
-def startup_error(values: dict[str, Any]) -> Optional[str]:
-    """One line naming the parameter and the reason a start-up value is bad, or None."""
-    reason = check(values)
-    return None if reason is None else f'invalid parameters: {reason}'
-
-
 def physics(values: dict[str, Any]) -> OscillatorParams:
     """The model named by the parameter set `values` (validated)."""
     return OscillatorParams(**{name: values[name] for name in PHYSICS_FIELDS})
