@@ -13,6 +13,7 @@ from friction_osc_ros.dynamics import (
     simulate,
     SwitchEngine,
 )
+from friction_osc_ros.dynamics.engine import HybridEngine
 from friction_osc_ros.dynamics.reference import simulate_solve_ivp
 
 BASE = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
@@ -206,14 +207,15 @@ def test_switch_model_eq19_is_more_accurate_in_stick():
     assert error < 1e-5
 
 
-@pytest.mark.parametrize('method', ['switch', 'event'])
-def test_work_budget_stops_early_and_resumes_identically(method):
+@pytest.mark.parametrize(('method', 'budget'), [('switch', 3), ('event', 1)])
+def test_work_budget_stops_early_and_resumes_identically(method, budget):
+    # The event engine's undriven pieces end at the transitions: one piece per call.
     whole = make_engine(BASE, method=method)
     whole.advance_to(12.0)
     parts = make_engine(BASE, method=method)
     statuses = []
     while parts.t < 12.0:
-        step = parts.advance_to(12.0, max_pieces=3)
+        step = parts.advance_to(12.0, max_pieces=budget)
         statuses.append(step.status)
         assert step.status in ('budget', 'finished')
         assert (step.status == 'budget') == (parts.t < 12.0)
@@ -242,3 +244,31 @@ def test_engine_failure_is_a_status_not_an_exception():
     assert engine.advance_to(5.0).status == 'failed' and engine.t == 0.0
     with pytest.raises(FloatingPointError, match='at t = '):
         simulate(BASE, 5.0, method='switch', rtol=1e-300)
+
+
+class _BracketedEventEngine(EventEngine):
+    """The event engine with every event found by the bracketing search (no closed forms)."""
+
+    def _piece_with_event(self, target):
+        return HybridEngine._piece_with_event(self, target)
+
+
+@pytest.mark.parametrize('case', range(12))
+def test_closed_form_event_times_agree_with_the_bracketing_search(case):
+    rng = np.random.default_rng(case)
+    mu_k = rng.uniform(0.1, 0.9)
+    p = OscillatorParams(mass=rng.uniform(0.5, 2.0), stiffness=rng.uniform(0.5, 5.0),
+                         mu_static=mu_k * rng.uniform(1.05, 2.0), mu_kinetic=mu_k,
+                         base_velocity=rng.uniform(-1.0, 1.0),
+                         friction_law='coulomb' if case % 3 else 'exponential', decay=2.0)
+    exact, bracketed = EventEngine(p), _BracketedEventEngine(p)
+    for k in range(1, 9):  # belt and force commands change at random times
+        v0, force = rng.uniform(-1.0, 1.0), rng.uniform(-0.5, 0.5)
+        a = exact.advance_to(2.5 * k, base_velocity=v0, external_force=force)
+        b = bracketed.advance_to(2.5 * k, base_velocity=v0, external_force=force)
+        assert [e.kind for e in a.events] == [e.kind for e in b.events]
+        np.testing.assert_allclose([e.t for e in a.events], [e.t for e in b.events],
+                                   rtol=0, atol=1e-9)
+        assert exact.mode == bracketed.mode
+        assert exact.x == pytest.approx(bracketed.x, abs=1e-9)
+    assert exact.status == bracketed.status == 'running'

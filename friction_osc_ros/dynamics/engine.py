@@ -312,8 +312,7 @@ class HybridEngine(ABC):
                 break
             pieces += 1
             try:
-                dense, t_end = self._next_piece(target)
-                hit = self._first_event(dense, self._t, t_end)
+                dense, t_end, hit = self._piece_with_event(target)
             except (ArithmeticError, ValueError) as error:  # underflow, brentq without a root
                 status, message = FAILED, f'{error} (at t = {self.t!r} s, {self._mode.label})'
                 break
@@ -406,6 +405,15 @@ class HybridEngine(ABC):
         if was_stick != (mode is Mode.STICK):
             events.append(Event(self.t, 'stick' if mode is Mode.STICK else 'slip',
                                 self._x, self.v))
+
+    def _piece_with_event(self, target: float
+                          ) -> tuple[Dense, float, Optional[tuple[float, Guard]]]:
+        """The next smooth piece and its first guard zero: (dense, t_end, hit or None).
+
+        Engines override it where a piece's events have closed forms.
+        """
+        dense, t_end = self._next_piece(target)
+        return dense, t_end, self._first_event(dense, self._t, t_end)
 
     def _first_event(self, dense: Dense, ta: float, tb: float
                      ) -> Optional[tuple[float, Guard]]:

@@ -9,7 +9,7 @@ fastest oscillation, grazing contacts included.
 import math
 from typing import Any, Optional
 
-from .constants import Mode, SCALE_FLOOR
+from .constants import Mode, RATE_TOLERANCE_FACTOR, SCALE_FLOOR
 from .engine import cos, Dense, Guard, HybridEngine, sin
 from .params import OscillatorParams
 from .rk import RkMotion
@@ -22,6 +22,7 @@ SCAN_FRACTION = 0.5
 UNFORCED_SCAN = 1.5
 #: Below this |1 - eta^2| the drive is treated as exactly resonant (t sin t particular solution).
 RESONANCE_EPS = 1e-9
+TWO_PI = 2.0 * math.pi
 
 
 class EventEngine(HybridEngine):
@@ -100,6 +101,78 @@ class EventEngine(HybridEngine):
         if self._segment is None:
             self._segment = self._coulomb_slip(sign)
         return self._segment, min(target, self._t + self._h_scan)
+
+    def _piece_with_event(self, target: float
+                          ) -> tuple[Dense, float, Optional[tuple[float, Guard]]]:
+        """Without a drive, stick (either law) and Coulomb slip have closed-form event times.
+
+        Near-tangent and on-boundary starts that are not clearly inward fall back to the
+        bracketing search, which holds the grazing rules.
+        """
+        if self._u_s == 0.0:
+            if self._mode is Mode.STICK:
+                return self._stick_piece(target)
+            if self.params.friction_law == 'coulomb':
+                exact = self._unforced_slip_piece(target)
+                if exact is not None:
+                    return exact
+        return super()._piece_with_event(target)
+
+    def _stick_piece(self, target: float) -> tuple[Dense, float, Optional[tuple[float, Guard]]]:
+        """Undriven stick: F_a = f_c - x0 - V (t - t0) reaches the static limit at a known t."""
+        if self._segment is None:
+            self._segment = _stick_motion(self._t, self._x, self._inputs.V)
+        V = self._inputs.V
+        if V == 0.0:
+            return self._segment, target, None
+        force = self._inputs.f_c - self._x
+        upper, lower = self._guard_table[Mode.STICK]
+        # V > 0 lowers F_a towards -mu_s u0 (slip+), V < 0 raises it towards +mu_s u0.
+        tau, guard = ((force + self._b) / V, lower) if V > 0 else ((force - self._b) / V, upper)
+        t_hit = self._t + max(tau, 0.0)
+        if t_hit > target:
+            return self._segment, target, None
+        return self._segment, t_hit, (t_hit, guard)
+
+    def _unforced_slip_piece(self, target: float
+                             ) -> Optional[tuple[Dense, float, Optional[tuple[float, Guard]]]]:
+        """Undriven Coulomb slip: y = B cos(tau) - A sin(tau) = R cos(tau + phi) meets V.
+
+        Returns None where the bracketing search must decide (grazing, unclear start).
+        """
+        sign = 1 if self._mode is Mode.SLIP_POS else -1
+        if self._segment is None:
+            self._segment = self._coulomb_slip(sign)
+        V = self._inputs.V
+        A, B = self._x - (sign * self._a + self._inputs.f_c), self._y
+        radius = math.hypot(A, B)
+        tol = self._graze * max(1.0, abs(self._t))
+        if abs(radius - abs(V)) <= RATE_TOLERANCE_FACTOR * tol:
+            return None  # the velocity's extremum grazes the belt speed
+        if radius < abs(V):
+            return self._segment, target, None  # slips for ever at these inputs
+        gap = sign * (V - B)            # the guard v_rel sign(mode) at the start
+        inward = sign * A               # its rate at the start
+        phi = math.atan2(A, B)
+        alpha = math.acos(V / radius)
+        roots = sorted(((alpha - phi) % TWO_PI, (-alpha - phi) % TWO_PI))
+        if gap > tol:
+            tau = roots[0]
+        elif abs(gap) <= tol and inward > RATE_TOLERANCE_FACTOR * tol:
+            # The mode starts on its boundary: the other root is where it ends.
+            tau = roots[1] if roots[0] < TWO_PI - roots[1] else roots[0]
+        else:
+            return None
+        # One Newton step on the closed form polishes the rounding of acos and of the modulo.
+        rate = -A * math.cos(tau) - B * math.sin(tau)
+        if rate != 0.0:
+            tau -= (B * math.cos(tau) - A * math.sin(tau) - V) / rate
+        t_hit = self._t + tau
+        if not tau > 0.0:
+            return None
+        if t_hit > target:
+            return self._segment, target, None
+        return self._segment, t_hit, (t_hit, self._guard_table[self._mode][0])
 
     def _coulomb_slip(self, sign: int) -> Dense:
         """Closed-form slip of eq. (3)-(4) from the current state (resonance included)."""
