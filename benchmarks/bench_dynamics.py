@@ -1,7 +1,7 @@
 """Engines against a straightforward solve_ivp implementation, on the same simulations."""
 import time
 
-from common import best_of, row, VelocityStickField
+from common import median_time, row, VelocityStickField
 
 from friction_osc_ros.dynamics import (
     closed_form,
@@ -41,11 +41,12 @@ def main() -> None:
         ref = simulate_solve_ivp(P, DURATION, band=band, method=method, rtol=rtol, atol=atol)
         results[(band, method)] = (ref.times, ref.kinds)
 
-    t_event = best_of(lambda: ours('event'))
-    t_switch = best_of(lambda: ours('switch', rtol=1e-10))
-    t_ivp_event = best_of(lambda: baseline(False, 'DOP853', 1e-12, 1e-13), repeat=1)
-    t_ivp_event_rk45 = best_of(lambda: baseline(False, 'RK45', 1e-12, 1e-13), repeat=1)
-    t_ivp_switch = best_of(lambda: baseline(True, 'RK45', 1e-10, 1e-12), repeat=1)
+    # Everything timed the same way: the median of five runs in this process.
+    t_event = median_time(lambda: ours('event'))
+    t_switch = median_time(lambda: ours('switch', rtol=1e-10))
+    t_ivp_event = median_time(lambda: baseline(False, 'DOP853', 1e-12, 1e-13))
+    t_ivp_event_rk45 = median_time(lambda: baseline(False, 'RK45', 1e-12, 1e-13))
+    t_ivp_switch = median_time(lambda: baseline(True, 'RK45', 1e-10, 1e-12))
     row('dynamics', f'event engine, {DURATION:g} s Coulomb stick-slip [s]', f'{t_event:.3f}')
     row('dynamics', 'event engine stick-duration error (rel.)',
         f'{stick_error(*results["event"], P):.1e}', '<= 1e-9')
@@ -68,8 +69,28 @@ def main() -> None:
         f'{stick_error(*results[(True, "RK45")], P):.1e}')
     row('dynamics', 'speed-up switch engine vs solve_ivp RK45',
         f'{t_ivp_switch / t_switch:.0f}x', '>= 10x')
+    # The exponential law (decay 1 s/m): event engine against solve_ivp DOP853 with events.
+    pe = P.replace(friction_law='exponential', decay=1.0)
+    t_exp = median_time(lambda: simulate(pe, DURATION, method='event', sample_dt=None))
+    t_exp_ivp = median_time(lambda: simulate_solve_ivp(pe, DURATION, band=False,
+                                                       method='DOP853', rtol=1e-12, atol=1e-13))
+    reference = simulate(pe, DURATION, method='event', sample_dt=None, rtol=1e-13).events
+    exp_error = abs(steady_stick(simulate(pe, DURATION, method='event', sample_dt=None).events)
+                    - steady_stick(reference)) / steady_stick(reference)
+    row('dynamics', f'event engine, exponential law, {DURATION:g} s [s]', f'{t_exp:.3f}')
+    row('dynamics', 'event engine exponential stick-duration error vs rtol 1e-13 (rel.)',
+        f'{exp_error:.1e}', '<= 1e-9')
+    row('dynamics', 'solve_ivp DOP853 events, exponential law, rtol 1e-12 [s]', f'{t_exp_ivp:.3f}')
+    row('dynamics', 'speed-up event engine (exponential) vs solve_ivp DOP853',
+        f'{t_exp_ivp / t_exp:.1f}x', '>= 20x')
+    # Sampling on a grid against the solver's own points, same runs.
+    for method in ('event', 'switch'):
+        bare = median_time(lambda: simulate(P, DURATION, method=method, sample_dt=None))
+        grid = median_time(lambda: simulate(P, DURATION, method=method, sample_dt=0.01))
+        row('dynamics', f'{method} engine: cost of sample_dt = 0.01 / unsampled',
+            f'{grid / bare:.2f}x', '<= 1.5x')
     # Eq. 19's stick field against x1' = x2: steady stick-duration error, exponential law.
-    p = P.replace(friction_law='exponential', decay=1.0)
+    p = pe
     exact = steady_stick(simulate(p, 60.0, method='event', sample_dt=None).events)
     for vbar in (1e-4, 1e-5):
         q = p.replace(stick_band=vbar)

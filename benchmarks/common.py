@@ -1,4 +1,5 @@
 """Shared benchmark helpers: timing, the figures table, the earlier stick field."""
+import statistics
 import time
 
 from friction_osc_ros.dynamics import Mode, SwitchEngine
@@ -12,14 +13,14 @@ def row(benchmark: str, metric: str, value: str, target: str = '') -> None:
     print(f'  {benchmark:<10} {metric:<52} {value:>18}  {target}', flush=True)
 
 
-def best_of(fn, repeat: int = 3) -> float:
-    """Smallest wall time of `repeat` runs of fn() [s]."""
-    best = float('inf')
+def median_time(fn, repeat: int = 5) -> float:
+    """Median wall time of `repeat` runs of fn() [s]."""
+    times = []
     for _ in range(repeat):
         start = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
 class VelocityStickField(SwitchEngine):

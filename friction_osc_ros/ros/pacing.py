@@ -124,6 +124,11 @@ class CommandQueue(Generic[T]):
             self._items.append(item)
             self.condition.notify_all()
 
+    def pending(self) -> bool:
+        """True if an answer is queued."""
+        with self.condition:
+            return bool(self._items)
+
     def pop(self) -> Optional[T]:
         """The oldest answer, or None if there is none."""
         with self.condition:

@@ -37,6 +37,7 @@ from . import messages, parameters
 from .pacing import CommandQueue, RealtimePacer, RecentCounter, RequestQueue, StepGrid
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
+from .waitset import LoopThreadGroup, SubscriptionWaiter, WaitingCommandQueue
 
 #: Free-running lockstep yields the GIL every this many steps (~10 ms; a yield costs ~0.2 ms).
 YIELD_EVERY = 100
@@ -105,13 +106,21 @@ class FrictionOscillatorNode(Node):
         self._sub_base = self.create_subscription(Float64, 'base_velocity',
                                                   self._on_base_velocity, qos,
                                                   event_callbacks=lost)
+        # wait_for_command: the loop thread takes the commands itself (waitset.py), without
+        # QoS event handlers (with Fast DDS they wake the executor on every message);
+        # otherwise they are ordinary callbacks.
+        waiter = SubscriptionWaiter(self.context) if s.wait_for_command else None
+        commands = LoopThreadGroup() if waiter is not None else None
+        command_events = (lost if waiter is None
+                          else SubscriptionEventCallbacks(use_default_callbacks=False))
         self._sub_force = self.create_subscription(Float64, 'force_command', self._on_force,
-                                                   qos, event_callbacks=lost)
+                                                   qos, event_callbacks=command_events,
+                                                   callback_group=commands)
         # ros2_control's topic-based hardware interface (JointStateTopicSystem) commands the
         # joint's effort as a JointState: the same command path as force_command.
         self._sub_joint_commands = self.create_subscription(
             messages.JointState, 'joint_commands', self._on_joint_commands, qos,
-            event_callbacks=lost)
+            event_callbacks=command_events, callback_group=commands)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
         self.create_service(Trigger, '~/step', self._srv_step)
@@ -122,6 +131,10 @@ class FrictionOscillatorNode(Node):
         self._force = 0.0
         self._force_time = 0.0
         self._answers: CommandQueue[Optional[float]] = CommandQueue()  # wait_for_command
+        if waiter is not None:
+            waiter.add(self._sub_force)
+            waiter.add(self._sub_joint_commands)
+            self._answers = WaitingCommandQueue(waiter)
         self._requests = RequestQueue(self._answers.wake)
         self._paused = s.start_paused
         self._running = True

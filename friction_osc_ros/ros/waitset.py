@@ -1,0 +1,123 @@
+"""Subscriptions served by a thread of the node through its own wait set, not the executor.
+
+In wait_for_command lockstep the plant waits on every command and the controller on every
+state. Through an executor, each message costs a pass of the executor over all of the node's
+entities (rebuilding its wait set in Python), and with Fast DDS the QoS event handlers of a
+subscription wake the executor on every message too; the plant then hands the command to its
+loop thread (the GIL twice). A thread waiting on the subscriptions itself costs one `rcl_wait`
+and one take (benchmarks/bench_node.py measures the round trip both ways, beside two bare rclpy
+nodes). Subscriptions served here have no QoS event handlers: reliable keep-last topics with
+deep queues lose no messages. rclpy has no public wait-set class: `_rclpy.WaitSet` is the one
+its own executors and `wait_for_message` use.
+"""
+from contextlib import ExitStack
+import time
+from typing import Any, Callable, TypeVar
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+
+from .pacing import Clock, CommandQueue
+
+T = TypeVar('T')
+
+#: Longest single wait [s]: the caller re-checks its own conditions at least this often.
+MAX_WAIT = 0.1
+
+
+class LoopThreadGroup(CallbackGroup):
+    """A callback group whose subscriptions the executor leaves alone.
+
+    A `SubscriptionWaiter` takes their messages; any other entity in it runs on the executor.
+    """
+
+    def can_execute(self, entity: Any) -> bool:  # noqa: D102 (rclpy's CallbackGroup API)
+        return not isinstance(entity, Subscription)
+
+    def beginning_execution(self, entity: Any) -> bool:  # noqa: D102
+        return not isinstance(entity, Subscription)
+
+    def ending_execution(self, entity: Any) -> None:  # noqa: D102
+        return None
+
+
+class SubscriptionWaiter:
+    """Waits on subscriptions and a wake-up guard condition; runs their callbacks in the caller.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+        The node's context.
+    """
+
+    def __init__(self, context: Any) -> None:
+        self._context = context
+        self._subscriptions: list[Subscription] = []
+        self._guard = GuardCondition(None, None, context=context)
+
+    def add(self, subscription: Subscription) -> None:
+        """Serve `subscription` (created in a `LoopThreadGroup`) from `wait`."""
+        self._subscriptions.append(subscription)
+
+    def wake(self) -> None:
+        """End a `wait` in progress at once (thread-safe)."""
+        self._guard.trigger()
+
+    def wait(self, timeout: float) -> int:
+        """Wait up to `timeout` s (at most `MAX_WAIT`), then run the callbacks of what is ready.
+
+        Returns how many callbacks ran (0: timed out or woken).
+        """
+        subscriptions = self._subscriptions
+        with ExitStack() as entered:  # rclpy's handles must stay alive while rcl waits on them
+            wait_set = _rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self._context.handle)
+            entered.enter_context(self._guard.handle)
+            wait_set.add_guard_condition(self._guard.handle)
+            for subscription in subscriptions:
+                entered.enter_context(subscription.handle)
+                wait_set.add_subscription(subscription.handle)
+            wait_set.wait(max(0, int(min(timeout, MAX_WAIT) * 1e9)))
+            ready = wait_set.get_ready_entities('subscription')
+        return sum(self._take_all(subscription) for subscription in subscriptions
+                   if subscription.handle.pointer in ready)
+
+    @staticmethod
+    def _take_all(subscription: Subscription) -> int:
+        ran = 0
+        while True:
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type,
+                                                         subscription.raw)
+            if taken is None:
+                return ran
+            subscription.callback(taken[0])
+            ran += 1
+
+
+class WaitingCommandQueue(CommandQueue[T]):
+    """A `CommandQueue` filled by callbacks that the waiting (loop) thread runs itself."""
+
+    def __init__(self, waiter: SubscriptionWaiter) -> None:
+        super().__init__()
+        self._waiter = waiter
+
+    def wait(self, timeout: float, interrupted: Callable[[], bool],
+             clock: Clock = time.monotonic) -> bool:
+        """Wait up to `timeout` s for an answer; False on time-out or when `interrupted()`."""
+        deadline = clock() + timeout
+        while not self.pending():
+            remaining = deadline - clock()
+            if remaining <= 0 or interrupted():
+                return False
+            self._waiter.wait(remaining)
+        return True
+
+    def idle(self, timeout: float) -> None:
+        """Sleep up to `timeout` s or until woken, taking the commands that arrive."""
+        self._waiter.wait(timeout)
+
+    def wake(self) -> None:
+        """Wake a waiting loop (a request or a stop arrived)."""
+        self._waiter.wake()
