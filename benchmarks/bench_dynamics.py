@@ -43,7 +43,9 @@ def main() -> None:
 
     # Everything timed the same way: the median of five runs in this process.
     t_event = median_time(lambda: ours('event'))
-    t_switch = median_time(lambda: ours('switch', rtol=1e-10))
+    t_switch = median_time(lambda: ours('switch', rtol=1e-10))  # compiled where numba is
+    t_switch_python = median_time(lambda: simulate(P, DURATION, method='switch', rtol=1e-10,
+                                                   sample_dt=None, compiled=False))
     t_ivp_event = median_time(lambda: baseline(False, 'DOP853', 1e-12, 1e-13))
     t_ivp_event_rk45 = median_time(lambda: baseline(False, 'RK45', 1e-12, 1e-13))
     t_ivp_switch = median_time(lambda: baseline(True, 'RK45', 1e-10, 1e-12))
@@ -61,14 +63,16 @@ def main() -> None:
         f'{stick_error(*results[(False, "RK45")], P):.1e}')
     row('dynamics', 'speed-up event engine vs solve_ivp RK45',
         f'{t_ivp_event_rk45 / t_event:.0f}x', '>= 100x')
-    row('dynamics', 'switch engine, rtol 1e-10, vbar 1e-4 [s]', f'{t_switch:.3f}')
+    row('dynamics', 'switch engine (compiled), rtol 1e-10, vbar 1e-4 [s]', f'{t_switch:.4f}')
+    row('dynamics', 'switch engine, pure-Python reference, same run [s]',
+        f'{t_switch_python:.3f}')
     row('dynamics', 'solve_ivp RK45 switch model, same tolerances [s]', f'{t_ivp_switch:.3f}')
     row('dynamics', 'switch engine error vs closed form (rel.; O(sqrt vbar))',
         f'{stick_error(*results["switch"], P):.1e}')
     row('dynamics', 'solve_ivp RK45 switch model error (rel.)',
         f'{stick_error(*results[(True, "RK45")], P):.1e}')
     row('dynamics', 'speed-up switch engine vs solve_ivp RK45',
-        f'{t_ivp_switch / t_switch:.0f}x', '>= 10x')
+        f'{t_ivp_switch / t_switch:.0f}x', '>= 30x')
     # The exponential law (decay 1 s/m): event engine against solve_ivp DOP853 with events.
     pe = P.replace(friction_law='exponential', decay=1.0)
     t_exp = median_time(lambda: simulate(pe, DURATION, method='event', sample_dt=None))
@@ -84,10 +88,13 @@ def main() -> None:
     row('dynamics', 'speed-up event engine (exponential) vs solve_ivp DOP853',
         f'{t_exp_ivp / t_exp:.1f}x', '>= 20x')
     # Sampling on a grid against the solver's own points, same runs.
-    for method in ('event', 'switch'):
-        bare = median_time(lambda: simulate(P, DURATION, method=method, sample_dt=None))
-        grid = median_time(lambda: simulate(P, DURATION, method=method, sample_dt=0.01))
-        row('dynamics', f'{method} engine: cost of sample_dt = 0.01 / unsampled',
+    for method, compiled in (('event', None), ('switch', True), ('switch', False)):
+        bare = median_time(lambda m=method, c=compiled: simulate(
+            P, DURATION, method=m, sample_dt=None, compiled=c))
+        grid = median_time(lambda m=method, c=compiled: simulate(
+            P, DURATION, method=m, sample_dt=0.01, compiled=c))
+        name = {None: 'event', True: 'switch (compiled)', False: 'switch (Python)'}[compiled]
+        row('dynamics', f'{name} engine: cost of sample_dt = 0.01 / unsampled',
             f'{grid / bare:.2f}x', '<= 1.5x')
     # Eq. 19's stick field against x1' = x2: steady stick-duration error, exponential law.
     p = pe
@@ -98,15 +105,16 @@ def main() -> None:
         old = abs(steady_stick(VelocityStickField(q).advance_to(60.0).events) - exact)
         row('dynamics', f"stick-duration error, vbar {vbar:g}: eq. 19 / x1' = x2 [s]",
             f'{eq19:.2e} / {old:.2e}')
-    for method in ('switch', 'event'):
+    for method, compiled in (('switch', True), ('switch', False), ('event', None)):
         for law in ('coulomb', 'exponential'):
-            engine = make_engine(P.replace(friction_law=law), method=method)
+            engine = make_engine(P.replace(friction_law=law), method=method, compiled=compiled)
             n = 20000
             start = time.perf_counter()
             for i in range(1, n + 1):
                 engine.advance_to(i * 1e-3)
             per_call = (time.perf_counter() - start) / n * 1e6
-            row('dynamics', f'advance_to per 1 ms call, {method}/{law} [us]', f'{per_call:.1f}',
+            name = {None: method, True: 'switch compiled', False: 'switch Python'}[compiled]
+            row('dynamics', f'advance_to per 1 ms call, {name}/{law} [us]', f'{per_call:.1f}',
                 '<< 1000')
 
 

@@ -56,3 +56,82 @@ def test_kernel_finds_a_guard_that_dips_and_returns_within_one_step():
     assert len(times) == 1
     slips = [e.t for e in step.events if e.kind == 'slip']
     assert times[0] == pytest.approx(slips[0], abs=1e-7)
+
+
+def _random_case(seed):
+    rng = np.random.default_rng(seed)
+    mu_k = rng.uniform(0.1, 0.9)
+    law = ('coulomb', 'exponential')[seed % 2]
+    drive = rng.uniform(0.0, 0.5) if seed % 3 == 0 else 0.0
+    return rng, OscillatorParams(mass=rng.uniform(0.5, 2.0), stiffness=rng.uniform(0.5, 5.0),
+                                 mu_static=mu_k * rng.uniform(1.05, 2.0), mu_kinetic=mu_k,
+                                 base_velocity=rng.uniform(-1.0, 1.0), friction_law=law,
+                                 decay=rng.uniform(0.5, 3.0), drive_amplitude=drive,
+                                 drive_frequency=rng.uniform(0.5, 2.0) if drive else 0.0,
+                                 stick_band=10.0 ** rng.uniform(-5, -3))
+
+
+@pytest.mark.parametrize('seed', range(16))
+def test_compiled_engine_agrees_with_the_python_switch_engine(seed):
+    from friction_osc_ros.dynamics import SwitchEngine
+    from friction_osc_ros.dynamics.kernel import CompiledSwitchEngine
+    rng, p = _random_case(seed)
+    compiled, python = CompiledSwitchEngine(p, x0=0.1), SwitchEngine(p, x0=0.1)
+    for k in range(1, 7):  # commands change at random times; samples on a 10 ms grid
+        v0, force = rng.uniform(-1.0, 1.0), rng.uniform(-0.5, 0.5)
+        a = compiled.advance_to(3.0 * k, base_velocity=v0, external_force=force, sample_dt=0.01)
+        b = python.advance_to(3.0 * k, base_velocity=v0, external_force=force, sample_dt=0.01)
+        assert a.status == b.status == 'finished'
+        assert [e.kind for e in a.events] == [e.kind for e in b.events]
+        np.testing.assert_allclose([e.t for e in a.events], [e.t for e in b.events], rtol=0,
+                                   atol=1e-9 if p.friction_law == 'coulomb' else 1e-8)
+        sa, sb = a.samples, b.samples
+        np.testing.assert_array_equal(sa.t, sb.t)
+        np.testing.assert_array_equal(sa.stick, sb.stick)
+        for name in ('x', 'v', 'friction'):
+            np.testing.assert_allclose(getattr(sa, name), getattr(sb, name), rtol=0, atol=1e-7)
+        assert compiled.mode == python.mode
+        assert compiled.x == pytest.approx(python.x, abs=1e-8)
+        assert compiled.v == pytest.approx(python.v, abs=1e-7)
+        assert compiled.friction == pytest.approx(python.friction, abs=1e-7)
+
+
+def test_compiled_engine_keeps_the_work_budget_and_the_solver_points():
+    from friction_osc_ros.dynamics import make_engine, SwitchEngine
+    from friction_osc_ros.dynamics.kernel import CompiledSwitchEngine, POINT_BUFFER
+    p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+    assert type(make_engine(p)) is CompiledSwitchEngine
+    assert type(make_engine(p, compiled=False)) is SwitchEngine
+    whole, parts = make_engine(p), make_engine(p)
+    whole.advance_to(12.0)
+    statuses = []
+    while parts.t < 12.0:
+        step = parts.advance_to(12.0, max_pieces=3)
+        statuses.append(step.status)
+        assert (step.status == 'budget') == (parts.t < 12.0)
+        assert step.status == 'finished' or 'work budget of 3 pieces' in step.message
+    assert statuses.count('budget') > 1 and statuses[-1] == 'finished'
+    assert (parts.t, parts.x, parts.v, parts.mode) == (whole.t, whole.x, whole.v, whole.mode)
+    # More solver points than one kernel call holds: the buffer is refilled, nothing is lost.
+    long = make_engine(p).advance_to(1000.0)
+    assert len(long.samples.t) > 2 * POINT_BUFFER
+    assert np.all(np.diff(long.samples.t) > 0) and long.samples.t[-1] == pytest.approx(1000.0)
+    python = SwitchEngine(p).advance_to(1000.0)
+    assert abs(len(long.samples.t) - len(python.samples.t)) <= 0.01 * len(python.samples.t)
+    assert [e.kind for e in long.events] == [e.kind for e in python.events]
+
+
+def test_compiled_engine_reports_chattering_as_the_python_engine_does():
+    from friction_osc_ros.dynamics import SwitchEngine
+    from friction_osc_ros.dynamics.kernel import CompiledSwitchEngine
+    from test_hardening import CHATTERING, CHATTERING_FORCE
+    results = []
+    for engine_class in (CompiledSwitchEngine, SwitchEngine):
+        engine = engine_class(OscillatorParams(**CHATTERING))
+        step = engine.advance_to(1.0, external_force=CHATTERING_FORCE)
+        results.append((step.status, engine.status, engine.t))
+        assert 'chattering' in step.message
+        with pytest.raises(RuntimeError, match='failed earlier'):
+            engine.advance_to(2.0)
+    assert results[0][:2] == results[1][:2] == ('failed', 'failed')
+    assert results[0][2] == pytest.approx(results[1][2], abs=1e-6)

@@ -285,24 +285,8 @@ class HybridEngine(ABC):
         RuntimeError
             If the engine failed before (build a new one).
         """
-        if self.status == 'failed':
-            raise RuntimeError(f'the engine failed earlier ({self.message}): build a new one')
-        if max_pieces is not None and max_pieces < 1:
-            raise ValueError(f'`max_pieces` must be at least 1, got {max_pieces!r}.')
-        for name, value in (('t', t), ('base_velocity', base_velocity),
-                            ('external_force', external_force), ('sample_dt', sample_dt)):
-            if value is not None and not math.isfinite(value):
-                raise ValueError(f'`{name}` must be finite, got {value!r}.')
-        if sample_dt is not None and sample_dt <= 0:
-            raise ValueError(f'`sample_dt` must be positive, got {sample_dt!r}.')
-        target = t * self._omega
-        if target < self._t - 1e-12 * max(1.0, abs(self._t)):
-            raise ValueError(f'`t` ({t!r} s) lies before the current time ({self.t!r} s).')
-        events: list[Event] = []
-        self._set_inputs(base_velocity, external_force, events)
-        dt = None if sample_dt is None else sample_dt * self._omega
-        first = None if dt is None else math.floor(self._t / dt + 1e-9) + 1
-        out = _Collector(dt, first)
+        target, events, out = self._begin_advance(t, base_velocity, external_force, sample_dt,
+                                                  max_pieces)
         instant = pieces = 0
         status, message = FINISHED, ''
         while self._t < target:
@@ -328,9 +312,36 @@ class HybridEngine(ABC):
             self._commit(t_stop, x, y)
             if hit is not None:
                 self._switch(hit[1].target(t_stop, x, y), events)
+        return self._end_advance(out, events, status, message)
+
+    def _begin_advance(self, t: float, base_velocity: Optional[float],
+                       external_force: Optional[float], sample_dt: Optional[float],
+                       max_pieces: Optional[int]) -> tuple[float, list[Event], '_Collector']:
+        """Check `advance_to`'s arguments and apply the inputs: (target, events, collector)."""
+        if self.status == 'failed':
+            raise RuntimeError(f'the engine failed earlier ({self.message}): build a new one')
+        if max_pieces is not None and max_pieces < 1:
+            raise ValueError(f'`max_pieces` must be at least 1, got {max_pieces!r}.')
+        for name, value in (('t', t), ('base_velocity', base_velocity),
+                            ('external_force', external_force), ('sample_dt', sample_dt)):
+            if value is not None and not math.isfinite(value):
+                raise ValueError(f'`{name}` must be finite, got {value!r}.')
+        if sample_dt is not None and sample_dt <= 0:
+            raise ValueError(f'`sample_dt` must be positive, got {sample_dt!r}.')
+        target = t * self._omega
+        if target < self._t - 1e-12 * max(1.0, abs(self._t)):
+            raise ValueError(f'`t` ({t!r} s) lies before the current time ({self.t!r} s).')
+        events: list[Event] = []
+        self._set_inputs(base_velocity, external_force, events)
+        dt = None if sample_dt is None else sample_dt * self._omega
+        first = None if dt is None else math.floor(self._t / dt + 1e-9) + 1
+        return target, events, _Collector(dt, first)
+
+    def _end_advance(self, out: '_Collector', events: list[Event], status: str,
+                     message: str) -> Advance:
         if status == FAILED:
             self.status, self.message = 'failed', message
-        if dt is None:
+        if out.dt is None:
             self._collect_point(out, self._t)
         return Advance(out, events, self._omega, self._k, status, message)
 
@@ -499,7 +510,11 @@ class HybridEngine(ABC):
             out.next_index = last + 1
 
     def _collect_point(self, out: _Collector, t: float) -> None:
-        if not out.rows or out.rows[-1][0] != t:
+        if out.rows:
+            last = out.rows[-1][0]
+        else:  # a compiled engine hands its solver points over as chunks
+            last = out.chunks[-1][0][-1] if out.chunks and len(out.chunks[-1][0]) else None
+        if last != t:
             self._append_row(out, t, self._x, self._y)
 
     def _append_row(self, out: _Collector, t: float, x: float, y: float) -> None:

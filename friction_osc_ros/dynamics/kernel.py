@@ -1,14 +1,16 @@
-"""Compiled switch-model kernel (numba) for long runs at constant inputs: the sweeps of Fig. 10.
+"""Compiled switch-model kernel (numba): `CompiledSwitchEngine` and the sweeps of Fig. 10.
 
 The same model, integrator and tolerances as `SwitchEngine` (Dormand-Prince 5(4) with scipy's
-tableau and dense output, signed band and static-limit events, eq. 19's stick field), written as
-one numba function that returns the stick -> slip transitions. Event times are located by
+tableau and dense output, signed band and static-limit events, eq. 19's stick field, work
+budget, step-size underflow and chattering), written as one numba function that advances the
+state, samples it and returns the stick/slip events. Event times are located by
 bisection on the dense output instead of brentq; a guard that dips below zero and returns within
 one step is found, as the engine finds it, from the sign change of its rate. `available()` says
 whether numba is installed; the pure-Python engine remains the reference (tests/test_kernel.py
 checks that both agree).
 """
 import math
+from typing import Callable, Optional
 
 import numpy as np
 from scipy.integrate import RK45
@@ -20,14 +22,19 @@ from .constants import (
     FIRST_STEP,
     GRAZE_RELATIVE,
     MAX_FACTOR,
+    MAX_INSTANT_SWITCHES,
     MAX_STEP_FRACTION,
     MIN_FACTOR,
+    MIN_RELATIVE_STEP,
     Mode,
     SAFETY,
     SCALE_FLOOR,
+    SLIVER_RELATIVE,
     SWITCH_RTOL,
 )
+from .engine import Advance, Event
 from .params import OscillatorParams
+from .switch import SwitchEngine
 
 try:
     from numba import njit
@@ -182,21 +189,58 @@ def _classify(t, x, y, V, fc, us, eta, b, band):
     return TRANS_POS if fa > 0 else TRANS_NEG
 
 
-def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_omega,
-                 exponential, band, rtol, atol, max_step, graze, C, A, B, E, P):
-    """Integrate from t to t_end; record up to n_max stick -> slip times and x after t_start."""
-    times = np.empty(n_max)
-    xs = np.empty(n_max)
-    count = 0
-    mode = _classify(t, x, y, V, fc, us, eta, b, band)
-    h = min(max_step, FIRST_STEP)
+#: `_advance` status codes.
+FINISHED, BUDGET, UNDERFLOW, CHATTER, FULL = 0, 1, 2, 3, 4
+
+
+def _friction(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential):
+    """Friction over k in `mode` (as `SwitchEngine._friction_over_k`)."""
+    if mode == SLIP_POS or mode == SLIP_NEG:
+        lam = a
+        if exponential:
+            lam = a + (b - a) * math.exp(-decay_omega * abs(V - y))
+        return lam if mode == SLIP_POS else -lam
+    if mode == STICK:
+        return (V - y) - (-x + us * math.cos(eta * t) + fc)
+    return -b if mode == TRANS_POS else b
+
+
+def _advance(t, x, y, mode, h, t_end, max_pieces, V, fc, us, eta, a, b, decay_omega,
+             exponential, band, rtol, atol, max_step, graze, C, A, B, E, P, dt, next_index,
+             samples, events):
+    """Integrate the switch model from (t, x, y, mode) towards t_end at constant inputs.
+
+    Each accepted step (cut at its first guard zero) is one piece, as in `HybridEngine`.
+    With dt > 0, writes the grid samples k dt (k from next_index) into `samples`; with dt = 0,
+    the end of every piece; with dt < 0, none. Mode changes between stick and the rest go to
+    `events` (t, x, y, 1.0 for stick / 0.0 for slip). Stops when t_end is reached (FINISHED),
+    after max_pieces pieces (BUDGET), at a step-size underflow or chattering, or when a buffer
+    is full (FULL: call again).
+    Returns (status, t, x, y, mode, h, next_index, n_samples, n_events, pieces).
+    """
+    n_samples = 0
+    n_events = 0
+    pieces = 0
+    instant = 0
     K = np.empty((7, 2))
     q = np.empty((2, 4))
+    capacity = samples.shape[0]
     fx, fy = _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential)
-    while t < t_end and count < n_max:
+    while t < t_end:
+        if pieces >= max_pieces:
+            return BUDGET, t, x, y, mode, h, next_index, n_samples, n_events, pieces
+        if n_events >= events.shape[0] - 1 or (dt == 0.0 and n_samples >= capacity):
+            return FULL, t, x, y, mode, h, next_index, n_samples, n_events, pieces
+        if dt > 0.0:
+            room = capacity - n_samples  # the grid points this step can reach
+            if math.floor(min(t + min(h, max_step), t_end) / dt + 1e-9) - next_index >= room:
+                return FULL, t, x, y, mode, h, next_index, n_samples, n_events, pieces
+        pieces += 1
         span = t_end - t
-        hh = min(h, span)
+        hh = min(h, max_step, span)
         while True:
+            if span - hh < SLIVER_RELATIVE * max(1.0, abs(t)):
+                hh = span  # no sliver step at the end
             K[0, 0], K[0, 1] = fx, fy
             for i in range(1, 6):
                 sx = 0.0
@@ -226,15 +270,19 @@ def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_ome
             if err <= 1.0:
                 factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR,
                                                            SAFETY * err ** ERROR_EXPONENT)
-                if not (hh == span and hh < h):
+                if hh == span and hh < h:
+                    h = max(h, hh)  # a clipped step says nothing about the next one
+                else:
                     h = min(max_step, hh * factor)
                 break
             hh *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            if hh < MIN_RELATIVE_STEP * max(1.0, abs(t)):
+                return UNDERFLOW, t, x, y, mode, h, next_index, n_samples, n_events, pieces - 1
         # Earliest guard zero inside the step: a sign change (bisection on the dense output), or
         # a dip below zero and back, found from the sign change of the guard's rate.
         hit_k = -1
         hit_s = 2.0
-        projected = False
+        _project(K, P, q)
         for k in range(4):
             g1 = _guard(mode, k, t + hh, xn, yn, V, fc, us, eta, b, band)
             if g1 == math.inf or g1 == -math.inf:
@@ -245,36 +293,61 @@ def _transitions(t, x, y, t_start, t_end, n_max, V, fc, us, eta, a, b, decay_ome
                 if g0 < 0.0:
                     s_hit = 0.0
                 else:
-                    if not projected:
-                        _project(K, P, q)
-                        projected = True
                     s_hit = _bisect_guard(mode, k, q, t, hh, x, y, V, fc, us, eta, b, band,
                                           0.0, 1.0)
             elif g0 > graze * max(1.0, abs(t)):  # not a mode that starts on this boundary
                 r0 = _guard_rate(mode, k, t, K[0, 0], K[0, 1], us, eta)
                 r1 = _guard_rate(mode, k, t + hh, K[6, 0], K[6, 1], us, eta)
                 if r0 < 0.0 < r1:
-                    if not projected:
-                        _project(K, P, q)
-                        projected = True
                     s_hit = _dip(mode, k, q, t, hh, x, y, V, fc, us, eta, b, band, graze)
             if s_hit < hit_s:
                 hit_s, hit_k = s_hit, k
         if hit_k < 0:
-            t, x, y = t + hh, xn, yn
+            t_stop, x_stop, y_stop = t + hh, xn, yn
+        else:
+            t_stop = t + hit_s * hh
+            x_stop, y_stop = _dense(q, hh, x, y, hit_s)
+        # Samples of this piece, [t, t_stop].
+        if dt > 0.0:
+            last = math.floor(t_stop / dt + 1e-9)
+            if last * dt > t_stop:
+                last -= 1
+            while next_index <= last:
+                ts = next_index * dt
+                if ts == t_stop:
+                    xs, ys = x_stop, y_stop
+                else:
+                    xs, ys = _dense(q, hh, x, y, (ts - t) / hh)
+                samples[n_samples, 0], samples[n_samples, 1] = ts, xs
+                samples[n_samples, 2] = ys
+                samples[n_samples, 3] = _friction(mode, ts, xs, ys, V, fc, us, eta, a, b,
+                                                  decay_omega, exponential)
+                samples[n_samples, 4] = 1.0 if mode == STICK else 0.0
+                n_samples += 1
+                next_index += 1
+        elif dt == 0.0 and t_stop > t:
+            samples[n_samples, 0], samples[n_samples, 1] = t_stop, x_stop
+            samples[n_samples, 2] = y_stop
+            samples[n_samples, 3] = _friction(mode, t_stop, x_stop, y_stop, V, fc, us, eta, a,
+                                              b, decay_omega, exponential)
+            samples[n_samples, 4] = 1.0 if mode == STICK else 0.0
+            n_samples += 1
+        instant = instant + 1 if t_stop == t else 0
+        if instant > MAX_INSTANT_SWITCHES:
+            return CHATTER, t, x, y, mode, h, next_index, n_samples, n_events, pieces
+        if hit_k < 0:
+            t, x, y = t_stop, x_stop, y_stop
             fx, fy = K[6, 0], K[6, 1]
             continue
-        _project(K, P, q)
-        xe, ye = _dense(q, hh, x, y, hit_s)
-        te = t + hit_s * hh
-        new = _target(mode, hit_k, te, xe, ye, V, fc, us, eta, b)
-        if mode == STICK and new != STICK and te >= t_start:
-            times[count] = te
-            xs[count] = xe
-            count += 1
-        t, x, y, mode = te, xe, ye, new
+        new = _target(mode, hit_k, t_stop, x_stop, y_stop, V, fc, us, eta, b)
+        if (mode == STICK) != (new == STICK):
+            events[n_events, 0], events[n_events, 1] = t_stop, x_stop
+            events[n_events, 2] = y_stop
+            events[n_events, 3] = 1.0 if new == STICK else 0.0
+            n_events += 1
+        t, x, y, mode = t_stop, x_stop, y_stop, new
         fx, fy = _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential)
-    return times[:count], xs[:count], t, x, y
+    return FINISHED, t, x, y, mode, h, next_index, n_samples, n_events, pieces
 
 
 if njit is not None:
@@ -288,7 +361,18 @@ if njit is not None:
     _project = njit(cache=True)(_project)
     _dense = njit(cache=True)(_dense)
     _classify = njit(cache=True)(_classify)
-    _transitions = njit(cache=True)(_transitions)
+    _friction = njit(cache=True)(_friction)
+    _advance = njit(cache=True)(_advance)
+
+#: `_advance` as Python calls it (numba's dispatcher when compiled; `*model` unpacks arguments).
+ADVANCE: Callable[..., tuple] = _advance
+
+
+#: Events and solver points one `_advance` call can hold before it returns FULL.
+EVENT_BUFFER = 256
+POINT_BUFFER = 4096
+#: `max_pieces` of an advance without a work budget.
+NO_BUDGET = np.iinfo(np.int64).max
 
 
 def switch_transitions(p: OscillatorParams, x0: float, xdot0: float, transient: float,
@@ -302,13 +386,110 @@ def switch_transitions(p: OscillatorParams, x0: float, xdot0: float, transient: 
     if njit is None:
         raise RuntimeError('numba is not installed: use the pure-Python engines')
     omega = p.omega
+    V, band = p.base_velocity / omega, p.stick_band / omega
+    model = _model_arguments(p, V, 0.0, rtol)
+    t, x, y = 0.0, float(x0), xdot0 / omega
+    h = min(MAX_STEP_FRACTION / max(1.0, p.eta), FIRST_STEP)
+    mode = _classify(t, x, y, V, 0.0, p.u_s, p.eta, p.static_deflection, band)
+    no_samples = np.empty((0, 5))
+    times: list[np.ndarray] = []
+    positions: list[np.ndarray] = []
+    found = 0
+    while found < n_transitions:
+        events = np.empty((2 * (n_transitions - found) + 2, 4))
+        status, t, x, y, mode, h, _, _, n_events, _ = ADVANCE(
+            t, x, y, mode, h, max_time * omega, NO_BUDGET, *model, -1.0, 0,
+            no_samples, events)
+        slips = events[:n_events][(events[:n_events, 3] == 0.0)
+                                  & (events[:n_events, 0] >= transient * omega)]
+        times.append(slips[:, 0])
+        positions.append(slips[:, 1])
+        found += len(slips)
+        if status != FULL:
+            break
+    t_out, x_out = np.concatenate(times)[:n_transitions], np.concatenate(positions)
+    return t_out / omega, x_out[:n_transitions]
+
+
+def _model_arguments(p: OscillatorParams, V: float, fc: float, rtol: float) -> tuple:
+    """The model, tolerance and tableau arguments of `_advance` (non-dimensional inputs)."""
+    omega = p.omega
     band = p.stick_band / omega
-    V = p.base_velocity / omega
-    scale = max(p.u0, abs(V), abs(p.u_s), SCALE_FLOOR)
+    scale = max(p.u0, abs(p.base_velocity) / omega, abs(p.u_s), SCALE_FLOOR)
     atol = min(rtol * scale, BAND_TOLERANCE_FRACTION * band)
-    times, xs, _, _, _ = _transitions(
-        0.0, float(x0), xdot0 / omega, transient * omega, max_time * omega, n_transitions, V,
-        0.0, p.u_s, p.eta, p.kinetic_deflection, p.static_deflection, p.decay * omega,
-        p.friction_law == 'exponential', band, rtol, atol, MAX_STEP_FRACTION / max(1.0, p.eta),
-        GRAZE_RELATIVE * scale, *_TABLEAU)
-    return times / omega, xs
+    return (V, fc, p.u_s, p.eta, p.kinetic_deflection, p.static_deflection, p.decay * omega,
+            p.friction_law == 'exponential', band, rtol, atol,
+            MAX_STEP_FRACTION / max(1.0, p.eta), GRAZE_RELATIVE * scale, *_TABLEAU)
+
+
+class CompiledSwitchEngine(SwitchEngine):
+    """`SwitchEngine` with `advance_to` compiled (numba).
+
+    The same model, integrator, events, samples, work budget and failures; the pure-Python
+    `SwitchEngine` is the reference (tests/test_kernel.py holds the two together).
+    `make_engine` uses it when numba is installed.
+    """
+
+    def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
+                 t0: float = 0.0, rtol: float = SWITCH_RTOL) -> None:
+        if njit is None:
+            raise RuntimeError('numba is not installed: use SwitchEngine')
+        super().__init__(params, x0, xdot0, t0, rtol)
+        self._rtol = rtol
+        self._h = self._rk.stepper.h
+        self._model: tuple = ()
+        self._model_inputs: Optional[tuple[float, float]] = None
+        self._points = np.empty((POINT_BUFFER, 5))  # reused: what is kept is copied out
+        self._found = np.empty((EVENT_BUFFER, 4))
+
+    def advance_to(self, t: float, base_velocity: Optional[float] = None,
+                   external_force: Optional[float] = None,
+                   sample_dt: Optional[float] = None,
+                   max_pieces: Optional[int] = None) -> Advance:
+        """As `HybridEngine.advance_to`."""
+        target, events, out = self._begin_advance(t, base_velocity, external_force, sample_dt,
+                                                  max_pieces)
+        inputs = (self._inputs.V, self._inputs.f_c)
+        if inputs != self._model_inputs:
+            self._model = _model_arguments(self.params, inputs[0], inputs[1], self._rtol)
+            self._model_inputs = inputs
+        budget = NO_BUDGET if max_pieces is None else max_pieces
+        if out.dt is None:
+            dt, next_index, buffer = 0.0, 0, self._points
+        else:
+            assert out.next_index is not None  # set with the grid
+            dt, next_index = out.dt, out.next_index
+            count = max(0, math.floor(target / dt + 1e-9) - next_index + 1)
+            buffer = np.empty((count + 1, 5))
+        status = FULL
+        while status == FULL:
+            status, t_end, x, y, mode, self._h, next_index, n_samples, n_events, used = ADVANCE(
+                self._t, self._x, self._y, int(self._mode), self._h, target, budget,
+                *self._model, dt, next_index, buffer, self._found)
+            budget -= used
+            if n_samples:
+                kept = buffer[:n_samples].copy()  # the stick column becomes bool in build()
+                out.chunks.append((kept[:, 0], kept[:, 1], kept[:, 2], kept[:, 3], kept[:, 4]))
+            if n_events:
+                omega = self._omega
+                events.extend(Event(row[0] / omega, 'stick' if row[3] else 'slip', row[1],
+                                    row[2] * omega) for row in self._found[:n_events].tolist())
+            self._t, self._x, self._y = t_end, x, y
+            if mode != self._mode:
+                self._mode = Mode(mode)
+                self._enter(self._mode)
+        if out.dt is not None:
+            out.next_index = next_index
+        return self._end_advance(out, events, *self._outcome(status, max_pieces))
+
+    def _outcome(self, status: int, max_pieces: Optional[int]) -> tuple[str, str]:
+        """`Advance.status` and message of a kernel status."""
+        if status == FINISHED:
+            return 'finished', ''
+        if status == BUDGET:
+            return 'budget', f'work budget of {max_pieces} pieces used up at t = {self.t!r} s'
+        if status == UNDERFLOW:
+            return 'failed', (f'step size underflow at t={self._t!r} (at t = {self.t!r} s, '
+                              f'{self._mode.label})')
+        return 'failed', (f'mode chattering at t = {self.t!r} s: more than '
+                          f'{MAX_INSTANT_SWITCHES} mode changes without advancing')

@@ -1,5 +1,5 @@
 """`simulate`: a whole trajectory from one of the steppable engines."""
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -12,18 +12,33 @@ ENGINES = {'switch': SwitchEngine, 'event': EventEngine}
 
 
 def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
-                method: str = 'switch', **options: float) -> HybridEngine:
-    """Build the steppable engine `method` ('switch' or 'event') at (x0, xdot0), t = 0."""
+                method: str = 'switch', compiled: Optional[bool] = None,
+                **options: float) -> HybridEngine:
+    """Build the steppable engine `method` ('switch' or 'event') at (x0, xdot0), t = 0.
+
+    `compiled`: None (the default) takes the compiled switch engine when numba is installed
+    (`kernel.CompiledSwitchEngine`, held to the pure-Python `SwitchEngine` by tests); True
+    requires it; False takes the pure-Python reference. The event engine has no compiled
+    path (its Coulomb arcs and undriven events are closed forms).
+    """
     try:
-        engine_class = ENGINES[method]
+        engine_class: Callable[..., HybridEngine] = ENGINES[method]
     except KeyError:
         raise ValueError(f'`method` must be one of {sorted(ENGINES)}, got {method!r}.') from None
+    if compiled and method != 'switch':
+        raise ValueError(f'`compiled=True` needs the switch method, got {method!r}.')
+    if method == 'switch' and compiled is not False:
+        from . import kernel  # numba is imported on first use only
+        if kernel.available():
+            engine_class = kernel.CompiledSwitchEngine
+        elif compiled:
+            raise RuntimeError('`compiled=True` needs numba, which is not installed')
     return engine_class(params, x0=x0, xdot0=xdot0, **options)
 
 
 def simulate(params: OscillatorParams, duration: float, x0: float = 0.0, xdot0: float = 0.0,
              method: str = 'switch', sample_dt: Optional[float] = 0.01,
-             **options: float) -> Trajectory:
+             **options: Any) -> Trajectory:
     """Simulate `duration` seconds from (x0 [m], xdot0 [m/s]) at constant inputs.
 
     Parameters
@@ -39,7 +54,7 @@ def simulate(params: OscillatorParams, duration: float, x0: float = 0.0, xdot0: 
     sample_dt : float or None
         Output spacing [s]; None returns the solver's own points (steps and events).
     **options
-        Passed to the engine (e.g. ``rtol``).
+        Passed to `make_engine` (``compiled``) and the engine (e.g. ``rtol``).
 
     Returns
     -------
