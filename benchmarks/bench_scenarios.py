@@ -29,8 +29,15 @@ def main() -> None:
     row('scenario', 'Python callable controller, in-process [s wall]', f'{callable_:.2f}')
     row('scenario', 'Python callable controller [x real time]', f'{60.0 / callable_:.0f}',
         '>= 50x')
-    ros = median_time(lambda: run_ros_scenario(s, 'demo_controller', verbose=False,
-                                         log_path=os.path.join(directory, 'ros', 'run.mcap')), 3)
+    runs = iter(range(3))
+
+    def over_dds() -> None:
+        log = os.path.join(directory, f'ros{next(runs)}', 'run.mcap')  # a log is never replaced
+        result = run_ros_scenario(s, 'demo_controller', verbose=False, log_path=log)
+        if result.exit_code != 0 or len(result.log.t) != 60001:
+            raise RuntimeError(f'the ROS run did not complete: {result.message}')
+
+    ros = median_time(over_dds, 3)
     row('scenario', 'Python ROS controller over DDS, 60 s [s wall] (median of 3)', f'{ros:.1f}',
         '<= 20 s')
     row('scenario', 'Python ROS controller [x real time]', f'{60.0 / ros:.2f}', '>= 3x')

@@ -54,6 +54,14 @@ def available() -> bool:
     return njit is not None
 
 
+def warm_up() -> None:
+    """Compile the kernel now (numba caches it on disk), if numba is installed."""
+    if njit is not None:
+        p = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
+        CompiledSwitchEngine(p).advance_to(0.01, sample_dt=0.001)
+        switch_transitions(p, 0.0, 0.0, 0.0, 1, 10.0)
+
+
 def _rhs(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, exponential):
     w = V - y
     drive = us * math.cos(eta * t) + fc
