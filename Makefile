@@ -4,7 +4,7 @@ VENV ?= $(CURDIR)/.venv
 ENV := source tools/env.sh &&
 PARAMS ?= config/default.yaml
 
-.PHONY: venv run test lint bench figures
+.PHONY: venv run test lint docs bench figures
 
 venv:
 	@VENV=$(VENV) tools/bootstrap.sh
@@ -18,6 +18,9 @@ lint: venv
 
 test: venv lint
 	@$(ENV) python -m pytest -q tests
+
+docs: venv
+	@$(ENV) sphinx-build -E -W --keep-going -q -b html docs docs/_build/html
 
 bench: venv
 	@$(ENV) python benchmarks/run_all.py

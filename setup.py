@@ -33,6 +33,8 @@ setup(
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
                  'urdf-parser-py',
                  'colcon-common-extensions'],
+        # `make docs`: the Sphinx site (numpydoc API reference, Markdown pages).
+        'docs': ['sphinx', 'numpydoc', 'myst-parser', 'pydata-sphinx-theme'],
     },
     zip_safe=True,
     maintainer='friction_osc_ros maintainers',

@@ -115,7 +115,7 @@ def transient_slip_modes(p: OscillatorParams, x0: float, xdot0: float) -> Option
     """Number n of slip modes before the first stick (eqs. 15-18, as docs/model.md corrects them).
 
     n = 0 on Gamma_ts (eq. 15); on the belt line x' = v0 the n-th segment is
-    u0 (mu_s + 2 (n - 1) mu_k) < |x0| <= u0 (mu_s + 2 n mu_k); off it, the discs of radius^2
+    u0 (mu_s + 2 (n - 1) mu_k) < abs(x0) <= u0 (mu_s + 2 n mu_k); off it, the discs of radius^2
     V^2 + u0^2 [mu_s + (2n - 1) mu_k]^2 about (+a, 0) below the line and (-a, 0) above it.
     Returns None where the mass never sticks (P0 in Gamma_s, or mu_k = 0 outside Gamma_ts).
     """
@@ -176,7 +176,7 @@ def forced_slip_velocity(p: OscillatorParams, t: np.ndarray) -> np.ndarray:
 
 
 def forced_critical_base_velocity(p: OscillatorParams) -> float:
-    """v0* [m/s] of eq. (30): omega u_s eta / |1 - eta^2|, for the initial condition (26).
+    """v0* [m/s] of eq. (30): omega u_s eta / abs(1 - eta^2), for the initial condition (26).
 
     Above it the relative velocity never vanishes and the response is independent of v0
     (Coulomb's law). Infinite at resonance.

@@ -21,10 +21,10 @@ class FrictionLaw(Protocol):
         """mu_s u0 [m]: the largest static friction over k (eq. 6)."""
 
     def slip_magnitude(self, speed: float) -> float:
-        """|lambda|/k [m] in slip at relative speed `speed` = |v_rel| > 0 [m/s]."""
+        """abs(lambda)/k [m] in slip at relative speed `speed` = abs(v_rel) > 0 [m/s]."""
 
     def slip_slope(self, speed: float) -> float:
-        """d|lambda|/d|v_rel| / k [m s/m], for Jacobians and grazing tests."""
+        """d abs(lambda) / d abs(v_rel) / k [m s/m], for Jacobians and grazing tests."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class CoulombLaw:
 class ExponentialLaw:
     """Negative-slope law (eq. 8 with the physical + sign, docs/model.md section 1).
 
-    lambda/k = u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)] sgn(v_rel).
+    lambda/k = u0 [mu_k + (mu_s - mu_k) exp(-delta abs(v_rel))] sgn(v_rel).
     """
 
     kinetic: float
@@ -55,11 +55,11 @@ class ExponentialLaw:
     decay: float
 
     def slip_magnitude(self, speed: float) -> float:
-        """Return u0 [mu_k + (mu_s - mu_k) exp(-delta |v_rel|)]."""
+        """Return u0 [mu_k + (mu_s - mu_k) exp(-delta abs(v_rel))]."""
         return self.kinetic + (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
 
     def slip_slope(self, speed: float) -> float:
-        """Return -delta u0 (mu_s - mu_k) exp(-delta |v_rel|) (the negative slope)."""
+        """Return -delta u0 (mu_s - mu_k) exp(-delta abs(v_rel)) (the negative slope)."""
         return -self.decay * (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
 
 

@@ -1,5 +1,7 @@
 """Controller tests as a product: scenarios, realism, verdicts (see config/scenarios/).
 
+Use::
+
     from friction_osc_ros.testing import Scenario, run_scenario
     result = run_scenario(Scenario.load('config/scenarios/pid_hunting.yaml'),
                           controller=lambda t, x, v: 3.0 * (0.8 - x))
