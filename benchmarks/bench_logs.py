@@ -96,6 +96,24 @@ def main() -> None:
             fn()
         row('logs', f'decode one JointState, {label} [us]',
             f'{(time.perf_counter() - start) / m * 1e6:.2f}')
+    # What the plant does per state message: build and serialise (rclpy) or pack (cdr.py).
+    from friction_osc_ros.ros import cdr
+    from friction_osc_ros.ros.messages import time_of
+
+    def with_rclpy():
+        msg = JointState(name=['mass'], position=[0.1], velocity=[0.2], effort=[0.3])
+        msg.header.stamp = time_of(123_456_789)
+        return serialize_message(msg)
+
+    for label, fn in (('cdr.py template', lambda: cdr.joint_state(123_456_789, 'mass', 0.1,
+                                                                 0.2, 0.3)),
+                      ('rclpy message + serialize_message', with_rclpy)):
+        m = 100_000
+        start = time.perf_counter()
+        for _ in range(m):
+            fn()
+        row('logs', f'encode one JointState, {label} [us]',
+            f'{(time.perf_counter() - start) / m * 1e6:.2f}')
     os.remove(path)
 
 

@@ -122,9 +122,10 @@ def test_compiled_engine_keeps_the_work_budget_and_the_solver_points():
 
 
 def test_compiled_engine_reports_chattering_as_the_python_engine_does():
+    from test_hardening import CHATTERING, CHATTERING_FORCE
+
     from friction_osc_ros.dynamics import SwitchEngine
     from friction_osc_ros.dynamics.kernel import CompiledSwitchEngine
-    from test_hardening import CHATTERING, CHATTERING_FORCE
     results = []
     for engine_class in (CompiledSwitchEngine, SwitchEngine):
         engine = engine_class(OscillatorParams(**CHATTERING))

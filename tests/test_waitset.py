@@ -6,8 +6,8 @@ from conftest import close, make_probe, wait_for
 from rclpy.event_handler import SubscriptionEventCallbacks
 from std_msgs.msg import Float64
 
-from friction_osc_ros.ros.qos import topic_qos
 from friction_osc_ros.ros import waitset
+from friction_osc_ros.ros.qos import topic_qos
 from friction_osc_ros.ros.waitset import LoopThreadGroup, SubscriptionWaiter, WaitingCommandQueue
 
 

@@ -1,4 +1,4 @@
-"""Building the plant's messages, in one place (the node publishes, the recorder stores them)."""
+"""The plant's message types and its non-periodic messages (the per-step ones: cdr.py)."""
 from typing import Any
 
 from builtin_interfaces.msg import Time
@@ -7,6 +7,9 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
+
+__all__ = ['Bool', 'Clock', 'clock', 'DiagnosticArray', 'diagnostics', 'DiagnosticStatus',
+           'ERROR', 'JointState', 'KeyValue', 'OK', 'status', 'time_of', 'WARN', 'WrenchStamped']
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus), ordered.
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -20,27 +23,6 @@ def time_of(ns: int) -> Time:
 def clock(ns: int) -> Clock:
     """rosgraph_msgs/Clock at `ns` nanoseconds."""
     return Clock(clock=time_of(ns))
-
-
-def joint_state(ns: int, name: str, x: float, v: float, effort: float,
-                frame_id: str = '') -> JointState:
-    """One-joint sensor_msgs/JointState: position x [m], velocity x' [m/s], effort [N]."""
-    msg = JointState(name=[name], position=[x], velocity=[v], effort=[effort])
-    msg.header.stamp, msg.header.frame_id = time_of(ns), frame_id
-    return msg
-
-
-def friction_wrench(ns: int, frame_id: str, friction: float) -> WrenchStamped:
-    """geometry_msgs/WrenchStamped with the friction force in force.x [N]."""
-    msg = WrenchStamped()
-    msg.header.stamp, msg.header.frame_id = time_of(ns), frame_id
-    msg.wrench.force.x = friction
-    return msg
-
-
-def stick_flag(stick: bool) -> Bool:
-    """std_msgs/Bool, true while the mass sticks."""
-    return Bool(data=bool(stick))
 
 
 def status(name: str, level: bytes, message: str, values: dict[str, Any]) -> DiagnosticStatus:

@@ -33,7 +33,7 @@ from std_srvs.srv import SetBool, Trigger
 from .. import __version__
 from ..analysis.cycles import CycleTracker
 from ..dynamics import Event, HybridEngine, make_engine
-from . import messages, parameters
+from . import cdr, messages, parameters
 from .pacing import CommandQueue, RealtimePacer, RecentCounter, RequestQueue, StepGrid
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
@@ -200,7 +200,7 @@ class FrictionOscillatorNode(Node):
         from ..realism import Actuator, StateSensors
         self._sensors: Optional[StateSensors] = None
         self._actuator: Optional[Actuator] = None
-        self._last_measured: Optional[Any] = None
+        self._last_measured: Optional[bytes] = None
         self._state_sent = True
         r = self._realism
         if r is None:
@@ -428,23 +428,23 @@ class FrictionOscillatorNode(Node):
                                 measured: Optional[tuple[float, float]]) -> None:
         engine, name = self._engine, self._settings.joint_name
         friction = engine.friction
-        self._publish(self._pub_clock, messages.clock(ns), ns)
+        self._publish(self._pub_clock, cdr.clock(ns), ns)
         for event in events:
             event_ns = self._stamp_ns(event.t)
-            self._publish(self._pub_events, messages.joint_state(
+            self._publish(self._pub_events, cdr.joint_state(
                 event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
-        self._publish(self._pub_truth, messages.joint_state(ns, name, engine.x, engine.v,
+        self._publish(self._pub_truth, cdr.joint_state(ns, name, engine.x, engine.v,
                                                             friction), ns)
         if measured is not None:
             x, v = measured
-            self._publish(self._pub_joint, messages.joint_state(ns, name, x, v, friction), ns)
-        self._publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
-        self._publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
+            self._publish(self._pub_joint, cdr.joint_state(ns, name, x, v, friction), ns)
+        self._publish(self._pub_friction, cdr.wrench_x(ns, name, friction), ns)
+        self._publish(self._pub_stick, cdr.boolean(engine.stick), ns)
 
     def _publish_forces(self, ns: int, command: float, applied: float) -> None:
         name = self._settings.joint_name
-        self._publish(self._pub_command, messages.friction_wrench(ns, name, command), ns)
-        self._publish(self._pub_actuator, messages.friction_wrench(ns, name, applied), ns)
+        self._publish(self._pub_command, cdr.wrench_x(ns, name, command), ns)
+        self._publish(self._pub_actuator, cdr.wrench_x(ns, name, applied), ns)
 
     def _single_clock(self) -> bool:
         """Refuse to be a second lockstep /clock on this domain (sim time would jump back)."""
@@ -624,37 +624,38 @@ class FrictionOscillatorNode(Node):
         ns = self._state_stamp_ns()
         publish = self._publish if record else _publish_only
         if self._pub_clock is not None:
-            publish(self._pub_clock, messages.clock(ns), ns)
+            publish(self._pub_clock, cdr.clock(ns), ns)
         for event in events:
             event_ns = self._stamp_ns(event.t)
-            publish(self._pub_events, messages.joint_state(
+            publish(self._pub_events, cdr.joint_state(
                 event_ns, event.kind, event.x, event.v, friction, frame_id=name), event_ns)
-        truth = messages.joint_state(ns, name, engine.x, engine.v, friction)
+        truth = cdr.joint_state(ns, name, engine.x, engine.v, friction)
         publish(self._pub_truth, truth, ns)
         measured = truth if self._sensors is None else (
             self._last_measured if not record else self._measure(ns, friction))
         self._state_sent = measured is not None
         if measured is not None:  # a sensor sample that did not arrive: no message
             publish(self._pub_joint, measured, ns)
-        publish(self._pub_friction, messages.friction_wrench(ns, name, friction), ns)
-        publish(self._pub_stick, messages.stick_flag(engine.stick), ns)
+        publish(self._pub_friction, cdr.wrench_x(ns, name, friction), ns)
+        publish(self._pub_stick, cdr.boolean(engine.stick), ns)
 
-    def _measure(self, ns: int, friction: float) -> Optional[Any]:
+    def _measure(self, ns: int, friction: float) -> Optional[bytes]:
         """joint_states as the sensors deliver it now, or None (ScenarioPlant's rule)."""
         assert self._sensors is not None
         engine = self._engine
         sample = self._sensors.measure(engine.t, engine.x, engine.v)
         if sample is None:
             return None
-        self._last_measured = messages.joint_state(ns, self._settings.joint_name, *sample,
+        self._last_measured = cdr.joint_state(ns, self._settings.joint_name, *sample,
                                                    friction)
         return self._last_measured
 
     def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
+        """Publish a message, or its CDR bytes (cdr.py), and record the same bytes."""
         if self._recorder is None:
             publisher.publish(msg)
             return
-        data = serialize_message(msg)  # once: the same bytes go out and into the log
+        data = msg if isinstance(msg, bytes) else serialize_message(msg)  # serialised once
         publisher.publish(data)
         self._recorder.write(publisher.topic_name, data, stamp_ns)
 

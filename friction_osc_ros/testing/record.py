@@ -5,7 +5,7 @@ from typing import TYPE_CHECKING
 
 from std_msgs.msg import Float64
 
-from ..ros import messages
+from ..ros import cdr, messages
 from ..ros.qos import topic_qos
 from ..ros.recorder import McapRecorder, parameters_metadata
 
@@ -44,21 +44,21 @@ def write_log(result: 'ScenarioResult', path: str) -> None:
         ns = round(sig['t'][k] * 1e9)
         while event is not None and event.t <= sig['t'][k]:
             event_ns = round(event.t * 1e9)
-            recorder.write('/events', messages.joint_state(event_ns, event.kind, event.x,
-                                                           event.v, sig['friction'][k],
-                                                           frame_id='mass'), event_ns)
+            recorder.write('/events', cdr.joint_state(event_ns, event.kind, event.x, event.v,
+                                                      sig['friction'][k], frame_id='mass'),
+                           event_ns)
             event = next(events, None)
-        truth = messages.joint_state(ns, 'mass', sig['x'][k], sig['v'][k], sig['friction'][k])
+        truth = cdr.joint_state(ns, 'mass', sig['x'][k], sig['v'][k], sig['friction'][k])
         recorder.write('/ground_truth/joint_states', truth, ns)
         if math.isfinite(sig['x_measured'][k]) and math.isfinite(sig['v_measured'][k]):
-            recorder.write('/joint_states', messages.joint_state(
+            recorder.write('/joint_states', cdr.joint_state(
                 ns, 'mass', sig['x_measured'][k], sig['v_measured'][k], sig['friction'][k]), ns)
-        recorder.write('/friction', messages.friction_wrench(ns, 'mass', sig['friction'][k]), ns)
-        recorder.write('/stick', messages.stick_flag(bool(sig['stick'][k])), ns)
+        recorder.write('/friction', cdr.wrench_x(ns, 'mass', sig['friction'][k]), ns)
+        recorder.write('/stick', cdr.boolean(bool(sig['stick'][k])), ns)
         if k % every == 0:
             recorder.write('/force_command', Float64(data=float(sig['force_command'][k])), ns)
         recorder.write('/actuator/force',
-                       messages.friction_wrench(ns, 'mass', sig['force_applied'][k]), ns)
+                       cdr.wrench_x(ns, 'mass', sig['force_applied'][k]), ns)
     recorder.close()
     if recorder.error:
         raise OSError(recorder.error)

@@ -1,0 +1,140 @@
+"""CDR encoders of the messages the plant publishes at every step (no rclpy, no message objects).
+
+Building a message object and serialising it costs the plant more than its physics
+(benchmarks/bench_node.py); these encoders write the same bytes (plain CDR, little endian, as
+Fast DDS serialises them) into a copy of a template that holds every constant field (string
+lengths, names, sequence counts, alignment), and rclpy publishers accept the bytes as they are.
+tests/test_cdr.py checks them byte for byte against `rclpy.serialization.serialize_message`.
+"""
+from functools import lru_cache
+import struct
+
+#: Encapsulation header of little-endian plain CDR.
+ENCAPSULATION = b'\x00\x01\x00\x00'
+_STAMP = struct.Struct('<iI')
+_DOUBLE = struct.Struct('<d')
+_U32 = struct.Struct('<I')
+
+
+class Template:
+    """A message's CDR bytes with the offsets of its variable fields (stamp, doubles, bool).
+
+    Alignment is counted from the start of the body, after the encapsulation header.
+    """
+
+    def __init__(self) -> None:
+        self._body = bytearray()
+        self.stamps: list[int] = []
+        self.doubles: list[int] = []
+        self.bools: list[int] = []
+        #: (offset, length) of the alignment padding (its content is unspecified in CDR:
+        #: Fast CDR leaves whatever its buffer held; ours is zeros).
+        self.padding: list[tuple[int, int]] = []
+
+    def _align(self, alignment: int) -> None:
+        pad = -len(self._body) % alignment
+        if pad:
+            self.padding.append((len(ENCAPSULATION) + len(self._body), pad))
+            self._body += b'\x00' * pad
+
+    def stamp(self) -> 'Template':
+        """builtin_interfaces/Time: int32 sec, uint32 nanosec."""
+        self._align(4)
+        self.stamps.append(len(ENCAPSULATION) + len(self._body))
+        self._body += bytes(8)
+        return self
+
+    def string(self, text: str) -> 'Template':
+        """A constant string (uint32 length with the NUL, UTF-8 bytes, NUL)."""
+        data = text.encode() + b'\x00'
+        self.count(len(data))
+        self._body += data
+        return self
+
+    def count(self, n: int) -> 'Template':
+        """A constant uint32 (a sequence length)."""
+        self._align(4)
+        self._body += _U32.pack(n)
+        return self
+
+    def double(self) -> 'Template':
+        """A float64 field."""
+        self._align(8)
+        self.doubles.append(len(ENCAPSULATION) + len(self._body))
+        self._body += bytes(8)
+        return self
+
+    def boolean(self) -> 'Template':
+        """A bool field (one byte)."""
+        self.bools.append(len(ENCAPSULATION) + len(self._body))
+        self._body += b'\x00'
+        return self
+
+    def end(self) -> 'Template':
+        """Close the message: Fast DDS pads the payload to a multiple of 4."""
+        self._align(4)
+        self.data = ENCAPSULATION + bytes(self._body)
+        return self
+
+
+@lru_cache(maxsize=64)
+def joint_state_template(name: str, frame_id: str = '') -> Template:
+    """sensor_msgs/JointState with one joint (position, velocity, effort)."""
+    t = Template().stamp().string(frame_id).count(1).string(name)
+    for _ in range(3):
+        t.count(1).double()
+    return t.end()
+
+
+@lru_cache(maxsize=64)
+def wrench_stamped_template(frame_id: str) -> Template:
+    """geometry_msgs/WrenchStamped (force x, y, z; torque x, y, z)."""
+    t = Template().stamp().string(frame_id)
+    for _ in range(6):
+        t.double()
+    return t.end()
+
+
+CLOCK_TEMPLATE = Template().stamp().end()
+BOOL_TEMPLATE = Template().boolean().end()
+_BOOL_BYTES = {}
+for _value in (False, True):
+    _data = bytearray(BOOL_TEMPLATE.data)
+    _data[BOOL_TEMPLATE.bools[0]] = int(_value)
+    _BOOL_BYTES[_value] = bytes(_data)
+
+
+def _stamped(template: Template, ns: int) -> bytearray:
+    data = bytearray(template.data)
+    _STAMP.pack_into(data, template.stamps[0], ns // 1_000_000_000, ns % 1_000_000_000)
+    return data
+
+
+def joint_state(ns: int, name: str, x: float, v: float, effort: float,
+                frame_id: str = '') -> bytes:
+    """One-joint sensor_msgs/JointState: position x [m], velocity x' [m/s], effort [N]."""
+    template = joint_state_template(name, frame_id)
+    data = _stamped(template, ns)
+    px, pv, pe = template.doubles
+    _DOUBLE.pack_into(data, px, x)
+    _DOUBLE.pack_into(data, pv, v)
+    _DOUBLE.pack_into(data, pe, effort)
+    return bytes(data)
+
+
+def wrench_x(ns: int, frame_id: str, force_x: float) -> bytes:
+    """geometry_msgs/WrenchStamped with `force_x` [N] in force.x, every other component 0."""
+    template = wrench_stamped_template(frame_id)
+    data = _stamped(template, ns)
+    _DOUBLE.pack_into(data, template.doubles[0], force_x)
+    return bytes(data)
+
+
+def clock(ns: int) -> bytes:
+    """rosgraph_msgs/Clock at `ns` nanoseconds."""
+    return bytes(_stamped(CLOCK_TEMPLATE, ns))
+
+
+def boolean(value: bool) -> bytes:
+    """std_msgs/Bool."""
+    return _BOOL_BYTES[bool(value)]

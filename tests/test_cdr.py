@@ -1,0 +1,65 @@
+"""The hand-written CDR encoders write rclpy's bytes (padding aside) and decode to the message."""
+import math
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from friction_osc_ros.ros import cdr, messages
+
+
+def _joint_state(ns, name, x, v, effort, frame_id):
+    msg = messages.JointState(name=[name], position=[x], velocity=[v], effort=[effort])
+    msg.header.stamp, msg.header.frame_id = messages.time_of(ns), frame_id
+    return msg
+
+
+def _wrench(ns, frame_id, force_x):
+    msg = messages.WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = messages.time_of(ns), frame_id
+    msg.wrench.force.x = force_x
+    return msg
+
+NAMES = [('mass', ''), ('a', 'b'), ('', ''), ('joint_1234', 'frame_xyz'), ('slip', 'mass'),
+         ('ü', 'é'), ('abc', 'abcd'), ('abcdefg', 'a' * 17)]
+STAMPS = [0, 1, 999_999_999, 10**9 + 7, (2**31 - 1) * 10**9 + 999_999_999]
+VALUES = [(0.1, -0.2, 0.3), (math.inf, -math.inf, -0.0), (1e308, 5e-324, -1e-300)]
+
+
+def _same(ours: bytes, theirs: bytes, template: cdr.Template) -> None:
+    """Equal at every byte but the alignment padding (CDR leaves its content unspecified)."""
+    assert len(ours) == len(theirs)
+    masked = bytearray(theirs)
+    for offset, length in template.padding:
+        assert ours[offset:offset + length] == bytes(length)
+        masked[offset:offset + length] = bytes(length)
+    assert ours == bytes(masked)
+
+
+@pytest.mark.parametrize(('name', 'frame_id'), NAMES)
+def test_joint_state_and_wrench_bytes(name, frame_id):
+    for ns in STAMPS:
+        for x, v, effort in VALUES:
+            ours = cdr.joint_state(ns, name, x, v, effort, frame_id=frame_id)
+            reference = _joint_state(ns, name, x, v, effort, frame_id)
+            _same(ours, serialize_message(reference), cdr.joint_state_template(name, frame_id))
+            decoded = deserialize_message(ours, messages.JointState)
+            assert decoded == reference
+            ours = cdr.wrench_x(ns, frame_id, x)
+            reference = _wrench(ns, frame_id, x)
+            _same(ours, serialize_message(reference), cdr.wrench_stamped_template(frame_id))
+            assert deserialize_message(ours, messages.WrenchStamped) == reference
+
+
+def test_nan_is_written_as_nan():
+    decoded = deserialize_message(cdr.joint_state(5, 'mass', math.nan, 0.0, 0.0),
+                                  messages.JointState)
+    assert math.isnan(decoded.position[0])
+
+
+def test_clock_and_bool_bytes():
+    for ns in STAMPS:
+        _same(cdr.clock(ns), serialize_message(messages.clock(ns)), cdr.CLOCK_TEMPLATE)
+    for value in (False, True):
+        _same(cdr.boolean(value), serialize_message(messages.Bool(data=value)),
+              cdr.BOOL_TEMPLATE)
+        assert deserialize_message(cdr.boolean(value), messages.Bool).data is value
