@@ -15,6 +15,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         ('share/' + PACKAGE + '/config/ros2_control',
          sorted(glob('config/ros2_control/*.yaml'))),
         ('share/' + PACKAGE + '/urdf', sorted(glob('urdf/*.urdf'))),
@@ -30,8 +31,10 @@ setup(
         # The ROS 2 Jazzy PyPI wheels, and numba for the compiled sweep kernel (optional: the
         # pure-Python path gives the same results, slower).
         'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
+        # The Foxglove WebSocket server of sim_node (`foxglove_port`).
+        'foxglove': ['foxglove-sdk'],
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
-                 'urdf-parser-py',
+                 'urdf-parser-py', 'foxglove-sdk', 'websockets',
                  'colcon-common-extensions'],
         # `make docs`: the Sphinx site (numpydoc API reference, Markdown pages).
         'docs': ['sphinx', 'numpydoc', 'myst-parser', 'pydata-sphinx-theme'],

@@ -33,3 +33,5 @@ friction_oscillator:
     scenario: ''
     realism: ''
     seed: -1
+    foxglove_port: 0  # 0 = off; e.g. 8765 to watch the plant in the Foxglove app
+    foxglove_address: '127.0.0.1'

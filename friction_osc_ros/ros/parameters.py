@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, make_dataclass
 import math
 from typing import Any, Optional
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from ..dynamics import OscillatorParams
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
@@ -37,8 +37,12 @@ class ParamSpec:
                                          additional_constraints=constraints,
                                          read_only=self.read_only)
         if self.low is not None and self.high is not None:
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(self.low), to_value=float(self.high), step=0.0)]
+            if isinstance(self.default, int) and not isinstance(self.default, bool):
+                descriptor.integer_range = [IntegerRange(
+                    from_value=int(self.low), to_value=int(self.high), step=1)]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
         return descriptor
 
 
@@ -115,6 +119,12 @@ SPECS: tuple[ParamSpec, ...] = (
               "of a scenario): joint_states then carries what the sensors measure "
               "('' = none)", read_only=True),
     ParamSpec('seed', -1, "Seed of the realism's random streams (-1 = the file's own)",
+              read_only=True),
+    ParamSpec('foxglove_port', 0,
+              'Serve the plant to the Foxglove app on this WebSocket port (foxglove-sdk; 0 = off)',
+              '', 0, 65535, read_only=True),
+    ParamSpec('foxglove_address', '127.0.0.1',
+              "Address the Foxglove WebSocket server listens on ('0.0.0.0': every interface)",
               read_only=True),
 )
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}

@@ -162,6 +162,7 @@ class FrictionOscillatorNode(Node):
         self._tracker = CycleTracker(self._engine.params)
         self._origin_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._recorder = self._open_recorder(s) if s.record else None
+        self._foxglove = self._open_foxglove(s) if s.foxglove_port else None
         self._diag_window = (time.monotonic(), 0, 0.0)
         self._next_diagnostics = time.monotonic() + DIAGNOSTICS_PERIOD
         self._next_heartbeat = 0.0
@@ -169,7 +170,9 @@ class FrictionOscillatorNode(Node):
         self.get_logger().info(
             f'{s.time_mode} plant, {s.engine} engine, {s.friction_law} friction'
             + (f', {s.rate:g} Hz' if not self._lockstep else f', step {s.step_size:g} s')
-            + (f', recording to {self._recorder.path}' if self._recorder else ''))
+            + (f', recording to {self._recorder.path}' if self._recorder else '')
+            + (f', Foxglove on ws://{s.foxglove_address}:{self._foxglove.port}'
+               if self._foxglove else ''))
         self._loop.start()
 
     # ------------------------------------------------------------------ parameters
@@ -622,7 +625,7 @@ class FrictionOscillatorNode(Node):
                        record: bool = True) -> None:
         engine, name = self._engine, self._settings.joint_name
         ns = self._state_stamp_ns()
-        publish = self._publish if record else _publish_only
+        publish = self._publish if record else self._publish_unrecorded
         if self._pub_clock is not None:
             publish(self._pub_clock, cdr.clock(ns), ns)
         for event in events:
@@ -652,12 +655,27 @@ class FrictionOscillatorNode(Node):
 
     def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
         """Publish a message, or its CDR bytes (cdr.py), and record the same bytes."""
-        if self._recorder is None:
+        if self._recorder is None and self._foxglove is None:
             publisher.publish(msg)
             return
         data = msg if isinstance(msg, bytes) else serialize_message(msg)  # serialised once
         publisher.publish(data)
-        self._recorder.write(publisher.topic_name, data, stamp_ns)
+        if self._recorder is not None:
+            self._recorder.write(publisher.topic_name, data, stamp_ns)
+        self._to_foxglove(publisher, data, stamp_ns)
+
+    def _publish_unrecorded(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
+        """Publish without recording (heartbeats: the log holds each state once)."""
+        publisher.publish(msg)
+        if self._foxglove is not None:
+            self._to_foxglove(publisher, msg if isinstance(msg, bytes)
+                              else serialize_message(msg), stamp_ns)
+
+    def _to_foxglove(self, publisher: Any, data: bytes, stamp_ns: int) -> None:
+        if self._foxglove is not None:
+            self._foxglove.log(publisher.topic_name, data, stamp_ns)
+            if publisher is self._pub_truth:
+                self._foxglove.time(stamp_ns)
 
     def _record(self, topic: str, msg: Any) -> None:
         if self._recorder is not None:
@@ -731,6 +749,35 @@ class FrictionOscillatorNode(Node):
             self.get_logger().warning(text)
 
     # ------------------------------------------------------------------ recording
+    def _published(self) -> list[tuple[Any, type]]:
+        """Every publisher of the node with its message class."""
+        publishers = [(self._pub_joint, messages.JointState),
+                      (self._pub_truth, messages.JointState),
+                      (self._pub_command, messages.WrenchStamped),
+                      (self._pub_actuator, messages.WrenchStamped),
+                      (self._pub_friction, messages.WrenchStamped),
+                      (self._pub_stick, messages.Bool), (self._pub_events, messages.JointState),
+                      (self._pub_diag, messages.DiagnosticArray)]
+        if self._pub_clock is not None:
+            publishers.append((self._pub_clock, messages.Clock))
+        return publishers
+
+    def _open_foxglove(self, s: Any) -> Any:
+        """The Foxglove WebSocket server (foxglove_bridge.py), or a StartupError."""
+        from .foxglove_bridge import FoxgloveBridge
+        name = self.get_fully_qualified_name()
+        try:
+            return FoxgloveBridge(
+                self, s.foxglove_address, s.foxglove_port,
+                [(publisher.topic_name, cls) for publisher, cls in self._published()],
+                {f'{name}/reset': (Trigger, self._srv_reset),
+                 f'{name}/pause': (SetBool, self._srv_pause),
+                 f'{name}/step': (Trigger, self._srv_step)},
+                {self._sub_base.topic_name: self._on_base_velocity,
+                 self._sub_force.topic_name: self._on_force})
+        except RuntimeError as error:
+            raise StartupError(f'parameter `foxglove_port`: {error}') from None
+
     def _open_recorder(self, s: Any) -> McapRecorder:
         path = s.record_path or _default_bag_path()
         extra = {'package_version': __version__, 'time_mode': s.time_mode,
@@ -741,16 +788,7 @@ class FrictionOscillatorNode(Node):
             extra['seed'] = str(realism.seed if s.seed < 0 else s.seed)
         recorder = McapRecorder(path, {'friction_osc_ros': parameters_metadata(
             parameters.settings_values(s), parameters.units(), extra)})
-        publishers = [(self._pub_joint, messages.JointState),
-                      (self._pub_truth, messages.JointState),
-                      (self._pub_command, messages.WrenchStamped),
-                      (self._pub_actuator, messages.WrenchStamped),
-                      (self._pub_friction, messages.WrenchStamped),
-                      (self._pub_stick, messages.Bool), (self._pub_events, messages.JointState),
-                      (self._pub_diag, messages.DiagnosticArray)]
-        if self._pub_clock is not None:
-            publishers.append((self._pub_clock, messages.Clock))
-        for publisher, message_class in publishers:
+        for publisher, message_class in self._published():
             recorder.add_topic(publisher.topic_name, message_class, publisher.qos_profile)
         for subscription in (self._sub_base, self._sub_force):
             recorder.add_topic(subscription.topic_name, Float64, subscription.qos_profile)
@@ -764,6 +802,8 @@ class FrictionOscillatorNode(Node):
         self._answers.wake()
         if self._loop.is_alive():
             self._loop.join(timeout=2.0)
+        if self._foxglove is not None:
+            self._foxglove.close()
         if self._recorder is not None:
             self._recorder.close()
             text = f'recorded {self._recorder.recorded} messages to {self._recorder.path}'
@@ -774,10 +814,6 @@ class FrictionOscillatorNode(Node):
                 self.get_logger().info(text)
             else:  # after a signal the logger's rosout publisher is gone
                 print(f'[friction_oscillator] {text}', flush=True)
-
-
-def _publish_only(publisher: Any, msg: Any, stamp_ns: int) -> None:
-    publisher.publish(msg)
 
 
 def _default_bag_path() -> str:

@@ -1,0 +1,204 @@
+"""The plant in the Foxglove app without a ROS install: a Foxglove WebSocket server (foxglove-sdk).
+
+Every topic the node publishes is a channel with `cdr` messages and `ros2msg` schemas (the app
+decodes them as ROS 2 messages); the node's parameters can be read and set (through the node, so
+with the same validation as a ROS parameter set: a refused value comes back unchanged, with the
+reason as a status message); ~/reset, ~/pause and ~/step are services; clients may publish on
+`base_velocity` and `force_command` (cdr or json `{"data": value}`); the plant's time is
+broadcast. foxglove-sdk is an optional dependency (`pip install foxglove-sdk`).
+"""
+import json
+import os
+import threading
+import time
+from typing import Any, Callable
+
+from rclpy.parameter import Parameter as RosParameter
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Float64
+
+from . import msgdefs
+
+#: Shortest interval between two time broadcasts [s] (the app needs no more than its frame rate).
+TIME_PERIOD = 0.02
+
+
+def _import_sdk() -> Any:
+    try:
+        import foxglove
+        import foxglove.websocket  # noqa: F401 (the server half)
+    except ImportError:
+        raise RuntimeError('`foxglove_port` needs the foxglove-sdk package, which is not '
+                           'installed: pip install foxglove-sdk') from None
+    return foxglove
+
+
+def _service_text(type_name: str) -> tuple[str, str]:
+    """The request and response definitions of an installed `pkg/srv/Type` (ros2msg text)."""
+    package, _, name = type_name.split('/')
+    from ament_index_python.packages import get_package_share_directory
+    path = os.path.join(get_package_share_directory(package), 'srv', f'{name}.srv')
+    with open(path, encoding='utf-8') as f:
+        request, _, response = f.read().partition('\n---')
+    return request.strip() + '\n', response.strip() + '\n'
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server in front of a node.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node whose parameters are served.
+    address, port : str, int
+        Where to listen (port 0: any free port, see `port`).
+    topics : list of (str, type)
+        Resolved topic name and message class of every topic to serve.
+    services : dict
+        Resolved service name -> (service class, handler(request, response) -> response).
+    inputs : dict
+        Resolved topic name -> callback taking a std_msgs/Float64 (what clients may publish).
+    """
+
+    def __init__(self, node: Any, address: str, port: int, topics: list[tuple[str, type]],
+                 services: dict[str, tuple[type, Callable[[Any, Any], Any]]],
+                 inputs: dict[str, Callable[[Float64], None]]) -> None:
+        sdk = _import_sdk()
+        from foxglove import Schema
+        from foxglove.websocket import Capability
+        self._sdk, self._node, self._inputs = sdk, node, inputs
+        self._context = sdk.Context()
+        self._channels = {
+            topic: sdk.Channel(topic, message_encoding='cdr', context=self._context,
+                               schema=Schema(name=msgdefs.type_name_of(cls), encoding='ros2msg',
+                                             data=msgdefs.message_definition(
+                                                 msgdefs.type_name_of(cls)).encode()))
+            for topic, cls in topics}
+        self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}
+        self._lock = threading.Lock()
+        self._next_time = 0.0
+        self.server = sdk.start_server(
+            name=node.get_fully_qualified_name(), host=address, port=port,
+            capabilities=[Capability.ClientPublish, Capability.Parameters, Capability.Services,
+                          Capability.Time],
+            server_listener=self, supported_encodings=['cdr', 'json'],
+            services=[self._service(name, cls, handler)
+                      for name, (cls, handler) in services.items()],
+            context=self._context)
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on."""
+        return int(self.server.port)
+
+    def _service(self, name: str, cls: Any, handler: Callable[[Any, Any], Any]) -> Any:
+        from foxglove import MessageSchema, Schema, Service, ServiceSchema
+        type_name = msgdefs.type_name_of(cls)
+        request_text, response_text = _service_text(type_name)
+
+        def schema(part: str, text: str) -> Any:
+            return MessageSchema(encoding='cdr', schema=Schema(
+                name=f'{type_name}_{part}', encoding='ros2msg', data=text.encode()))
+
+        def call(request: Any) -> bytes:
+            decoded = (deserialize_message(request.payload, cls.Request) if request.payload
+                       else cls.Request())
+            return serialize_message(handler(decoded, cls.Response()))
+
+        return Service(name, schema=ServiceSchema(type_name, request=schema(
+            'Request', request_text), response=schema('Response', response_text)), handler=call)
+
+    # ------------------------------------------------------------------ plant -> clients
+    def log(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """Send the CDR bytes of one message on `topic` to the subscribed clients."""
+        channel = self._channels.get(topic)
+        if channel is not None:
+            channel.log(data, log_time=stamp_ns)
+
+    def time(self, stamp_ns: int) -> None:
+        """The plant's time, at most every TIME_PERIOD of wall time."""
+        now = time.monotonic()
+        if now >= self._next_time:
+            self._next_time = now + TIME_PERIOD
+            self.server.broadcast_time(stamp_ns)
+
+    def close(self) -> None:
+        """Stop the server."""
+        self.server.stop()
+
+    # ------------------------------------------------------------------ clients -> plant
+    def on_client_advertise(self, client: Any, channel: Any) -> None:  # noqa: D102
+        topic = self._resolve(channel.topic)
+        if topic not in self._inputs:
+            self._status(f'{channel.topic}: clients may publish only on '
+                         f'{", ".join(sorted(self._inputs))}', 'Warning')
+            return
+        with self._lock:
+            self._client_channels[(client.id, channel.id)] = (topic, channel.encoding)
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:  # noqa: D102
+        with self._lock:
+            self._client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client: Any, client_channel_id: int,  # noqa: D102
+                        data: bytes) -> None:
+        with self._lock:
+            found = self._client_channels.get((client.id, client_channel_id))
+        if found is None:
+            return
+        topic, encoding = found
+        try:
+            if encoding == 'json':
+                msg = Float64(data=float(json.loads(data)['data']))
+            else:
+                msg = deserialize_message(data, Float64)
+        except (ValueError, KeyError, TypeError, AttributeError) as error:
+            self._status(f'{topic}: not a std_msgs/Float64 in {encoding} ({error})', 'Warning')
+            return
+        self._inputs[topic](msg)
+
+    def on_get_parameters(self, client: Any, param_names: list[str],  # noqa: D102
+                          request_id: Any = None) -> list[Any]:
+        return self._values(param_names)
+
+    def on_set_parameters(self, client: Any, parameters: list[Any],  # noqa: D102
+                          request_id: Any = None) -> list[Any]:
+        names = []
+        for parameter in parameters:
+            names.append(parameter.name)
+            reason = self._set(parameter.name, parameter.get_value())
+            if reason:
+                self._status(f'parameter {parameter.name} not set: {reason}', 'Error')
+        values = self._values(names)
+        self.server.publish_parameter_values(values)
+        return values
+
+    def _set(self, name: str, value: Any) -> str:
+        """Set one node parameter as a ROS client would; the refusal's reason, or ''."""
+        node = self._node
+        if not node.has_parameter(name):
+            return 'no such parameter'
+        current = node.get_parameter(name).value
+        if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)  # JSON has one number type
+        try:
+            result = node.set_parameters([RosParameter(name, value=value)])[0]
+        except Exception as error:  # rclpy's type and read-only refusals are exceptions
+            return str(error)
+        return '' if result.successful else result.reason
+
+    def _values(self, names: list[str]) -> list[Any]:
+        from foxglove import Parameter
+        node = self._node
+        wanted = names or sorted(node._parameters)
+        return [Parameter(name, value=node.get_parameter(name).value)
+                for name in wanted if node.has_parameter(name)]
+
+    def _resolve(self, topic: str) -> str:
+        try:
+            return self._node.resolve_topic_name(topic)
+        except Exception:
+            return topic
+
+    def _status(self, message: str, level: str) -> None:
+        self.server.publish_status(message, getattr(self._sdk.websocket.StatusLevel, level))

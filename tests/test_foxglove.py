@@ -1,0 +1,202 @@
+"""sim_node's Foxglove WebSocket server, spoken to by an independent client (`websockets`).
+
+The client implements the Foxglove WebSocket protocol itself (JSON control messages, binary
+message data and service calls, little endian): advertise, subscribe, decode a JointState with
+rclpy, get and set parameters (a bad value refused with its reason), call ~/reset, publish a
+command and see the state change.
+"""
+import asyncio
+import json
+import os
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+websockets = pytest.importorskip('websockets', reason='the websockets test client is needed')
+pytest.importorskip('foxglove', reason='foxglove-sdk (the optional Foxglove server) is needed')
+
+from conftest import REPO  # noqa: E402
+
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+class FoxgloveClient:
+    """The protocol's client side, written from its specification."""
+
+    def __init__(self, ws) -> None:
+        self.ws = ws
+        self.channels: dict[str, dict] = {}
+        self.services: dict[str, dict] = {}
+        self.statuses: list[dict] = []
+        self.parameters: list[dict] = []
+        self.messages: dict[int, list[tuple[int, bytes]]] = {}
+        self.responses: dict[int, bytes] = {}
+        self.server_info: dict = {}
+        self.times: list[int] = []
+
+    async def pump(self, until, timeout: float = 15.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while not until():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            try:
+                raw = await asyncio.wait_for(self.ws.recv(), remaining)
+            except asyncio.TimeoutError:
+                return until()
+            self._take(raw)
+        return True
+
+    def _take(self, raw) -> None:
+        if isinstance(raw, bytes):
+            op = raw[0]
+            if op == 0x01:  # message data: subscription id, log time, payload
+                sub, log_time = struct.unpack_from('<IQ', raw, 1)
+                self.messages.setdefault(sub, []).append((log_time, raw[13:]))
+            elif op == 0x02:  # time
+                self.times.append(struct.unpack_from('<Q', raw, 1)[0])
+            elif op == 0x03:  # service call response
+                _, call, n = struct.unpack_from('<III', raw, 1)
+                self.responses[call] = raw[13 + n:]
+            return
+        msg = json.loads(raw)
+        op = msg['op']
+        if op == 'serverInfo':
+            self.server_info = msg
+        elif op == 'advertise':
+            for channel in msg['channels']:
+                self.channels[channel['topic']] = channel
+        elif op == 'advertiseServices':
+            for service in msg['services']:
+                self.services[service['name']] = service
+        elif op == 'status':
+            self.statuses.append(msg)
+        elif op == 'parameterValues':
+            self.parameters.append(msg)
+
+    async def send(self, **msg) -> None:
+        await self.ws.send(json.dumps(msg))
+
+
+async def _session(port: int, probe) -> None:
+    async with websockets.connect(f'ws://127.0.0.1:{port}', subprotocols=SUBPROTOCOLS,
+                                  max_size=None) as ws:
+        assert ws.subprotocol in SUBPROTOCOLS
+        c = FoxgloveClient(ws)
+        topics = {'/joint_states', '/friction', '/stick', '/diagnostics',
+                  '/ground_truth/joint_states'}
+        assert await c.pump(lambda: topics <= set(c.channels) and len(c.services) == 3)
+        assert {'clientPublish', 'parameters', 'services', 'time'} <= set(
+            c.server_info['capabilities'])
+        channel = c.channels['/joint_states']
+        assert channel['encoding'] == 'cdr' and channel['schemaName'] == \
+            'sensor_msgs/msg/JointState' and channel['schemaEncoding'] == 'ros2msg'
+        assert 'float64[] position' in channel['schema']
+        # The shipped layout reads only topics served here, and fields their schemas have.
+        with open(os.path.join(REPO, 'config', 'foxglove', 'friction_oscillator.json')) as f:
+            layout = json.load(f)
+        paths = [p['value'] for panel in layout['configById'].values()
+                 for p in panel.get('paths', []) + [panel.get('xAxisPath') or {'value': ''}]
+                 if p['value']]
+        paths += [panel['topicToRender'] for panel in layout['configById'].values()
+                  if 'topicToRender' in panel]
+        assert len(paths) >= 6
+        for path in paths:
+            topic, _, field = path.partition('.')
+            assert topic in c.channels, path
+            if field:
+                assert f' {field.split(".")[0].split("[")[0]}' in c.channels[topic]['schema']
+
+        # Subscribe and decode JointStates with rclpy.
+        await c.send(op='subscribe', subscriptions=[{'id': 7, 'channelId': channel['id']}])
+        assert await c.pump(lambda: len(c.messages.get(7, [])) >= 20)
+        states = [deserialize_message(data, JointState) for _, data in c.messages[7]]
+        assert states[0].name == ['mass'] and len(states[0].position) == 1
+        assert await c.pump(lambda: len(c.times) > 0)
+
+        # Parameters: read; a bad value is refused with its reason; a good one is set.
+        await c.send(op='getParameters', parameterNames=['mass', 'mu_kinetic'], id='get')
+        assert await c.pump(lambda: any(p.get('id') == 'get' for p in c.parameters))
+        got = {p['name']: p['value'] for p in c.parameters[-1]['parameters']}
+        assert got == {'mass': 1.0, 'mu_kinetic': 0.8}
+        await c.send(op='setParameters', parameters=[{'name': 'mu_kinetic', 'value': 5.0}],
+                     id='bad')
+        assert await c.pump(lambda: any('mu_kinetic' in s['message'] for s in c.statuses))
+        refusal = next(s for s in c.statuses if 'mu_kinetic' in s['message'])
+        assert 'mu_static' in refusal['message'] and refusal['level'] == 2  # the reason
+        await c.send(op='getParameters', parameterNames=['mu_kinetic'], id='after-bad')
+        assert await c.pump(lambda: any(p.get('id') == 'after-bad' for p in c.parameters))
+        assert c.parameters[-1]['parameters'][0]['value'] == 0.8  # unchanged
+        await c.send(op='setParameters', parameters=[{'name': 'mu_kinetic', 'value': 0.7}],
+                     id='good')
+        await c.send(op='getParameters', parameterNames=['mu_kinetic'], id='after-good')
+        assert await c.pump(lambda: any(p.get('id') == 'after-good' for p in c.parameters))
+        assert c.parameters[-1]['parameters'][0]['value'] == 0.7
+
+        # Call ~/reset (a std_srvs/Trigger in CDR).
+        service = c.services['/friction_oscillator/reset']
+        assert service['type'] == 'std_srvs/srv/Trigger'
+        encoding = b'cdr'
+        request = serialize_message(Trigger.Request())
+        await ws.send(struct.pack('<BIII', 0x02, service['id'], 42, len(encoding)) + encoding
+                      + request)
+        assert await c.pump(lambda: 42 in c.responses)
+        assert deserialize_message(c.responses[42], Trigger.Response).success
+
+        # Publish a force command (cdr) and see the state move to the new equilibrium.
+        await c.send(op='advertise', channels=[{'id': 3, 'topic': '/force_command',
+                                                'encoding': 'cdr',
+                                                'schemaName': 'std_msgs/msg/Float64'}])
+        await asyncio.sleep(0.2)
+        c.messages[7].clear()
+        for _ in range(5):
+            await ws.send(struct.pack('<BI', 0x01, 3) + serialize_message(Float64(data=20.0)))
+            await asyncio.sleep(0.05)
+
+        def moved() -> bool:
+            return any(deserialize_message(d, JointState).position[0] > 10.0
+                       for _, d in c.messages.get(7, []))
+        assert await c.pump(moved, timeout=20.0)
+
+
+def test_the_plant_speaks_the_foxglove_websocket_protocol(launch, probe):
+    port = _free_port()
+    node = launch(foxglove_port=port, command_timeout=0.0)
+    deadline = time.monotonic() + 30.0
+    while True:  # the server is up when it accepts a connection
+        try:
+            socket.create_connection(('127.0.0.1', port), timeout=0.5).close()
+            break
+        except OSError:
+            assert node.proc.poll() is None, 'sim_node exited'
+            assert time.monotonic() < deadline, 'the Foxglove server did not come up'
+            time.sleep(0.2)
+    asyncio.run(_session(port, probe))
+
+
+def test_a_missing_sdk_is_one_line(launch, tmp_path):
+    # Hide foxglove-sdk from the node: a clear one-line start-up error, exit 1.
+    shadow = tmp_path / 'shadow'
+    shadow.mkdir()
+    (shadow / 'foxglove.py').write_text('raise ImportError("hidden for the test")\n')
+    env = dict(os.environ, PYTHONPATH=f'{shadow}{os.pathsep}' + os.environ.get('PYTHONPATH', ''))
+    proc = subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.sim_node', '--ros-args',
+                           '-p', 'foxglove_port:=8765'], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 1
+    lines = [line for line in proc.stdout.splitlines() if 'foxglove' in line]
+    assert len(lines) == 1 and 'pip install foxglove-sdk' in lines[0], proc.stdout + proc.stderr
