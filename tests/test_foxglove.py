@@ -162,6 +162,10 @@ async def _session(port: int, probe) -> None:
                                                 'encoding': 'cdr',
                                                 'schemaName': 'std_msgs/msg/Float64'}])
         await asyncio.sleep(0.2)
+        # A payload that is no Float64 is refused with a status; nothing else happens.
+        await ws.send(struct.pack('<BI', 0x01, 3) + b'\x00\x01')
+        assert await c.pump(lambda: any('not a std_msgs/Float64' in s['message']
+                                        for s in c.statuses))
         c.messages[7].clear()
         for _ in range(5):
             await ws.send(struct.pack('<BI', 0x01, 3) + serialize_message(Float64(data=20.0)))
@@ -186,6 +190,8 @@ def test_the_plant_speaks_the_foxglove_websocket_protocol(launch, probe):
             assert time.monotonic() < deadline, 'the Foxglove server did not come up'
             time.sleep(0.2)
     asyncio.run(_session(port, probe))
+    assert node.proc.poll() is None
+    assert 'Callback failed' not in node.log_path.read_text()  # every listener call handled
 
 
 def test_a_missing_sdk_is_one_line(launch, tmp_path):

@@ -127,6 +127,25 @@ class FoxgloveBridge:
         self.server.stop()
 
     # ------------------------------------------------------------------ clients -> plant
+    # The SDK calls every method of its ServerListener protocol; those not needed do nothing.
+    def on_subscribe(self, client: Any, channel: Any) -> None:  # noqa: D102
+        return None
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:  # noqa: D102
+        return None
+
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:  # noqa: D102
+        return None
+
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:  # noqa: D102
+        return None
+
+    def on_connection_graph_subscribe(self) -> None:  # noqa: D102
+        return None
+
+    def on_connection_graph_unsubscribe(self) -> None:  # noqa: D102
+        return None
+
     def on_client_advertise(self, client: Any, channel: Any) -> None:  # noqa: D102
         topic = self._resolve(channel.topic)
         if topic not in self._inputs:
@@ -152,8 +171,9 @@ class FoxgloveBridge:
                 msg = Float64(data=float(json.loads(data)['data']))
             else:
                 msg = deserialize_message(data, Float64)
-        except (ValueError, KeyError, TypeError, AttributeError) as error:
-            self._status(f'{topic}: not a std_msgs/Float64 in {encoding} ({error})', 'Warning')
+        except Exception as error:  # untrusted bytes: rclpy raises RMWError, json ValueError
+            self._status(f'{topic}: not a std_msgs/Float64 in {encoding} '
+                         f'({str(error).splitlines()[0]})', 'Warning')
             return
         self._inputs[topic](msg)
 
