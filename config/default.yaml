@@ -13,6 +13,9 @@ friction_oscillator:
     base_velocity: 0.5  # m/s
     drive_amplitude: 0.0  # N
     drive_frequency: 0.0  # rad/s
+    stribeck_velocity: 0.1  # m/s
+    stribeck_exponent: 2.0
+    viscous_damping: 0.0  # N s/m
     initial_position: 0.0  # m
     initial_velocity: 0.0  # m/s
     engine: 'switch'

@@ -11,6 +11,13 @@ ASSUMED = 'u0 = Fn/k = 1 m, omega = 1 rad/s (m = k = Fn = 1; not printed in the 
 MOVING_BASE_COULOMB = OscillatorParams(mu_static=1.0, mu_kinetic=0.8, base_velocity=0.5)
 #: Figs. 5-6: moving base, negative-slope law (section 3.2).
 MOVING_BASE_EXPONENTIAL = MOVING_BASE_COULOMB.replace(friction_law='exponential', decay=1.0)
+#: The Stribeck law with viscous damping: the stick-slip experiment of Canudas de Wit et al.
+#: (IEEE TAC 1995, Table I: F_C = 1 N, F_S = 1.5 N, v_s = 1 mm/s, sigma_2 = 0.4 N s/m, m = 1 kg),
+#: a spring k = 2 N/m pulled at 0.1 m/s.
+MOVING_BASE_STRIBECK = OscillatorParams(mass=1.0, stiffness=2.0, normal_force=1.0,
+                                        mu_static=1.5, mu_kinetic=1.0, friction_law='stribeck',
+                                        stribeck_velocity=1e-3, stribeck_exponent=2.0,
+                                        viscous_damping=0.4, base_velocity=0.1)
 #: Figs. 7-8: forced response with a fixed base (section 4.2).
 FIG78 = OscillatorParams(mu_static=0.5, mu_kinetic=0.1, base_velocity=0.0,
                          drive_amplitude=1.0, drive_frequency=0.1)

@@ -10,7 +10,7 @@ from friction_osc_ros.dynamics import OscillatorParams
     ('mu_static', -0.5), ('mu_kinetic', -0.1), ('mu_kinetic', 1.5), ('stick_band', 0.0),
     ('stick_band', -1e-4), ('decay', -1.0), ('drive_frequency', -1.0),
     ('mass', math.nan), ('base_velocity', math.inf), ('drive_amplitude', -math.inf),
-    ('friction_law', 'stribeck'), ('mass', 'heavy'), ('mass', True),
+    ('friction_law', 'stribek'), ('mass', 'heavy'), ('mass', True),
 ])
 def test_invalid_field_is_named(field, value):
     with pytest.raises(ValueError, match=f'`{field}`'):

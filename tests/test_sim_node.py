@@ -73,7 +73,7 @@ def test_parameters_valid_invalid_and_read_only(launch, probe):
     assert plant.get_parameter('mu_kinetic') == 0.6
     for name, value, reason in [('mu_kinetic', 1.5, 'mu_kinetic'), ('mass', -1.0, 'mass'),
                                 ('mass', math.nan, 'mass'), ('mass', 'heavy', ''),
-                                ('friction_law', 'stribeck', 'friction_law'),
+                                ('friction_law', 'stribek', 'friction_law'),
                                 ('engine', 'event', 'read-only'),
                                 ('stick_band', math.inf, 'stick_band')]:
         result = plant.set_parameter(name, value)

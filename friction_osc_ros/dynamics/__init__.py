@@ -11,7 +11,7 @@ from . import closed_form
 from .constants import Mode
 from .engine import Advance, Event, HybridEngine, Samples, Trajectory
 from .event import EventEngine
-from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law
+from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law, StribeckLaw
 from .params import FRICTION_LAWS, OscillatorParams, UNITS
 from .simulate import ENGINES, make_engine, simulate
 from .switch import SwitchEngine
@@ -19,5 +19,6 @@ from .switch import SwitchEngine
 __all__ = [
     'Advance', 'closed_form', 'CoulombLaw', 'ENGINES', 'Event', 'EventEngine', 'ExponentialLaw',
     'FRICTION_LAWS', 'FrictionLaw', 'HybridEngine', 'make_engine', 'make_law', 'Mode',
-    'OscillatorParams', 'Samples', 'simulate', 'SwitchEngine', 'Trajectory', 'UNITS',
+    'OscillatorParams', 'Samples', 'simulate', 'StribeckLaw', 'SwitchEngine', 'Trajectory',
+    'UNITS',
 ]

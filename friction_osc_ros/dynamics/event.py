@@ -2,9 +2,9 @@
 
 Stick (v_rel = 0) is solved exactly: the mass rides the belt. Slip is solved in closed form for
 Coulomb's law (eq. 3 with eq. 4, harmonic drive and resonance eta = 1 included) and integrated
-with adaptive Dormand-Prince 5(4) for the exponential law (eq. 8). Transition times are roots of
-the guards (v_rel = 0, |F_a| = mu_s u0, eqs. 5-6), bracketed on pieces short against the
-fastest oscillation, grazing contacts included.
+with adaptive Dormand-Prince 5(4) for the exponential law (eq. 8) and the Stribeck law.
+Transition times are roots of the guards (v_rel = 0, |F_a| = mu_s u0, eqs. 5-6), bracketed on
+pieces short against the fastest oscillation, grazing contacts included.
 """
 import math
 from typing import Any, Optional
@@ -26,14 +26,14 @@ TWO_PI = 2.0 * math.pi
 
 
 class EventEngine(HybridEngine):
-    """Event-driven engine: exact for Coulomb's law, `rtol`-accurate for the exponential law.
+    """Event-driven engine: exact for Coulomb's law, `rtol`-accurate for the other laws.
 
     Parameters
     ----------
     params, x0, xdot0, t0
         As `HybridEngine`.
     rtol : float
-        Relative tolerance of the exponential law's slip integration.
+        Relative tolerance of the slip integration (exponential and Stribeck laws).
     """
 
     def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
@@ -86,7 +86,7 @@ class EventEngine(HybridEngine):
 
     def _commit(self, t: float, x: float, y: float) -> None:
         super()._commit(t, x, y)
-        if self._mode is not Mode.STICK and self.params.friction_law == 'exponential':
+        if self._mode is not Mode.STICK and self.params.friction_law != 'coulomb':
             self._rk.committed(t, x, y)
 
     def _next_piece(self, target: float) -> tuple[Dense, float]:
@@ -96,7 +96,7 @@ class EventEngine(HybridEngine):
             span = math.inf if self._u_s == 0.0 else self._h_scan
             return self._segment, min(target, self._t + span)
         sign = 1 if self._mode is Mode.SLIP_POS else -1
-        if self.params.friction_law == 'exponential':
+        if self.params.friction_law != 'coulomb':  # no closed form: Dormand-Prince
             return self._rk.piece(self._slip_field(sign), self._t, self._x, self._y, target)
         if self._segment is None:
             self._segment = self._coulomb_slip(sign)

@@ -63,6 +63,33 @@ class ExponentialLaw:
         return -self.decay * (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
 
 
+@dataclass(frozen=True)
+class StribeckLaw:
+    """Stribeck curve with viscous damping, over k (Canudas de Wit et al. 1995, eq. 2-3).
+
+    lambda/k = [u0 mu_k + u0 (mu_s - mu_k) exp(-abs(v_rel / v_s)^i)] sgn(v_rel)
+    + (sigma_2 / k) v_rel. Exponent 1, v_s = 1/delta and sigma_2 = 0 is the exponential law.
+    """
+
+    kinetic: float
+    static_limit: float
+    velocity: float
+    exponent: float
+    damping: float  # sigma_2 / k [s]
+
+    def slip_magnitude(self, speed: float) -> float:
+        """Return u0 [mu_k + (mu_s - mu_k) exp(-(v / v_s)^i)] + sigma_2 v / k at v = speed."""
+        return (self.kinetic + (self.static_limit - self.kinetic)
+                * _exp(-(speed / self.velocity) ** self.exponent) + self.damping * speed)
+
+    def slip_slope(self, speed: float) -> float:
+        """Return the derivative of `slip_magnitude` with respect to the speed."""
+        ratio = speed / self.velocity
+        decay = (self.static_limit - self.kinetic) * _exp(-ratio ** self.exponent)
+        return -decay * self.exponent * ratio ** (self.exponent - 1) / self.velocity \
+            + self.damping
+
+
 def _exp(value):
     """exp for a float (math, fast) or an array (numpy, for sampled output)."""
     return math.exp(value) if type(value) is float else np.exp(value)
@@ -73,4 +100,8 @@ def make_law(params: OscillatorParams) -> FrictionLaw:
     a, b = params.kinetic_deflection, params.static_deflection
     if params.friction_law == 'coulomb':
         return CoulombLaw(kinetic=a, static_limit=b)
+    if params.friction_law == 'stribeck':
+        return StribeckLaw(kinetic=a, static_limit=b, velocity=params.stribeck_velocity,
+                           exponent=params.stribeck_exponent,
+                           damping=params.viscous_damping / params.stiffness)
     return ExponentialLaw(kinetic=a, static_limit=b, decay=params.decay)

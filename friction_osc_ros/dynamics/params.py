@@ -3,13 +3,14 @@ from dataclasses import asdict, dataclass, fields, replace
 import math
 from typing import Any
 
-FRICTION_LAWS = ('coulomb', 'exponential')
+FRICTION_LAWS = ('coulomb', 'exponential', 'stribeck')
 
 #: Units of every field, for logs and parameter descriptors.
 UNITS = {
     'mass': 'kg', 'stiffness': 'N/m', 'normal_force': 'N', 'mu_static': '1', 'mu_kinetic': '1',
     'friction_law': '', 'decay': 's/m', 'stick_band': 'm/s', 'base_velocity': 'm/s',
-    'drive_amplitude': 'N', 'drive_frequency': 'rad/s',
+    'drive_amplitude': 'N', 'drive_frequency': 'rad/s', 'stribeck_velocity': 'm/s',
+    'stribeck_exponent': '1', 'viscous_damping': 'N s/m',
 }
 
 
@@ -27,8 +28,10 @@ class OscillatorParams:
         Fn [N], >= 0.
     mu_static, mu_kinetic : float
         Static and kinetic friction coefficients, ``mu_static >= mu_kinetic >= 0``.
-    friction_law : {'coulomb', 'exponential'}
-        Coulomb's law (eq. 4) or the negative-slope exponential law (eq. 8, sign corrected).
+    friction_law : {'coulomb', 'exponential', 'stribeck'}
+        Coulomb's law (eq. 4), the negative-slope exponential law (eq. 8, sign corrected), or
+        the Stribeck curve with viscous damping, F = [F_C + (F_S - F_C) exp(-abs(v_rel / v_s)^i)]
+        sgn(v_rel) + sigma_2 v_rel with F_C = mu_k Fn, F_S = mu_s Fn.
     decay : float
         delta [s/m] of the exponential law, >= 0.
     stick_band : float
@@ -39,6 +42,12 @@ class OscillatorParams:
         F0 [N] of the harmonic force F0 cos(Omega tau).
     drive_frequency : float
         Omega [rad/s], >= 0.
+    stribeck_velocity : float
+        v_s [m/s] of the Stribeck law, > 0.
+    stribeck_exponent : float
+        i [1] of the Stribeck law, in (0, 10].
+    viscous_damping : float
+        sigma_2 [N s/m] of the Stribeck law, >= 0.
     """
 
     mass: float = 1.0
@@ -52,6 +61,9 @@ class OscillatorParams:
     base_velocity: float = 0.5
     drive_amplitude: float = 0.0
     drive_frequency: float = 0.0
+    stribeck_velocity: float = 0.1
+    stribeck_exponent: float = 2.0
+    viscous_damping: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -77,6 +89,12 @@ class OscillatorParams:
         _require(self.stick_band > 0, 'stick_band', 'must be positive', self.stick_band)
         _require(self.drive_frequency >= 0, 'drive_frequency', 'must be >= 0',
                  self.drive_frequency)
+        _require(self.stribeck_velocity > 0, 'stribeck_velocity', 'must be positive',
+                 self.stribeck_velocity)
+        _require(0 < self.stribeck_exponent <= 10, 'stribeck_exponent', 'must be in (0, 10]',
+                 self.stribeck_exponent)
+        _require(self.viscous_damping >= 0, 'viscous_damping', 'must be >= 0',
+                 self.viscous_damping)
 
     # Derived quantities of section 2 (the paper's notation).
     @property

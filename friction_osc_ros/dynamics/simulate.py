@@ -17,8 +17,9 @@ def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
     """Build the steppable engine `method` ('switch' or 'event') at (x0, xdot0), t = 0.
 
     `compiled`: None (the default) takes the compiled switch engine when numba is installed
-    (`kernel.CompiledSwitchEngine`, held to the pure-Python `SwitchEngine` by tests); True
-    requires it; False takes the pure-Python reference. The event engine has no compiled
+    and it has the friction law (`kernel.CompiledSwitchEngine`, held to the pure-Python
+    `SwitchEngine` by tests; `kernel.LAWS`); True requires it; False takes the pure-Python
+    reference. The event engine has no compiled
     path (its Coulomb arcs and undriven events are closed forms).
     """
     try:
@@ -29,8 +30,8 @@ def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
         raise ValueError(f'`compiled=True` needs the switch method, got {method!r}.')
     if method == 'switch' and compiled is not False:
         from . import kernel  # numba is imported on first use only
-        if kernel.available():
-            engine_class = kernel.CompiledSwitchEngine
+        if kernel.available() and (compiled or params.friction_law in kernel.LAWS):
+            engine_class = kernel.CompiledSwitchEngine  # it refuses a law it lacks
         elif compiled:
             raise RuntimeError('`compiled=True` needs numba, which is not installed')
     return engine_class(params, x0=x0, xdot0=xdot0, **options)

@@ -13,12 +13,19 @@ import yaml
 
 from ..dynamics import OscillatorParams
 from ..dynamics.params import FIELD_NAMES
-from ..presets import FIG10, FIG78, MOVING_BASE_COULOMB, MOVING_BASE_EXPONENTIAL
+from ..presets import (
+    FIG10,
+    FIG78,
+    MOVING_BASE_COULOMB,
+    MOVING_BASE_EXPONENTIAL,
+    MOVING_BASE_STRIBECK,
+)
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
 
 #: Plant presets by name (the config/*.yaml files of the same names).
 PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
            'moving_base_exponential': MOVING_BASE_EXPONENTIAL,
+           'moving_base_stribeck': MOVING_BASE_STRIBECK,
            'forced_fixed_base_fig7': FIG78,
            'forced_moving_base_fig9_11': FIG10.replace(drive_frequency=1.25)}
 #: sim_node parameters a scenario's `plant.params` may set besides the model's fields.
