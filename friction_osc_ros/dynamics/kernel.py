@@ -49,9 +49,19 @@ SLIP_POS, SLIP_NEG, STICK = int(Mode.SLIP_POS), int(Mode.SLIP_NEG), int(Mode.STI
 TRANS_POS, TRANS_NEG = int(Mode.TRANSITION_POS), int(Mode.TRANSITION_NEG)
 
 
+#: The friction laws the kernel compiles (others run on the pure-Python engines).
+LAWS = ('coulomb', 'exponential')
+
+
 def available() -> bool:
     """True if numba is installed (the kernel can run)."""
     return njit is not None
+
+
+def _check_law(p: OscillatorParams) -> None:
+    if p.friction_law not in LAWS:
+        raise ValueError(f'the compiled kernel has the {" and ".join(LAWS)} laws, not '
+                         f'{p.friction_law!r}: use the pure-Python engines')
 
 
 def warm_up() -> None:
@@ -393,6 +403,7 @@ def switch_transitions(p: OscillatorParams, x0: float, xdot0: float, transient: 
     """
     if njit is None:
         raise RuntimeError('numba is not installed: use the pure-Python engines')
+    _check_law(p)
     omega = p.omega
     V, band = p.base_velocity / omega, p.stick_band / omega
     model = _model_arguments(p, V, 0.0, rtol)
@@ -442,6 +453,7 @@ class CompiledSwitchEngine(SwitchEngine):
                  t0: float = 0.0, rtol: float = SWITCH_RTOL) -> None:
         if njit is None:
             raise RuntimeError('numba is not installed: use SwitchEngine')
+        _check_law(params)
         super().__init__(params, x0, xdot0, t0, rtol)
         self._rtol = rtol
         self._h = self._rk.stepper.h
@@ -449,6 +461,11 @@ class CompiledSwitchEngine(SwitchEngine):
         self._model_inputs: Optional[tuple[float, float]] = None
         self._points = np.empty((POINT_BUFFER, 5))  # reused: what is kept is copied out
         self._found = np.empty((EVENT_BUFFER, 4))
+        # Load (or compile) the kernel now, not in the first step of a real-time loop: an
+        # advance to the current time does no work.
+        ADVANCE(self._t, self._x, self._y, int(self._mode), self._h, self._t, 0,
+                *_model_arguments(params, self._inputs.V, 0.0, rtol), 0.0, 0, self._points,
+                self._found)
 
     def advance_to(self, t: float, base_velocity: Optional[float] = None,
                    external_force: Optional[float] = None,
