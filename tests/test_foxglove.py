@@ -206,3 +206,92 @@ def test_a_missing_sdk_is_one_line(launch, tmp_path):
     assert proc.returncode == 1
     lines = [line for line in proc.stdout.splitlines() if 'foxglove' in line]
     assert len(lines) == 1 and 'pip install foxglove-sdk' in lines[0], proc.stdout + proc.stderr
+
+
+def _wait_for_server(node, port: int) -> None:
+    deadline = time.monotonic() + 30.0
+    while True:
+        try:
+            socket.create_connection(('127.0.0.1', port), timeout=0.5).close()
+            return
+        except OSError:
+            assert node.proc.poll() is None, node.log_path.read_text()
+            assert time.monotonic() < deadline, 'the Foxglove server did not come up'
+            time.sleep(0.2)
+
+
+async def _replay_session(port: int) -> list[tuple[int, bytes]]:
+    async with websockets.connect(f'ws://127.0.0.1:{port}', subprotocols=SUBPROTOCOLS,
+                                  max_size=None) as ws:
+        c = FoxgloveClient(ws)
+        assert await c.pump(lambda: '/joint_states' in c.channels)
+        capabilities = {name.lower() for name in c.server_info['capabilities']}
+        assert 'playbackcontrol' in capabilities and 'parameters' not in capabilities
+        channel = c.channels['/joint_states']
+        assert channel['schemaName'] == 'sensor_msgs/msg/JointState'
+        await c.send(op='subscribe', subscriptions=[{'id': 1, 'channelId': channel['id']}])
+        assert await c.pump(lambda: len(c.messages.get(1, [])) >= 200, timeout=30.0)
+        return c.messages[1]
+
+
+def test_replay_serves_the_bag_and_stays_up_at_its_end(launch, tmp_path):
+    from mcapfixtures import state_log
+    path = tmp_path / 'bag.mcap'
+    path.write_bytes(state_log(2000))
+    port = _free_port()
+    node = launch('friction_osc_ros.ros.replay_node', bag=str(path), foxglove_port=port,
+                  wait_for_subscribers=0.0)
+    _wait_for_server(node, port)
+    received = asyncio.run(_replay_session(port))
+    states = [deserialize_message(data, JointState) for _, data in received]
+    log_times = [t for t, _ in received]
+    assert log_times == sorted(log_times)
+    for (log_time, _), state in zip(received, states, strict=True):
+        k = log_time // 1_000_000  # the fixture's state k: x = k, v = 2k at k ms
+        assert state.position[0] == k and state.velocity[0] == 2 * k
+    time.sleep(3.0)  # 2 s of bag: it has ended
+    assert node.proc.poll() is None  # with Foxglove the replay stays up for seeks
+    assert 'Callback failed' not in node.log_path.read_text()
+
+
+def test_replay_playback_controls(rclpy_context, tmp_path):
+    from types import SimpleNamespace
+
+    from foxglove.websocket import PlaybackCommand, PlaybackStatus
+    from mcapfixtures import state_log
+    from rclpy.parameter import Parameter
+
+    from friction_osc_ros.ros.replay_node import ReplayNode
+    path = tmp_path / 'bag.mcap'
+    path.write_bytes(state_log(5000))
+    node = ReplayNode(parameter_overrides=[
+        Parameter('bag', value=str(path)), Parameter('foxglove_port', value=_free_port()),
+        Parameter('wait_for_subscribers', value=0.0)])
+    try:
+        deadline = time.monotonic() + 10.0
+        while node._start_wall is None:  # past the discovery settle: playing
+            node._tick()
+            assert time.monotonic() < deadline
+        time.sleep(0.1)
+        status, paused_at, speed, seeked = node.playback_control('pause', 1.0, None)
+        assert status == 'Paused' and not seeked and paused_at > 1_000_000
+        time.sleep(0.2)
+        for _ in range(20):
+            node._tick()
+        assert node._playback_ns(node.get_clock().now().nanoseconds) == paused_at  # frozen
+        status, at, speed, seeked = node.playback_control('play', 2.0, 3_000_000_000)
+        assert (status, at, speed, seeked) == ('Playing', 3_000_000_000, 2.0, True)
+        node._tick()  # reopens the stream at the seek
+        assert node._next is not None and node._next[2] >= 3_000_000_000
+        time.sleep(0.2)
+        position = node._playback_ns(node.get_clock().now().nanoseconds)
+        assert position >= 3_000_000_000 + 0.4e9 * 0.99  # at 2x for at least 0.2 s of wall
+        # A seek past the end is clamped; the bridge turns the app's request into these calls.
+        request = SimpleNamespace(playback_command=PlaybackCommand.Pause, playback_speed=1.0,
+                                  seek_time=10**15, request_id='r1')
+        state = node._foxglove.on_playback_control_request(request)
+        assert state.status == PlaybackStatus.Paused and state.request_id == 'r1'
+        assert state.current_time == 5_000_000_000 and state.did_seek
+    finally:
+        node.shutdown()
+        node.destroy_node()

@@ -1,17 +1,18 @@
-"""The plant in the Foxglove app without a ROS install: a Foxglove WebSocket server (foxglove-sdk).
+"""Plant and replay in the Foxglove app without a ROS install: a Foxglove WebSocket server.
 
-Every topic the node publishes is a channel with `cdr` messages and `ros2msg` schemas (the app
-decodes them as ROS 2 messages); the node's parameters can be read and set (through the node, so
-with the same validation as a ROS parameter set: a refused value comes back unchanged, with the
-reason as a status message); ~/reset, ~/pause and ~/step are services; clients may publish on
-`base_velocity` and `force_command` (cdr or json `{"data": value}`); the plant's time is
-broadcast. foxglove-sdk is an optional dependency (`pip install foxglove-sdk`).
+Every topic a node publishes is a channel with `cdr` messages and `ros2msg` schemas (the app
+decodes them as ROS 2 messages). For sim_node also: its parameters can be read and set (through
+the node, so with the same validation as a ROS parameter set: a refused value comes back
+unchanged, with the reason as a status message); ~/reset, ~/pause and ~/step are services;
+clients may publish on `base_velocity` and `force_command` (cdr or json `{"data": value}`); the
+plant's time is broadcast. For replay_node: playback control (play, pause, speed, seek). Uses
+foxglove-sdk, an optional dependency (`pip install foxglove-sdk`).
 """
 import json
 import os
 import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Optional, Protocol
 
 from rclpy.parameter import Parameter as RosParameter
 from rclpy.serialization import deserialize_message, serialize_message
@@ -43,6 +44,14 @@ def _service_text(type_name: str) -> tuple[str, str]:
     return request.strip() + '\n', response.strip() + '\n'
 
 
+class Playback(Protocol):
+    """What a replaying node offers the app's playback controls."""
+
+    def playback_control(self, command: str, speed: float, seek_ns: Optional[int]
+                         ) -> tuple[str, int, float, bool]:
+        """Apply 'play' or 'pause', the speed and a seek; (status, time, speed, did_seek)."""
+
+
 class FoxgloveBridge:
     """A Foxglove WebSocket server in front of a node.
 
@@ -52,38 +61,53 @@ class FoxgloveBridge:
         The node whose parameters are served.
     address, port : str, int
         Where to listen (port 0: any free port, see `port`).
-    topics : list of (str, type)
-        Resolved topic name and message class of every topic to serve.
+    topics : list of (str, str)
+        Resolved topic name and message type (``pkg/msg/Type``) of every topic to serve.
     services : dict
         Resolved service name -> (service class, handler(request, response) -> response).
     inputs : dict
         Resolved topic name -> callback taking a std_msgs/Float64 (what clients may publish).
+    parameters : bool
+        Serve the node's parameters (get and set).
+    playback : Playback, optional
+        Playback controls over `time_range` (ns), for a replay.
+    time_range : (int, int), optional
+        First and last log time of the replayed data [ns].
     """
 
-    def __init__(self, node: Any, address: str, port: int, topics: list[tuple[str, type]],
-                 services: dict[str, tuple[type, Callable[[Any, Any], Any]]],
-                 inputs: dict[str, Callable[[Float64], None]]) -> None:
+    def __init__(self, node: Any, address: str, port: int, topics: list[tuple[str, str]],
+                 services: Optional[dict[str, tuple[Any, Callable[[Any, Any], Any]]]] = None,
+                 inputs: Optional[dict[str, Callable[[Float64], None]]] = None,
+                 parameters: bool = True, playback: Optional[Playback] = None,
+                 time_range: Optional[tuple[int, int]] = None) -> None:
         sdk = _import_sdk()
         from foxglove import Schema
         from foxglove.websocket import Capability
-        self._sdk, self._node, self._inputs = sdk, node, inputs
+        self._sdk, self._node, self._inputs = sdk, node, inputs or {}
+        self._playback = playback
         self._context = sdk.Context()
         self._channels = {
             topic: sdk.Channel(topic, message_encoding='cdr', context=self._context,
-                               schema=Schema(name=msgdefs.type_name_of(cls), encoding='ros2msg',
-                                             data=msgdefs.message_definition(
-                                                 msgdefs.type_name_of(cls)).encode()))
-            for topic, cls in topics}
+                               schema=Schema(name=type_name, encoding='ros2msg',
+                                             data=msgdefs.message_definition(type_name).encode()))
+            for topic, type_name in topics}
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}
         self._lock = threading.Lock()
         self._next_time = 0.0
+        capabilities = [Capability.Time]
+        if self._inputs:
+            capabilities.append(Capability.ClientPublish)
+        if parameters:
+            capabilities.append(Capability.Parameters)
+        if services:
+            capabilities.append(Capability.Services)
         self.server = sdk.start_server(
             name=node.get_fully_qualified_name(), host=address, port=port,
-            capabilities=[Capability.ClientPublish, Capability.Parameters, Capability.Services,
-                          Capability.Time],
-            server_listener=self, supported_encodings=['cdr', 'json'],
+            capabilities=capabilities, server_listener=self,
+            supported_encodings=['cdr', 'json'],
             services=[self._service(name, cls, handler)
-                      for name, (cls, handler) in services.items()],
+                      for name, (cls, handler) in (services or {}).items()],
+            playback_time_range=time_range if playback is not None else None,
             context=self._context)
 
     @property
@@ -145,6 +169,24 @@ class FoxgloveBridge:
 
     def on_connection_graph_unsubscribe(self) -> None:  # noqa: D102
         return None
+
+    def on_playback_control_request(self, request: Any) -> Any:  # noqa: D102
+        if self._playback is None:
+            return None
+        from foxglove.websocket import PlaybackCommand, PlaybackState, PlaybackStatus
+        command = 'play' if request.playback_command == PlaybackCommand.Play else 'pause'
+        status, now, speed, did_seek = self._playback.playback_control(
+            command, request.playback_speed, request.seek_time)
+        return PlaybackState(status=getattr(PlaybackStatus, status), current_time=now,
+                             playback_speed=speed, did_seek=did_seek,
+                             request_id=request.request_id)
+
+    def playback_state(self, status: str, now: int, speed: float) -> None:
+        """Tell the clients the playback state changed by itself (e.g. 'Ended')."""
+        from foxglove.websocket import PlaybackState, PlaybackStatus
+        self.server.broadcast_playback_state(PlaybackState(
+            status=getattr(PlaybackStatus, status), current_time=now, playback_speed=speed,
+            did_seek=False, request_id=None))
 
     def on_client_advertise(self, client: Any, channel: Any) -> None:  # noqa: D102
         topic = self._resolve(channel.topic)

@@ -7,9 +7,12 @@ start_offset [s], topics (list; empty = all), remap (list of 'from:=to'), publis
 `clock_rate` Hz from the playback time, as `ros2 bag play --clock`, instead of a recorded /clock),
 wait_for_subscribers [s]
 (hold the start until every topic has a subscriber, at most this long). Without `loop` the node
-exits 0 at the end of the bag.
+exits 0 at the end of the bag. foxglove_port (0 = off) and foxglove_address serve the replay to
+the Foxglove app (foxglove_bridge.py) with its playback controls (play, pause, speed, seek); the
+node then stays up at the end of the bag (Ended), so that the app can seek back.
 """
 import math
+import threading
 from typing import Any, Iterator, Optional
 
 from rclpy.node import Node
@@ -44,9 +47,11 @@ class ReplayNode(Node):
         self.declare_parameter('publish_clock', False)
         self.declare_parameter('clock_rate', 40.0)  # Hz, ros2 bag play --clock's default
         self.declare_parameter('wait_for_subscribers', 10.0)  # s; 0 = start at once
+        self.declare_parameter('foxglove_port', 0)  # the Foxglove WebSocket server; 0 = off
+        self.declare_parameter('foxglove_address', '127.0.0.1')
         value = {name: self.get_parameter(name).value for name in (
             'bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'publish_clock',
-            'clock_rate', 'wait_for_subscribers')}
+            'clock_rate', 'wait_for_subscribers', 'foxglove_port', 'foxglove_address')}
         self._path = path = value['bag']
         if not path:
             raise LogError('parameter `bag` (an MCAP file) is required')
@@ -101,6 +106,14 @@ class ReplayNode(Node):
         self._stream: Iterator = iter(())
         self._next: Optional[tuple] = None
         self._reported = len(self.warnings)
+        # The playback position is _base_ns at wall time _start_wall, advancing at _rate unless
+        # paused; the app's controls change it from the server's thread (under the lock).
+        self._lock = threading.Lock()
+        self._base_ns = self._first_ns + self._offset_ns
+        self._paused = False
+        self._reopen = False
+        self._ended = False
+        self._foxglove = self._open_foxglove(value) if value['foxglove_port'] else None
         self.create_timer(TICK, self._tick)
         if self._clock_pub is not None:
             self.create_timer(1.0 / value['clock_rate'], self._publish_clock)
@@ -127,16 +140,54 @@ class ReplayNode(Node):
         self._outputs[topic] = self.create_publisher(cls, name, topic_qos())
         return self._outputs[topic]
 
+    def _open_foxglove(self, value: dict[str, Any]) -> Any:
+        from .foxglove_bridge import FoxgloveBridge
+        port = value['foxglove_port']
+        if not (isinstance(port, int) and 0 < port < 65536):
+            raise LogError(f'`foxglove_port` must be a port number (1-65535), got {port!r}')
+        topics = [(publisher.topic_name, channel.schema)
+                  for channel in self._channels.values()
+                  if (publisher := self._outputs.get(channel.topic)) is not None]
+        try:
+            return FoxgloveBridge(self, value['foxglove_address'], port, topics,
+                                  parameters=False, playback=self,
+                                  time_range=(self._first_ns, self._last_ns))
+        except RuntimeError as error:
+            raise LogError(f'`foxglove_port`: {error}') from None
+
+    def playback_control(self, command: str, speed: float, seek_ns: Optional[int]
+                         ) -> tuple[str, int, float, bool]:
+        """The Foxglove app's playback controls (foxglove_bridge.Playback)."""
+        now = self.get_clock().now().nanoseconds
+        with self._lock:
+            position = self._position(now)
+            if seek_ns is not None:
+                position = min(max(int(seek_ns), self._first_ns), self._last_ns)
+                self._reopen, self._ended = True, False
+            if math.isfinite(speed) and speed > 0:
+                self._rate = speed
+            self._base_ns, self._paused = position, command == 'pause' or self._ended
+            if self._start_wall is not None:
+                self._start_wall = now
+            status = 'Ended' if self._ended else 'Paused' if self._paused else 'Playing'
+            return status, position, self._rate, seek_ns is not None
+
     def _open_stream(self) -> None:
-        first = self._first_ns + self._offset_ns
+        first = self._base_ns
         stream = logs.iter_messages(self._path, self._wanted, self.warnings,
                                     log_time_order=True)
         self._stream = (m for m in stream if m[2] >= first)
         self._next = next(self._stream, None)
 
+    def _position(self, now: int) -> int:
+        """The playback position [ns of log time] at wall time `now` (the lock is held)."""
+        if self._start_wall is None or self._paused:
+            return self._base_ns
+        return self._base_ns + round((now - self._start_wall) * self._rate)
+
     def _playback_ns(self, now: int) -> int:
-        assert self._start_wall is not None
-        return self._first_ns + self._offset_ns + round((now - self._start_wall) * self._rate)
+        with self._lock:
+            return self._position(now)
 
     def _publish_clock(self) -> None:
         if self._clock_pub is not None and self._start_wall is not None and not self.done:
@@ -155,26 +206,46 @@ class ReplayNode(Node):
                 self._matched_at = now
             if now - self._matched_at < DISCOVERY_SETTLE_NS:
                 return  # the subscriber's side of the match completes a little later
-            self._start_wall = now
+            with self._lock:
+                self._start_wall = now
+            self._open_stream()
+        with self._lock:
+            reopen, self._reopen = self._reopen, False
+        if reopen:  # a seek from the app
             self._open_stream()
         due = self._playback_ns(now)
         while self._next is not None and self._next[2] <= due:
-            topic, schema, _, data = self._next
+            topic, schema, log_ns, data = self._next
             publisher = self._output(topic, schema)
             if publisher is not None:
                 publisher.publish(data)  # the recorded CDR bytes, as ros2 bag play does
                 self.published += 1
+                if self._foxglove is not None:
+                    self._foxglove.log(publisher.topic_name, data, log_ns)
             self._next = next(self._stream, None)
-        if self._next is None:
+        if self._foxglove is not None:
+            self._foxglove.time(min(due, self._last_ns))
+        if self._next is None and not self._ended:
             for warning in self.warnings[self._reported:]:
                 self.get_logger().warning(warning)
             self._reported = len(self.warnings)
             if self._loop:
-                self._start_wall = now
+                with self._lock:
+                    self._start_wall, self._base_ns = now, self._first_ns + self._offset_ns
                 self._open_stream()
+            elif self._foxglove is not None:  # stay up: the app can seek back
+                with self._lock:
+                    self._ended, self._paused, self._base_ns = True, True, self._last_ns
+                self._foxglove.playback_state('Ended', self._last_ns, self._rate)
+                self.get_logger().info(f'end of the bag: published {self.published} messages')
             else:
                 self.get_logger().info(f'end of the bag: published {self.published} messages')
                 self.done = True
+
+    def shutdown(self) -> None:
+        """Stop the Foxglove server (called by the runner before the node is destroyed)."""
+        if self._foxglove is not None:
+            self._foxglove.close()
 
 
 def main(args: Optional[list[str]] = None) -> None:

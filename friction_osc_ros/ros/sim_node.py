@@ -33,7 +33,7 @@ from std_srvs.srv import SetBool, Trigger
 from .. import __version__
 from ..analysis.cycles import CycleTracker
 from ..dynamics import Event, HybridEngine, make_engine
-from . import cdr, messages, parameters
+from . import cdr, messages, msgdefs, parameters
 from .pacing import CommandQueue, RealtimePacer, RecentCounter, RequestQueue, StepGrid
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
@@ -769,7 +769,8 @@ class FrictionOscillatorNode(Node):
         try:
             return FoxgloveBridge(
                 self, s.foxglove_address, s.foxglove_port,
-                [(publisher.topic_name, cls) for publisher, cls in self._published()],
+                [(publisher.topic_name, msgdefs.type_name_of(cls))
+                 for publisher, cls in self._published()],
                 {f'{name}/reset': (Trigger, self._srv_reset),
                  f'{name}/pause': (SetBool, self._srv_pause),
                  f'{name}/step': (Trigger, self._srv_step)},
