@@ -11,7 +11,7 @@ import sys
 import tempfile
 import time
 
-from common import row
+from common import per_call_us, row
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
@@ -90,12 +90,7 @@ def main() -> None:
     for label, fn in (('hand-written CDR reader', lambda: parse_joint_state(raw)),
                       ('rclpy deserialize_message', lambda: deserialize_message(raw, JointState)),
                       ('mcap-ros2-support decoder', lambda: decoder(raw))):
-        m = 100_000
-        start = time.perf_counter()
-        for _ in range(m):
-            fn()
-        row('logs', f'decode one JointState, {label} [us]',
-            f'{(time.perf_counter() - start) / m * 1e6:.2f}')
+        row('logs', f'decode one JointState, {label} [us]', f'{per_call_us(fn):.2f}')
     # What the plant does per state message: build and serialise (rclpy) or pack (cdr.py).
     from friction_osc_ros.ros import cdr
     from friction_osc_ros.ros.messages import time_of
@@ -108,12 +103,7 @@ def main() -> None:
     for label, fn in (('cdr.py template', lambda: cdr.joint_state(123_456_789, 'mass', 0.1,
                                                                  0.2, 0.3)),
                       ('rclpy message + serialize_message', with_rclpy)):
-        m = 100_000
-        start = time.perf_counter()
-        for _ in range(m):
-            fn()
-        row('logs', f'encode one JointState, {label} [us]',
-            f'{(time.perf_counter() - start) / m * 1e6:.2f}')
+        row('logs', f'encode one JointState, {label} [us]', f'{per_call_us(fn):.2f}')
     os.remove(path)
 
 

@@ -23,6 +23,14 @@ def median_time(fn, repeat: int = 5) -> float:
     return statistics.median(times)
 
 
+def per_call_us(fn, calls: int = 100_000) -> float:
+    """Mean wall time of one call of fn() over `calls` calls [us]."""
+    start = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - start) / calls * 1e6
+
+
 class VelocityStickField(SwitchEngine):
     """The switch engine with the stick field x1' = x2 (the package's form before eq. 19)."""
 

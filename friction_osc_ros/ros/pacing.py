@@ -148,13 +148,17 @@ class CommandQueue(Generic[T]):
                 remaining = deadline - clock()
                 if remaining <= 0 or interrupted():
                     return False
-                self.condition.wait(remaining)
+                self._block(remaining)
             return True
 
     def idle(self, timeout: float) -> None:
         """Sleep up to `timeout` s, or until woken (queued answers do not end it: paused)."""
         with self.condition:
-            self.condition.wait(timeout)
+            self._block(timeout)
+
+    def _block(self, timeout: float) -> None:
+        """Wait up to `timeout` s for a put or a wake (the condition is held)."""
+        self.condition.wait(timeout)
 
     def wake(self) -> None:
         """Wake a waiting loop (a request or a stop arrived)."""

@@ -11,15 +11,14 @@ deep queues lose no messages. rclpy has no public wait-set class: `_rclpy.WaitSe
 its own executors and `wait_for_message` use.
 """
 from contextlib import ExitStack
-import time
-from typing import Any, Callable, TypeVar
+from typing import Any, TypeVar
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-from .pacing import Clock, CommandQueue
+from .pacing import CommandQueue
 
 T = TypeVar('T')
 
@@ -97,25 +96,17 @@ class SubscriptionWaiter:
 
 
 class WaitingCommandQueue(CommandQueue[T]):
-    """A `CommandQueue` filled by callbacks that the waiting (loop) thread runs itself."""
+    """A `CommandQueue` filled by callbacks that the waiting (loop) thread runs itself.
+
+    The condition is re-entrant, so the callbacks' `put` runs while the loop waits holding it.
+    """
 
     def __init__(self, waiter: SubscriptionWaiter) -> None:
         super().__init__()
         self._waiter = waiter
 
-    def wait(self, timeout: float, interrupted: Callable[[], bool],
-             clock: Clock = time.monotonic) -> bool:
-        """Wait up to `timeout` s for an answer; False on time-out or when `interrupted()`."""
-        deadline = clock() + timeout
-        while not self.pending():
-            remaining = deadline - clock()
-            if remaining <= 0 or interrupted():
-                return False
-            self._waiter.wait(remaining)
-        return True
-
-    def idle(self, timeout: float) -> None:
-        """Sleep up to `timeout` s or until woken, taking the commands that arrive."""
+    def _block(self, timeout: float) -> None:
+        """Wait on the subscriptions, running the callbacks of what arrives."""
         self._waiter.wait(timeout)
 
     def wake(self) -> None:
