@@ -93,17 +93,27 @@ def main() -> None:
         row('logs', f'decode one JointState, {label} [us]', f'{per_call_us(fn):.2f}')
     # What the plant does per state message: build and serialise (rclpy) or pack (cdr.py).
     from friction_osc_ros.ros import cdr
-    from friction_osc_ros.ros.messages import time_of
+    from friction_osc_ros.ros.messages import Clock, time_of, WrenchStamped
+    ns = 123_456_789
 
-    def with_rclpy():
+    def joint_state():
         msg = JointState(name=['mass'], position=[0.1], velocity=[0.2], effort=[0.3])
-        msg.header.stamp = time_of(123_456_789)
+        msg.header.stamp = time_of(ns)
         return serialize_message(msg)
 
-    for label, fn in (('cdr.py template', lambda: cdr.joint_state(123_456_789, 'mass', 0.1,
-                                                                 0.2, 0.3)),
-                      ('rclpy message + serialize_message', with_rclpy)):
-        row('logs', f'encode one JointState, {label} [us]', f'{per_call_us(fn):.2f}')
+    def wrench():
+        msg = WrenchStamped()
+        msg.header.stamp, msg.header.frame_id = time_of(ns), 'mass'
+        msg.wrench.force.x = 0.1
+        return serialize_message(msg)
+
+    for name, ours, theirs in (
+            ('JointState', lambda: cdr.joint_state(ns, 'mass', 0.1, 0.2, 0.3), joint_state),
+            ('WrenchStamped', lambda: cdr.wrench_x(ns, 'mass', 0.1), wrench),
+            ('Clock', lambda: cdr.clock(ns),
+             lambda: serialize_message(Clock(clock=time_of(ns))))):
+        row('logs', f'encode one {name}: cdr.py template / rclpy message + serialize [us]',
+            f'{per_call_us(ours):.2f} / {per_call_us(theirs):.2f}')
     os.remove(path)
 
 

@@ -662,7 +662,8 @@ class FrictionOscillatorNode(Node):
         publisher.publish(data)
         if self._recorder is not None:
             self._recorder.write(publisher.topic_name, data, stamp_ns)
-        self._to_foxglove(publisher, data, stamp_ns)
+        if self._foxglove is not None:
+            self._to_foxglove(publisher, data, stamp_ns)
 
     def _publish_unrecorded(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
         """Publish without recording (heartbeats: the log holds each state once)."""
@@ -672,10 +673,11 @@ class FrictionOscillatorNode(Node):
                               else serialize_message(msg), stamp_ns)
 
     def _to_foxglove(self, publisher: Any, data: bytes, stamp_ns: int) -> None:
-        if self._foxglove is not None:
-            self._foxglove.log(publisher.topic_name, data, stamp_ns)
-            if publisher is self._pub_truth:
-                self._foxglove.time(stamp_ns)
+        bridge = self._foxglove
+        assert bridge is not None  # callers check
+        bridge.log(publisher.topic_name, data, stamp_ns)
+        if publisher is self._pub_truth:  # the state's time is the plant's
+            bridge.time(stamp_ns)
 
     def _record(self, topic: str, msg: Any) -> None:
         if self._recorder is not None:
