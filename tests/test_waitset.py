@@ -63,3 +63,16 @@ def test_wake_ends_a_wait_and_the_queue_reports_the_timeout(rclpy_context, monke
         assert queue.wait(30.0, lambda: False) and queue.pop() == 4.0
     finally:
         close(node)
+
+
+def test_an_answer_put_by_another_thread_ends_the_wait(rclpy_context, monkeypatch):
+    monkeypatch.setattr(waitset, 'MAX_WAIT', 60.0)  # only the put's wake can end it early
+    node = make_probe()
+    try:
+        queue: WaitingCommandQueue[float] = WaitingCommandQueue(_served(node, []))
+        threading.Timer(0.2, queue.put, args=(7.0,)).start()  # e.g. the Foxglove server
+        start = time.monotonic()
+        assert queue.wait(60.0, lambda: False) and queue.pop() == 7.0
+        assert time.monotonic() - start < 30.0
+    finally:
+        close(node)

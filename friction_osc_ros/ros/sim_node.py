@@ -625,7 +625,9 @@ class FrictionOscillatorNode(Node):
                        record: bool = True) -> None:
         engine, name = self._engine, self._settings.joint_name
         ns = self._state_stamp_ns()
-        publish = self._publish if record else self._publish_unrecorded
+        def publish(publisher: Any, msg: Any, stamp_ns: int) -> None:
+            self._publish(publisher, msg, stamp_ns, record)
+
         if self._pub_clock is not None:
             publish(self._pub_clock, cdr.clock(ns), ns)
         for event in events:
@@ -653,31 +655,24 @@ class FrictionOscillatorNode(Node):
                                                    friction)
         return self._last_measured
 
-    def _publish(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
-        """Publish a message, or its CDR bytes (cdr.py), and record the same bytes."""
-        if self._recorder is None and self._foxglove is None:
+    def _publish(self, publisher: Any, msg: Any, stamp_ns: int, record: bool = True) -> None:
+        """Publish a message, or its CDR bytes (cdr.py), serialised once for every sink.
+
+        The same bytes go to the log (unless `record` is false: heartbeats, the log holds each
+        state once) and to Foxglove.
+        """
+        recorder = self._recorder if record else None
+        if recorder is None and self._foxglove is None:
             publisher.publish(msg)
             return
         data = msg if isinstance(msg, bytes) else serialize_message(msg)  # serialised once
         publisher.publish(data)
-        if self._recorder is not None:
-            self._recorder.write(publisher.topic_name, data, stamp_ns)
+        if recorder is not None:
+            recorder.write(publisher.topic_name, data, stamp_ns)
         if self._foxglove is not None:
-            self._to_foxglove(publisher, data, stamp_ns)
-
-    def _publish_unrecorded(self, publisher: Any, msg: Any, stamp_ns: int) -> None:
-        """Publish without recording (heartbeats: the log holds each state once)."""
-        publisher.publish(msg)
-        if self._foxglove is not None:
-            self._to_foxglove(publisher, msg if isinstance(msg, bytes)
-                              else serialize_message(msg), stamp_ns)
-
-    def _to_foxglove(self, publisher: Any, data: bytes, stamp_ns: int) -> None:
-        bridge = self._foxglove
-        assert bridge is not None  # callers check
-        bridge.log(publisher.topic_name, data, stamp_ns)
-        if publisher is self._pub_truth:  # the state's time is the plant's
-            bridge.time(stamp_ns)
+            self._foxglove.log(publisher.topic_name, data, stamp_ns)
+            if publisher is self._pub_truth:  # the state's time is the plant's
+                self._foxglove.time(stamp_ns)
 
     def _record(self, topic: str, msg: Any) -> None:
         if self._recorder is not None:

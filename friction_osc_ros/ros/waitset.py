@@ -11,7 +11,8 @@ deep queues lose no messages. rclpy has no public wait-set class: `_rclpy.WaitSe
 its own executors and `wait_for_message` use.
 """
 from contextlib import ExitStack
-from typing import Any, TypeVar
+import threading
+from typing import Any, Optional, TypeVar
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
@@ -98,16 +99,30 @@ class SubscriptionWaiter:
 class WaitingCommandQueue(CommandQueue[T]):
     """A `CommandQueue` filled by callbacks that the waiting (loop) thread runs itself.
 
-    The condition is re-entrant, so the callbacks' `put` runs while the loop waits holding it.
+    The condition is released while the thread waits on the subscriptions, so another thread
+    (the Foxglove server's) can put an answer; such a put wakes the wait.
     """
 
     def __init__(self, waiter: SubscriptionWaiter) -> None:
         super().__init__()
         self._waiter = waiter
+        self._waiting_thread: Optional[int] = None
+
+    def put(self, item: T) -> None:
+        """Append an answer; from a thread other than the waiting one, end its wait."""
+        super().put(item)
+        if threading.get_ident() != self._waiting_thread:
+            self._waiter.wake()
 
     def _block(self, timeout: float) -> None:
         """Wait on the subscriptions, running the callbacks of what arrives."""
-        self._waiter.wait(timeout)
+        self._waiting_thread = threading.get_ident()
+        self.condition.release()  # held once, by wait() or idle()
+        try:
+            self._waiter.wait(timeout)
+        finally:
+            self.condition.acquire()
+            self._waiting_thread = None
 
     def wake(self) -> None:
         """Wake a waiting loop (a request or a stop arrived)."""
