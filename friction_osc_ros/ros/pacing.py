@@ -208,6 +208,8 @@ class RequestQueue:
 
     def serve(self) -> int:
         """Run every queued request that was not cancelled; how many ran."""
+        if not self._queue:  # the loop's every turn: no lock when nothing waits
+            return 0
         ran = 0
         while True:
             with self._lock:

@@ -40,8 +40,6 @@ from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata
 from .waitset import LoopThreadGroup, SubscriptionWaiter, WaitingCommandQueue
 
-#: Free-running lockstep yields the GIL every this many steps (~10 ms; a yield costs ~0.2 ms).
-YIELD_EVERY = 100
 #: How long a service call waits for the loop thread [s].
 REQUEST_TIMEOUT = 5.0
 #: Throttle period of repeated warnings [s].
@@ -112,10 +110,13 @@ class FrictionOscillatorNode(Node):
         self._sub_base = self.create_subscription(Float64, 'base_velocity',
                                                   self._on_base_velocity, qos,
                                                   event_callbacks=lost)
-        # wait_for_command: the loop thread takes the commands itself (waitset.py), without
-        # QoS event handlers (with Fast DDS they wake the executor on every message);
-        # otherwise they are ordinary callbacks.
-        waiter = SubscriptionWaiter(self.context) if s.wait_for_command else None
+        # The loop thread takes the controller's commands itself (waitset.py): it waits on
+        # them in wait_for_command lockstep and polls them at every realtime tick (no executor
+        # pass and no GIL hand-over per command: bench_node's latency and CPU rows). Such
+        # subscriptions have no QoS event handlers (with Fast DDS they wake the executor on
+        # every message). In free-running lockstep they are ordinary callbacks.
+        loop_takes = s.wait_for_command or not self._lockstep
+        waiter = SubscriptionWaiter(self.context) if loop_takes else None
         commands = LoopThreadGroup() if waiter is not None else None
         command_events = (lost if waiter is None
                           else SubscriptionEventCallbacks(use_default_callbacks=False))
@@ -137,10 +138,14 @@ class FrictionOscillatorNode(Node):
         self._force = 0.0
         self._force_time = 0.0
         self._answers: CommandQueue[Optional[float]] = CommandQueue()  # wait_for_command
+        self._command_poll: Optional[SubscriptionWaiter] = None  # realtime
         if waiter is not None:
             waiter.add(self._sub_force)
             waiter.add(self._sub_joint_commands)
-            self._answers = WaitingCommandQueue(waiter)
+            if s.wait_for_command:
+                self._answers = WaitingCommandQueue(waiter)
+            else:
+                self._command_poll = waiter
         self._requests = RequestQueue(self._answers.wake)
         self._paused = s.start_paused
         self._running = True
@@ -484,6 +489,8 @@ class FrictionOscillatorNode(Node):
         while self._running:
             if self._pacer.wait():
                 self._overruns.add()
+            if self._command_poll is not None:
+                self._command_poll.poll()  # the commands that arrived during the wait
             self._requests.serve()  # before reading the elapsed time: reset/resume resync it
             elapsed = self._pacer.elapsed()
             self._housekeeping()
@@ -513,9 +520,9 @@ class FrictionOscillatorNode(Node):
                 if remaining <= 0:
                     self._wait_timeouts.add()
                 wait_started = None
-            if self._step_lockstep() and not self._settings.wait_for_command \
-                    and self.stats['steps'] % YIELD_EVERY == 0:
-                time.sleep(0)  # free-running: let the executor thread take the GIL now and then
+            # Free-running, the executor thread still gets the GIL: CPython hands it over
+            # to a waiting thread within its switch interval (5 ms).
+            self._step_lockstep()
 
     def _inputs(self, dt: float) -> tuple[float, float]:
         """Base velocity and force for the step of `dt` s that starts now (consumes an answer).
@@ -605,6 +612,8 @@ class FrictionOscillatorNode(Node):
                                 'the state is held; call ~/reset')
 
     def _apply_pending_settings(self) -> None:
+        if self._pending is None:  # every step: no lock unless a change waits (read next step)
+            return
         with self._settings_lock:
             pending, self._pending = self._pending, None
         if pending is None:

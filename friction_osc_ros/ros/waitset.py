@@ -1,14 +1,15 @@
 """Subscriptions served by a thread of the node through its own wait set, not the executor.
 
 In wait_for_command lockstep the plant waits on every command and the controller on every
-state. Through an executor, each message costs a pass of the executor over all of the node's
-entities (rebuilding its wait set in Python), and with Fast DDS the QoS event handlers of a
-subscription wake the executor on every message too; the plant then hands the command to its
-loop thread (the GIL twice). A thread waiting on the subscriptions itself costs one `rcl_wait`
-and one take (benchmarks/bench_node.py measures the round trip both ways, beside two bare rclpy
-nodes). Subscriptions served here have no QoS event handlers: reliable keep-last topics with
-deep queues lose no messages. rclpy has no public wait-set class: `_rclpy.WaitSet` is the one
-its own executors and `wait_for_message` use.
+state; a realtime plant polls its command topics at every tick (`poll`, 1-2 us a topic with
+nothing queued). Through an executor, each message costs a pass of the executor over all of
+the node's entities (rebuilding its wait set in Python), and with Fast DDS the QoS event
+handlers of a subscription wake the executor on every message too; the plant then hands the
+command to its loop thread (the GIL twice). A thread waiting on the subscriptions itself costs
+one `rcl_wait` and one take (benchmarks/bench_node.py measures the round trip both ways,
+beside two bare rclpy nodes). Subscriptions served here have no QoS event handlers: reliable
+keep-last topics with deep queues lose no messages. rclpy has no public wait-set class:
+`_rclpy.WaitSet` is the one its own executors and `wait_for_message` use.
 """
 from contextlib import ExitStack
 import threading
@@ -82,6 +83,13 @@ class SubscriptionWaiter:
             ready = wait_set.get_ready_entities('subscription')
         return sum(self._take_all(subscription) for subscription in subscriptions
                    if subscription.handle.pointer in ready)
+
+    def poll(self) -> int:
+        """Run the callbacks of every message already received, without waiting; how many."""
+        ran = 0
+        for subscription in self._subscriptions:
+            ran += self._take_all(subscription)
+        return ran
 
     @staticmethod
     def _take_all(subscription: Subscription) -> int:
