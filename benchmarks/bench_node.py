@@ -125,7 +125,8 @@ def main() -> None:
                     break
         lat = np.array(latencies) * 1e3
         row('node', f'sim_node {rate:g} Hz: command-to-state latency p50/p99 [ms]',
-            f'{np.percentile(lat, 50):.2f}/{np.percentile(lat, 99):.2f}', '<= 1.5 (p50)')
+            f'{np.percentile(lat, 50):.2f}/{np.percentile(lat, 99):.2f}',
+            '<= 1.0 (p50), <= 2 (p99)' if rate == 1000.0 else '')
         if rate == 1000.0 and DRIFT_WINDOW > 0:
             received.clear()
             spin(DRIFT_WINDOW)
@@ -146,6 +147,14 @@ def main() -> None:
         toy.wait(10)
         row('node', f'toy rclpy timer node {rate:g} Hz, no physics: CPU [% of a core]',
             f'{100 * toy_cpu:.1f}', f'sim_node / toy: {cpu / toy_cpu:.2f}')
+    # The latency's floor: a command waits half a period on average for the next step, then
+    # the same two DDS hops as a round trip between two bare rclpy nodes (roundtrip.py).
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'roundtrip.py')
+    out = subprocess.run([sys.executable, script, 'executor', '3000'], check=True, text=True,
+                         capture_output=True, timeout=300).stdout
+    round_trip = float(out.split()[-1]) * 1e3
+    row('node', 'latency floor at 1 kHz: half a period + a bare rclpy round trip (executors) [ms]',
+        f'{0.5 + round_trip:.2f}', f'round trip {round_trip:.3f}')
     # Lockstep: as fast as it goes, every topic at every 1 ms step (recording too).
     for record in (False, True):
         node = NodeProcess('friction_osc_ros.ros.sim_node',
@@ -157,10 +166,24 @@ def main() -> None:
         factor = (received[-1][1] - received[0][1]) / (received[-1][0] - received[0][0])
         steps = np.diff([r[1] for r in received])
         row('node', f'lockstep speed{" +record" if record else ""} [x real time]',
-            f'{factor:.1f}', '>= 10x')
+            f'{factor:.1f}', '>= 25x')
+        if not record:
+            factor_alone = factor
         row('node', 'lockstep: states missed by the probe [%]',
             f'{100 * (1 - len(steps) / (round((received[-1][1] - received[0][1]) / 1e-3))):.2f}')
         node.stop()
+    # The peer, same probe: the five publications per step alone (toy_lockstep.py).
+    toy = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__),
+                                                         'toy_lockstep.py')],
+                           start_new_session=True)
+    spin(3.0)
+    received.clear()
+    spin(10.0)
+    toy_factor = (received[-1][1] - received[0][1]) / (received[-1][0] - received[0][0])
+    os.killpg(toy.pid, signal.SIGINT)
+    toy.wait(10)
+    row('node', 'toy lockstep publisher, same five topics, no physics [x real time]',
+        f'{toy_factor:.1f}', f'sim_node / toy: {factor_alone / toy_factor:.2f}')
     for path in (f'/tmp/bench_{os.getpid()}.mcap', f'/tmp/bench_lock_{os.getpid()}.mcap'):
         if os.path.exists(path):
             os.remove(path)

@@ -41,9 +41,10 @@ def main() -> None:
     row('scenario', 'Python ROS controller over DDS, 60 s [s wall] (median of 3)', f'{ros:.1f}',
         '<= 20 s')
     row('scenario', 'Python ROS controller [x real time]', f'{60.0 / ros:.2f}', '>= 3x')
-    # The floor: the same round trip between two bare rclpy nodes (no physics, no recording).
+    # The floor: the same round trip between two bare rclpy nodes (no physics, no recording):
+    # SingleThreadedExecutor, EventsExecutor (demo_controller's) or wait sets on both sides.
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'roundtrip.py')
-    for mode in ('executor', 'waitset'):
+    for mode in ('executor', 'events', 'waitset'):
         out = subprocess.run([sys.executable, script, mode, '5000'], check=True, text=True,
                              capture_output=True, timeout=300).stdout
         seconds = float(out.split()[-1])

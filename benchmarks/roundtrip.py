@@ -1,8 +1,9 @@
 """The floor of a plant-controller round trip: two bare rclpy nodes in two processes.
 
 A JointState goes out, a Float64 comes back, N times; each side either spins a
-SingleThreadedExecutor or waits on the subscription with the package's SubscriptionWaiter.
-Run it in its own process (it calls rclpy.init()): `python roundtrip.py executor|waitset N`.
+SingleThreadedExecutor, spins rclpy's EventsExecutor (with a timeout) or waits on the
+subscription with the package's SubscriptionWaiter. Run it in its own process (it calls
+rclpy.init()): `python roundtrip.py executor|events|waitset N`.
 """
 import multiprocessing
 import statistics
@@ -17,6 +18,7 @@ def _endpoint(name: str, mode: str, sub_type, sub_topic: str, pub_type, pub_topi
     import rclpy
     from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
 
     from friction_osc_ros.ros.qos import topic_qos
     from friction_osc_ros.ros.waitset import LoopThreadGroup, SubscriptionWaiter
@@ -33,7 +35,7 @@ def _endpoint(name: str, mode: str, sub_type, sub_topic: str, pub_type, pub_topi
         return node, publisher, subscription, waiter.wait
     subscription = node.create_subscription(
         sub_type, sub_topic, lambda msg: on_message(msg, publisher), topic_qos())
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor() if mode == 'events' else SingleThreadedExecutor()
     executor.add_node(node)
     return node, publisher, subscription, lambda timeout: executor.spin_once(timeout_sec=timeout)
 

@@ -40,3 +40,56 @@ def test_demo_controller_suppresses_stick_slip(launch, tmp_path):
     amplitude_open = open_loop.x[window_open].max() - open_loop.x[window_open].min()
     amplitude_closed = closed.x[window_closed].max() - closed.x[window_closed].min()
     assert amplitude_closed < 0.2 * amplitude_open
+
+
+def test_demo_controller_answers_and_follows_its_parameters(launch, probe):
+    """Each state gets -damping x'; set at run time (EventsExecutor serves the services)."""
+    import math
+
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rosprobe import Plant
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from friction_osc_ros.ros.qos import topic_qos
+    controller = launch('friction_osc_ros.ros.demo_controller', damping=0.5)
+    answers: list[float] = []
+    probe.create_subscription(Float64, 'force_command', lambda m: answers.append(m.data),
+                              topic_qos())
+    states = probe.create_publisher(JointState, 'joint_states', topic_qos())
+    plant = Plant(probe)  # its helpers: wait, call
+    assert plant.wait(lambda: states.get_subscription_count() > 0, 20.0)
+
+    def answer(velocity: float) -> float:
+        before = len(answers)
+        for _ in range(50):  # the first states may precede the match of the answer's reader
+            states.publish(JointState(name=['mass'], position=[0.0], velocity=[velocity],
+                                      effort=[0.0]))
+            if plant.wait(lambda: len(answers) > before, 0.2):
+                return answers[-1]
+        raise AssertionError('no answer: ' + controller.output())
+
+    assert answer(2.0) == -1.0
+    assert answer(math.nan) == 0.0  # a non-finite velocity gets no force
+    for name, value in (('damping', ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                   double_value=0.25)),
+                        ('enabled', ParameterValue(type=ParameterType.PARAMETER_BOOL,
+                                                   bool_value=True))):
+        result = plant.call(SetParameters, '/demo_controller/set_parameters',
+                            SetParameters.Request(parameters=[Parameter(name=name,
+                                                                        value=value)]))
+        assert result.results[0].successful
+    assert answer(2.0) == -0.5
+    disable = Parameter(name='enabled', value=ParameterValue(type=ParameterType.PARAMETER_BOOL,
+                                                             bool_value=False))
+    result = plant.call(SetParameters, '/demo_controller/set_parameters',
+                        SetParameters.Request(parameters=[disable]))
+    assert result.results[0].successful
+    assert answer(2.0) == 0.0
+    refused = Parameter(name='damping', value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))
+    result = plant.call(SetParameters, '/demo_controller/set_parameters',
+                        SetParameters.Request(parameters=[refused]))
+    assert not result.results[0].successful  # out of its range
+    assert controller.stop() == 0  # SIGINT: a clean exit

@@ -4,11 +4,18 @@ Subscribes to joint_states, publishes force_command = -damping * x' (+ an option
 viscous damping of the mass's motion: the stick-slip oscillation decays into steady sliding at
 x = mu_k Fn / k, where v_rel = v0 never reaches zero (inside Gamma_s, eq. 9). Run it with
 use_sim_time:=true against a lockstep plant with wait_for_command:=true for a deterministic loop.
+
+It is also the example of a fast Python controller (README, "Fast Python controllers"): it is
+spun by rclpy's EventsExecutor (its callbacks are dispatched from rmw's new-message events in
+C++, not by a pass of Python over every entity of the node: bench_scenarios measures both),
+and the gain is read from a cache that the parameter callback keeps, not with
+`get_parameter` per message.
 """
 import math
 from typing import Any, Optional
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -27,22 +34,29 @@ class DemoController(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)]))
         self.declare_parameter('enabled', True, ParameterDescriptor(
             description='Publish zero force when false (the open-loop baseline)'))
+        self._gain: Optional[float] = None
+        self._read_gain()
+        self.add_post_set_parameters_callback(lambda _: self._read_gain())
         self._pub = self.create_publisher(Float64, 'force_command', topic_qos())
+        self._command = Float64()
         self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos())
+
+    def _read_gain(self) -> None:
+        """The gain the next answer uses: -damping, or None when disabled (force 0)."""
+        enabled = self.get_parameter('enabled').value
+        self._gain = -self.get_parameter('damping').value if enabled else None
 
     def _on_state(self, msg: JointState) -> None:
         if not msg.velocity:
             return
-        v = msg.velocity[0]
-        force = 0.0
-        if self.get_parameter('enabled').value and math.isfinite(v):
-            force = -self.get_parameter('damping').value * v
-        self._pub.publish(Float64(data=force))
+        v, gain = msg.velocity[0], self._gain
+        self._command.data = gain * v if gain is not None and math.isfinite(v) else 0.0
+        self._pub.publish(self._command)
 
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros demo_controller`."""
-    spin(DemoController, args, 'demo_controller')
+    spin(DemoController, args, 'demo_controller', executor=EventsExecutor)
 
 
 if __name__ == '__main__':

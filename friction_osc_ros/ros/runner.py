@@ -13,7 +13,7 @@ from typing import Callable, Optional
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 import yaml
@@ -73,8 +73,12 @@ def ros_arguments_error(args: list[str]) -> Optional[str]:
 
 
 def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
-         fatal: tuple[type[BaseException], ...] = (), exit_code: int = 1) -> None:
+         fatal: tuple[type[BaseException], ...] = (), exit_code: int = 1,
+         executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """Init, build the node, spin until a stop signal, clean up; bad start-up -> one line.
+
+    `executor` makes the executor (rclpy's EventsExecutor, too: it is always spun with a
+    timeout, the only way it runs callbacks in these wheels).
 
     `fatal` are the node's own start-up errors (exit `exit_code`); rclpy's parameter and
     argument errors exit 1. A node whose `fatal` attribute becomes a reason (found by one of its
@@ -93,10 +97,10 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        spinner = executor()
+        spinner.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_PERIOD)
+            spinner.spin_once(timeout_sec=SPIN_PERIOD)
             if getattr(node, 'done', False):
                 break  # the node finished its work (replay_node at the end of the bag)
             reason = getattr(node, 'fatal', None)
