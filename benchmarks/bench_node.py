@@ -172,9 +172,9 @@ def main() -> None:
         row('node', 'lockstep: states missed by the probe [%]',
             f'{100 * (1 - len(steps) / (round((received[-1][1] - received[0][1]) / 1e-3))):.2f}')
         node.stop()
-    # The peer, same probe: the five publications per step alone (toy_lockstep.py).
+    # The peer, same probe: the five publications per step alone (toy_node.py lockstep).
     toy = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__),
-                                                         'toy_lockstep.py')],
+                                                         'toy_node.py'), 'lockstep'],
                            start_new_session=True)
     spin(3.0)
     received.clear()
