@@ -130,10 +130,15 @@ def main() -> None:
         if rate == 1000.0 and DRIFT_WINDOW > 0:
             received.clear()
             spin(DRIFT_WINDOW)
-            wall = received[-1][0] - received[0][0]
-            sim = received[-1][1] - received[0][1]
-            row('node', f'sim-time drift vs wall over {wall:.0f} s [ms]',
-                f'{(sim - wall) * 1e3:+.2f}', '|drift| <= 1 ms / 60 s')
+            # Wall minus stamp of each state as the probe receives it; the drift is how its
+            # median over the last second moved from the first (one late delivery at either
+            # end would otherwise count as drift).
+            wall = np.array([r[0] for r in received])
+            offset = wall - np.array([r[1] for r in received])
+            first = np.median(offset[wall < wall[0] + 1.0])
+            last = np.median(offset[wall > wall[-1] - 1.0])
+            row('node', f'sim-time drift vs wall over {wall[-1] - wall[0]:.0f} s [ms]',
+                f'{(first - last) * 1e3:+.2f}', '|drift| <= 1 ms / 60 s')
         node.stop()
         # The peer, same probe, same window: a timer node with no physics (toy_node.py).
         toy = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__),
