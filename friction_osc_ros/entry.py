@@ -8,12 +8,19 @@ Each executable's own `main()` then installs the handlers that finalise its work
 import importlib
 import signal
 import sys
-from typing import Callable
+from typing import Callable, Optional
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
+#: The stop signal that arrived before the executable's own handlers, or None. It is kept as
+#: well as raised: raised inside a weakref callback or a `__del__` during an import, the
+#: KeyboardInterrupt is printed as "Exception ignored" and dropped (`runner.spin` checks this).
+stop_signal: Optional[int] = None
+
 
 def _interrupt(signum: int, frame: object) -> None:
+    global stop_signal
+    stop_signal = signum
     raise KeyboardInterrupt
 
 
@@ -21,9 +28,12 @@ def _run(module: str) -> None:
     for sig in _SIGNALS:
         signal.signal(sig, _interrupt)
     try:
-        sys.exit(importlib.import_module(f'friction_osc_ros.{module}').main())
+        main = importlib.import_module(f'friction_osc_ros.{module}').main
+        if stop_signal is None:  # else the import swallowed the KeyboardInterrupt
+            sys.exit(main())
     except KeyboardInterrupt:
-        sys.exit(0)
+        pass
+    sys.exit(0)
 
 
 def _entry(module: str, what: str) -> Callable[[], None]:

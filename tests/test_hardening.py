@@ -146,7 +146,12 @@ def test_a_signal_during_start_up_exits_quietly(delay):
                             text=True, cwd=REPO, start_new_session=True)
     time.sleep(start_up + delay)
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=20)
+    try:
+        out, _ = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:  # it ignored the signal: never leave it running
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        raise AssertionError(f'still running 20 s after SIGINT:\n{out}') from None
     assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
     assert proc.returncode == 0, out
 
@@ -264,3 +269,17 @@ def test_an_engine_failure_halts_with_a_reason_and_reset_recovers(launch, probe)
     assert plant.call(Trigger, '/friction_oscillator/reset', Trigger.Request()).success
     # It runs again from t = 0 (these parameters chatter again at 13.5 ms, even unforced).
     assert plant.wait(lambda: any(0.0 < stamp(m) < held for m in plant.states), 10.0)
+
+
+def test_a_stop_signal_lost_in_an_import_still_stops_the_executable():
+    """A KeyboardInterrupt raised in a weakref callback is dropped ("Exception ignored"):
+    the signal the entry point recorded still ends the run, with 0."""
+    script = ('import signal, rclpy\n'
+              'from friction_osc_ros import entry\n'
+              'from friction_osc_ros.ros.runner import spin\n'
+              'entry.stop_signal = signal.SIGINT\n'
+              "spin(lambda: rclpy.create_node('lost_signal_probe'), [], 'probe')\n"
+              "print('stopped')\n")
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=60, cwd=REPO)
+    assert result.returncode == 0 and 'stopped' in result.stdout, result.stdout + result.stderr

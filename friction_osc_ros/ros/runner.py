@@ -18,6 +18,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 import yaml
 
+from .. import entry
+
 #: Longest wait of the executor between checks of the stop request and the node's `fatal`
 #: [s]: how late a stop is noticed. Each pass of the executor over an idle node costs ~0.5 ms
 #: of CPU (1.3 % of a core at 0.05 s, 0.1 % at 0.25 s: measured on sim_node at 1 kHz).
@@ -88,6 +90,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
     stop = threading.Event()
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda signum, frame: stop.set())
+    if entry.stop_signal is not None:  # it came before these handlers and was not raised
+        stop.set()
     node = None
     code = 0
     bad_arguments = ros_arguments_error(sys.argv if args is None else args)
