@@ -17,6 +17,8 @@ from conftest import NodeProcess  # noqa: E402  (sets an isolated ROS domain)
 
 WINDOW = float(os.environ.get('BENCH_WINDOW', '20'))
 DRIFT_WINDOW = float(os.environ.get('BENCH_DRIFT_WINDOW', '60'))
+#: The CPU rows: the median of this many consecutive windows of WINDOW / CPU_WINDOWS seconds.
+CPU_WINDOWS = 5
 
 
 def floor_loop(rate: float, seconds: float) -> np.ndarray:
@@ -37,6 +39,20 @@ def cpu_seconds(pid: int) -> float:
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_windows(pid: int, spin) -> list[float]:
+    """CPU of process `pid` [fraction of a core] in CPU_WINDOWS consecutive windows."""
+    fractions = []
+    for _ in range(CPU_WINDOWS):
+        cpu0, wall0 = cpu_seconds(pid), time.monotonic()
+        spin(WINDOW / CPU_WINDOWS)
+        fractions.append((cpu_seconds(pid) - cpu0) / (time.monotonic() - wall0))
+    return fractions
+
+
+def spread(fractions: list[float]) -> str:
+    return f'{100 * min(fractions):.1f}-{100 * max(fractions):.1f}'
 
 
 def jitter(periods: np.ndarray, rate: float) -> str:
@@ -98,9 +114,8 @@ def main() -> None:
                            log_path=None)
         spin(3.0)
         received.clear()
-        cpu0, wall0 = cpu_seconds(node.proc.pid), time.monotonic()
-        spin(WINDOW)
-        cpu = (cpu_seconds(node.proc.pid) - cpu0) / (time.monotonic() - wall0)
+        node_cpu = cpu_windows(node.proc.pid, spin)
+        cpu = float(np.median(node_cpu))
         stamps = np.array([r[1] for r in received])
         periods = np.diff(stamps)
         achieved = (len(stamps) - 1) / (stamps[-1] - stamps[0])
@@ -108,8 +123,9 @@ def main() -> None:
             f'{achieved:.1f}', f'>= 0.98 x floor ({0.98 / floor.mean():.0f})')
         row('node', f'sim_node {rate:g} Hz: |period error| p50/p99/max [ms]',
             jitter(periods, rate))
-        row('node', f'sim_node {rate:g} Hz{" +record" if record else ""}: CPU [% of a core]',
-            f'{100 * cpu:.1f}', '<= 20 %' if rate == 1000.0 else '')
+        row('node', f'sim_node {rate:g} Hz{" +record" if record else ""}: CPU [% of a core], '
+            f'median of {CPU_WINDOWS} windows (range)', f'{100 * cpu:.1f} ({spread(node_cpu)})',
+            '<= 20 %' if rate == 1000.0 else '')
         # Command-to-state latency: the stuck mass's friction answers the force at once.
         latencies = []
         for i in range(200):
@@ -145,13 +161,13 @@ def main() -> None:
                                                              'toy_node.py'), str(rate)],
                                start_new_session=True)
         spin(3.0)
-        cpu0, wall0 = cpu_seconds(toy.pid), time.monotonic()
-        spin(WINDOW)
-        toy_cpu = (cpu_seconds(toy.pid) - cpu0) / (time.monotonic() - wall0)
+        toy_windows = cpu_windows(toy.pid, spin)
+        toy_cpu = float(np.median(toy_windows))
         os.killpg(toy.pid, signal.SIGINT)
         toy.wait(10)
-        row('node', f'toy rclpy timer node {rate:g} Hz, no physics: CPU [% of a core]',
-            f'{100 * toy_cpu:.1f}', f'sim_node / toy: {cpu / toy_cpu:.2f}')
+        row('node', f'toy rclpy timer node {rate:g} Hz, no physics: CPU [% of a core], median '
+            f'of {CPU_WINDOWS} windows (range)', f'{100 * toy_cpu:.1f} ({spread(toy_windows)})',
+            f'sim_node / toy: {cpu / toy_cpu:.2f}')
     # The latency's floor: a command waits half a period on average for the next step, then
     # the same two DDS hops as a round trip between two bare rclpy nodes (roundtrip.py).
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'roundtrip.py')
