@@ -124,7 +124,8 @@ class EventEngine(HybridEngine):
         t0, c, A, B, sign = columns[:, piece]
         tau = t - t0
         stick = sign == 0.0
-        if stick.all():
+        all_stick = bool(stick.all())
+        if all_stick:
             x, y = c + A * tau, A  # stick: x0 + V (t - t0), y = V (c = x0, A = V)
         else:  # whole-array expressions and a select: cheaper than boolean gathers here
             x, y = _coulomb_arc(t, t0, c, A, B, self._u_s, self._eta)
@@ -132,8 +133,8 @@ class EventEngine(HybridEngine):
             y = np.where(stick, A, y)
         # _applied, without the drive's cos over every sample when there is no drive
         applied = -x + self._inputs.f_c if self._u_s == 0.0 else self._applied(ts, x)
-        lam = -applied if stick.all() else np.where(stick, -applied,
-                                                    sign * self._slip_friction(1, y))
+        lam = -applied if all_stick else np.where(stick, -applied,
+                                                  sign * self._slip_friction(1, y))
         out.chunks.append((ts, x, y, lam, stick))
 
     def _commit(self, t: float, x: float, y: float) -> None:
@@ -235,13 +236,7 @@ class EventEngine(HybridEngine):
         t0, x0, y0 = self._t, self._x, self._y
         c = sign * self._a + self._inputs.f_c
         u_s, eta = self._u_s, self._eta
-        resonant = abs(1.0 - eta * eta) < RESONANCE_EPS
-        if resonant:
-            half = 0.5 * u_s
-            p0, dp0 = 0.0, half * math.sin(t0)
-        else:
-            gain = u_s / (1.0 - eta * eta)
-            p0, dp0 = gain * math.cos(eta * t0), -gain * eta * math.sin(eta * t0)
+        p0, dp0 = _coulomb_arc(t0, t0, 0.0, 0.0, 0.0, u_s, eta)  # the drive's part at t0
         A, B = x0 - c - p0, y0 - dp0
 
         def motion(t: float) -> tuple[float, float, float, float]:

@@ -34,8 +34,7 @@ QUEUE_LIMIT = 200_000
 #: Upper bound on a chunk's uncompressed size.
 CHUNK_SIZE = 1 << 20
 #: The writer's sleep [s] when it has drained everything (it polls: no wake-up per message;
-#: at 0.02 s it writes a plant at 1 kHz in batches of ~80 messages, 2.0-2.2 % of a core
-#: against 2.6-2.8 % at 0.005 s).
+#: at 0.02 s a plant at 1 kHz is written in batches of ~80 messages, not of a few).
 WRITER_POLL = 0.02
 #: Most messages written under one hold of the lock (between two looks at the flush time).
 WRITE_BATCH = 1000

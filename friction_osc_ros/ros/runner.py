@@ -21,8 +21,8 @@ import yaml
 from .. import entry
 
 #: Longest wait of the executor between checks of the stop request and the node's `fatal`
-#: [s]: how late a stop is noticed. Each pass of the executor over an idle node costs ~0.5 ms
-#: of CPU (1.3 % of a core at 0.05 s, 0.1 % at 0.25 s: measured on sim_node at 1 kHz).
+#: [s]: how late a stop is noticed. Each pass of the executor over an idle node costs CPU
+#: (a rebuild of its wait set in Python): 4 passes a second, not 20.
 SPIN_PERIOD = 0.25
 #: The signals that stop an executable cleanly.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)

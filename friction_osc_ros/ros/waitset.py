@@ -1,8 +1,8 @@
 """Subscriptions served by a thread of the node through its own wait set, not the executor.
 
 In wait_for_command lockstep the plant waits on every command and the controller on every
-state; a realtime plant polls its command topics at every tick (`poll`, 1-2 us a topic with
-nothing queued). Through an executor, each message costs a pass of the executor over all of
+state; a realtime plant polls its command topics at every tick (`poll`: one take a topic,
+no wait). Through an executor, each message costs a pass of the executor over all of
 the node's entities (rebuilding its wait set in Python), and with Fast DDS the QoS event
 handlers of a subscription wake the executor on every message too; the plant then hands the
 command to its loop thread (the GIL twice). A thread waiting on the subscriptions itself costs
