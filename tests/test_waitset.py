@@ -23,9 +23,9 @@ def _served(node, received):
 
 def test_messages_are_taken_by_the_waiting_thread_not_the_executor(rclpy_context):
     node, sender = make_probe(), make_probe()
+    received: list = []
+    waiter = _served(node, received)
     try:
-        received: list = []
-        waiter = _served(node, received)
         publisher = sender.create_publisher(Float64, 'waitset_test', topic_qos())
         assert wait_for(lambda: publisher.get_subscription_count() == 1, 10.0)
         for value in (1.0, 2.0, 3.0):
@@ -40,7 +40,11 @@ def test_messages_are_taken_by_the_waiting_thread_not_the_executor(rclpy_context
             ran += waiter.wait(0.5)
         assert [value for value, _ in received] == [1.0, 2.0, 3.0]
         assert {thread for _, thread in received} == {threading.get_ident()}
+        publisher.publish(Float64(data=4.0))  # the kept wait set, after a close, is made anew
+        waiter.close()
+        assert wait_for(lambda: waiter.wait(0.1) == 1, 5.0) and received[-1][0] == 4.0
     finally:
+        waiter.close()
         close(node)
         close(sender)
 
@@ -48,8 +52,8 @@ def test_messages_are_taken_by_the_waiting_thread_not_the_executor(rclpy_context
 def test_wake_ends_a_wait_and_the_queue_reports_the_timeout(rclpy_context, monkeypatch):
     monkeypatch.setattr(waitset, 'MAX_WAIT', 60.0)  # only wake() can end the waits below early
     node = make_probe()
+    waiter = _served(node, [])
     try:
-        waiter = _served(node, [])
         queue: WaitingCommandQueue[float] = WaitingCommandQueue(waiter)
         start = time.monotonic()
         assert not queue.wait(0.3, lambda: False)  # nothing arrives: time-out
@@ -68,11 +72,13 @@ def test_wake_ends_a_wait_and_the_queue_reports_the_timeout(rclpy_context, monke
 def test_an_answer_put_by_another_thread_ends_the_wait(rclpy_context, monkeypatch):
     monkeypatch.setattr(waitset, 'MAX_WAIT', 60.0)  # only the put's wake can end it early
     node = make_probe()
+    waiter = _served(node, [])
     try:
-        queue: WaitingCommandQueue[float] = WaitingCommandQueue(_served(node, []))
+        queue: WaitingCommandQueue[float] = WaitingCommandQueue(waiter)
         threading.Timer(0.2, queue.put, args=(7.0,)).start()  # e.g. the Foxglove server
         start = time.monotonic()
         assert queue.wait(60.0, lambda: False) and queue.pop() == 7.0
         assert time.monotonic() - start < 30.0
     finally:
+        waiter.close()
         close(node)

@@ -139,6 +139,7 @@ class FrictionOscillatorNode(Node):
         self._force_time = 0.0
         self._answers: CommandQueue[Optional[float]] = CommandQueue()  # wait_for_command
         self._command_poll: Optional[SubscriptionWaiter] = None  # realtime
+        self._waiter = waiter
         if waiter is not None:
             waiter.add(self._sub_force)
             waiter.add(self._sub_joint_commands)
@@ -372,6 +373,9 @@ class FrictionOscillatorNode(Node):
                 return  # shutting down (SIGINT/SIGTERM): publishers are already gone
             self.get_logger().fatal(f'plant loop stopped: {error!r}')
             self.fatal = f'plant loop stopped: {error!r}'
+        finally:
+            if self._waiter is not None:
+                self._waiter.close()  # before the node's subscriptions are destroyed
 
     # ------------------------------------------------------------------ scenario mode
     def _run_scenario(self) -> None:

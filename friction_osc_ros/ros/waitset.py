@@ -47,6 +47,10 @@ class LoopThreadGroup(CallbackGroup):
 class SubscriptionWaiter:
     """Waits on subscriptions and a wake-up guard condition; runs their callbacks in the caller.
 
+    The wait set is made at the first `wait` and kept, with the rcl handles it waits on held
+    (rclpy's executors make one at every wait); `close` frees it and releases them, and must
+    come before the node is destroyed (from the thread that waits, when it ends).
+
     Parameters
     ----------
     context : rclpy.context.Context
@@ -57,9 +61,12 @@ class SubscriptionWaiter:
         self._context = context
         self._subscriptions: list[Subscription] = []
         self._guard = GuardCondition(None, None, context=context)
+        self._held = ExitStack()  # the wait set and the handles it waits on
+        self._wait_set: Any = None
 
     def add(self, subscription: Subscription) -> None:
         """Serve `subscription` (created in a `LoopThreadGroup`) from `wait`."""
+        self.close()
         self._subscriptions.append(subscription)
 
     def wake(self) -> None:
@@ -67,41 +74,55 @@ class SubscriptionWaiter:
         self._guard.trigger()
 
     def wait(self, timeout: float) -> int:
-        """Wait up to `timeout` s (at most `MAX_WAIT`), then run the callbacks of what is ready.
+        """Wait up to `timeout` s (at most `MAX_WAIT`), then run one callback a ready topic.
 
-        Returns how many callbacks ran (0: timed out or woken).
+        One message a topic, as rclpy's executors take: while more are queued, the next wait
+        returns at once. Returns how many callbacks ran (0: timed out or woken).
         """
         subscriptions = self._subscriptions
-        with ExitStack() as entered:  # rclpy's handles must stay alive while rcl waits on them
-            wait_set = _rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self._context.handle)
-            entered.enter_context(self._guard.handle)
-            wait_set.add_guard_condition(self._guard.handle)
-            for subscription in subscriptions:
-                entered.enter_context(subscription.handle)
-                wait_set.add_subscription(subscription.handle)
-            wait_set.wait(max(0, int(min(timeout, MAX_WAIT) * 1e9)))
-            ready = wait_set.get_ready_entities('subscription')
-        return sum(self._take_all(subscription) for subscription in subscriptions
+        wait_set = self._wait_set if self._wait_set is not None else self._open()
+        wait_set.clear_entities()
+        wait_set.add_guard_condition(self._guard.handle)
+        for subscription in subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        wait_set.wait(max(0, int(min(timeout, MAX_WAIT) * 1e9)))
+        ready = wait_set.get_ready_entities('subscription')
+        return sum(self._take(subscription) for subscription in subscriptions
                    if subscription.handle.pointer in ready)
+
+    def _open(self) -> Any:
+        held = self._held
+        held.enter_context(self._context.handle)  # rcl must not free what it waits on
+        held.enter_context(self._guard.handle)
+        for subscription in self._subscriptions:
+            held.enter_context(subscription.handle)
+        wait_set = _rclpy.WaitSet(len(self._subscriptions), 1, 0, 0, 0, 0, self._context.handle)
+        held.callback(wait_set.destroy_when_not_in_use)
+        self._wait_set = held.enter_context(wait_set)
+        return wait_set
+
+    def close(self) -> None:
+        """Free the wait set and release the handles it held; a later `wait` makes a new one."""
+        self._wait_set = None
+        self._held.close()
 
     def poll(self) -> int:
         """Run the callbacks of every message already received, without waiting; how many."""
         ran = 0
         for subscription in self._subscriptions:
-            ran += self._take_all(subscription)
+            while self._take(subscription):
+                ran += 1
         return ran
 
     @staticmethod
-    def _take_all(subscription: Subscription) -> int:
-        ran = 0
-        while True:
-            with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type,
-                                                         subscription.raw)
-            if taken is None:
-                return ran
-            subscription.callback(taken[0])
-            ran += 1
+    def _take(subscription: Subscription) -> int:
+        """Take one message and run the callback on it: 1, or 0 if there was none."""
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if taken is None:
+            return 0
+        subscription.callback(taken[0])
+        return 1
 
 
 class WaitingCommandQueue(CommandQueue[T]):
