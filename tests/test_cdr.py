@@ -66,3 +66,18 @@ def test_clock_and_bool_bytes():
     from std_msgs.msg import Float64
     for value in (0.0, -1.5e-5, 1e300, math.inf):
         _same(cdr.float64(value), serialize_message(Float64(data=value)), cdr.FLOAT64_TEMPLATE)
+
+
+def test_the_float64_decoder_reads_rclpys_bytes_and_declines_the_rest():
+    import struct
+
+    from std_msgs.msg import Float64
+    for value in (0.0, -0.0, 0.25, -1.5e-5, 1e300, 5e-324, math.inf, -math.inf):
+        decoded = cdr.float64_value(serialize_message(Float64(data=value)))
+        assert decoded == value and math.copysign(1.0, decoded) == math.copysign(1.0, value)
+    assert math.isnan(cdr.float64_value(serialize_message(Float64(data=math.nan))))
+    big_endian = b'\x00\x00\x00\x00' + struct.pack('>d', -2.5)
+    assert cdr.float64_value(big_endian) is None  # for rclpy, which reads it:
+    assert deserialize_message(big_endian, Float64).data == -2.5
+    for short in (b'', b'\x00\x01', b'\x00\x01\x00\x00', b'\x00\x01\x00\x00' + bytes(7)):
+        assert cdr.float64_value(short) is None

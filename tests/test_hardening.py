@@ -283,3 +283,49 @@ def test_a_stop_signal_lost_in_an_import_still_stops_the_executable():
     result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                             timeout=60, cwd=REPO)
     assert result.returncode == 0 and 'stopped' in result.stdout, result.stdout + result.stderr
+
+
+def test_force_commands_in_big_endian_cdr_apply_and_bytes_that_are_no_float64_are_rejected(
+        launch, probe, tmp_path):
+    """The plant takes force_command raw: little-endian CDR is decoded by hand, any other
+    encoding by rclpy, and bytes that are no Float64 (a raw publisher can send any) answer the
+    state, keep the force and are not recorded; the state log is the same as with messages."""
+    import math
+    import struct
+
+    from rosprobe import answer_each_state
+
+    from friction_osc_ros.logs import read_series
+
+    def force(k):
+        return 0.4 * math.sin(0.02 * k)
+
+    def run(name, raw):
+        path = tmp_path / f'{name}.mcap'
+        node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
+                      record=True, record_path=str(path))
+        plant = Plant(probe)
+        def big_endian(f):  # and at step 5 three bytes that are no Float64
+            return b'\x00\x01\x00' if f is None else b'\x00\x00\x00\x00' + struct.pack('>d', f)
+
+        if raw:
+            done, sub = answer_each_state(plant, lambda k: None if k == 5 else force(k),
+                                          wrap=big_endian)
+        else:  # messages; at step 5 the force of step 4 (what a rejected answer keeps)
+            done, sub = answer_each_state(plant, lambda k: force(4) if k == 5 else force(k))
+        assert plant.wait(lambda: len(done) >= 300, 120.0)
+        rejected = plant.diagnostic(LOOP, 'rejected_commands')
+        if raw:
+            assert plant.wait(lambda: plant.diagnostic(LOOP, 'rejected_commands') == '1', 10.0)
+        probe.destroy_subscription(sub)
+        assert node.stop() == 0, node.output()
+        log = load_log(str(path))
+        _, commands = read_series(str(path), '/force_command')
+        return list(zip(log.t, log.x, log.v, strict=True))[:250], commands[:250], rejected, node
+
+    states, commands, rejected, _ = run('messages', False)
+    raw_states, raw_commands, _, node = run('raw', True)
+    assert rejected in (None, '0')
+    assert raw_states == states
+    assert commands[5] == force(4) and raw_commands[5] == force(6)  # not recorded: no gap
+    assert 'not a std_msgs/Float64' in node.output()

@@ -1,13 +1,16 @@
-"""CDR encoders of the messages the plant publishes at every step (no rclpy, no message objects).
+"""CDR encoders of the plant's messages, and a decoder of the command it takes (std_msgs/Float64).
 
 Building a message object and serialising it costs the plant more than its physics
 (benchmarks/bench_node.py); these encoders write the same bytes (plain CDR, little endian, as
 Fast DDS serialises them) into a copy of a template that holds every constant field (string
 lengths, names, sequence counts, alignment), and rclpy publishers accept the bytes as they are.
 tests/test_cdr.py checks them byte for byte against `rclpy.serialization.serialize_message`.
+No rclpy, no message objects: the plant publishes these bytes at every step and decodes the
+controller's force_command from the bytes it takes.
 """
 from functools import lru_cache
 import struct
+from typing import Optional
 
 #: Encapsulation header of little-endian plain CDR.
 ENCAPSULATION = b'\x00\x01\x00\x00'
@@ -141,6 +144,17 @@ def float64(value: float) -> bytes:
     data = bytearray(FLOAT64_TEMPLATE.data)
     _DOUBLE.pack_into(data, FLOAT64_TEMPLATE.doubles[0], value)
     return bytes(data)
+
+
+def float64_value(data: bytes) -> Optional[float]:
+    """The value of a std_msgs/Float64 in little-endian plain CDR (as Fast DDS sends it).
+
+    None for any other encapsulation or a short payload: decode those with rclpy's
+    `deserialize_message`.
+    """
+    if len(data) < FLOAT64_TEMPLATE.doubles[0] + 8 or data[:2] != ENCAPSULATION[:2]:
+        return None
+    return _DOUBLE.unpack_from(data, FLOAT64_TEMPLATE.doubles[0])[0]
 
 
 def boolean(value: bool) -> bytes:

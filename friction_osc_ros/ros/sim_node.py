@@ -27,7 +27,7 @@ from typing import Any, Optional
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -120,9 +120,11 @@ class FrictionOscillatorNode(Node):
         commands = LoopThreadGroup() if waiter is not None else None
         command_events = (lost if waiter is None
                           else SubscriptionEventCallbacks(use_default_callbacks=False))
-        self._sub_force = self.create_subscription(Float64, 'force_command', self._on_force,
+        # force_command arrives as its CDR bytes (raw): decoded once here and recorded as
+        # received, with no message object and no second serialisation in the writer.
+        self._sub_force = self.create_subscription(Float64, 'force_command', self._on_force_cdr,
                                                    qos, event_callbacks=command_events,
-                                                   callback_group=commands)
+                                                   callback_group=commands, raw=True)
         # ros2_control's topic-based hardware interface (JointStateTopicSystem) commands the
         # joint's effort as a JointState: the same command path as force_command.
         self._sub_joint_commands = self.create_subscription(
@@ -257,6 +259,29 @@ class FrictionOscillatorNode(Node):
     def _on_force(self, msg: Float64) -> None:
         self._record(self._sub_force.topic_name, msg)
         self._command(msg.data, 'force_command')
+
+    def _on_force_cdr(self, data: bytes) -> None:
+        """force_command as its CDR bytes (the subscription is raw).
+
+        Little-endian plain CDR (what Fast DDS sends) is decoded here and recorded as
+        received; any other encoding is decoded by rclpy and recorded re-encoded, so that the
+        log holds one layout. Bytes that are no std_msgs/Float64 (a raw publisher can send
+        any) are rejected, not recorded; they still answer a waiting state.
+        """
+        value = cdr.float64_value(data)
+        if value is None:
+            try:
+                value = deserialize_message(data, Float64).data
+            except Exception as error:  # rclpy raises its RMWError
+                self.stats['rejected_commands'] += 1
+                self._warn('force_command', f'rejected a force_command of {len(data)} bytes '
+                                            f'that is not a std_msgs/Float64 ({error})')
+                if self._settings.wait_for_command:
+                    self._answers.put(None)
+                return
+            data = cdr.float64(value)
+        self._record(self._sub_force.topic_name, data)
+        self._command(value, 'force_command')
 
     def _on_joint_commands(self, msg: Any) -> None:
         """A JointState command: the effort of our joint is the force [N].
