@@ -72,6 +72,8 @@ def test_demo_controller_answers_and_follows_its_parameters(launch, probe):
 
     assert answer(2.0) == -1.0
     assert answer(math.nan) == 0.0  # a non-finite velocity gets no force
+    states.publish(b'\x00\x01\x00\x00\x05')  # no JointState: ignored, not a crash
+    assert answer(-4.0) == 2.0
     for name, value in (('damping', ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                    double_value=0.25)),
                         ('enabled', ParameterValue(type=ParameterType.PARAMETER_BOOL,

@@ -7,9 +7,11 @@ use_sim_time:=true against a lockstep plant with wait_for_command:=true for a de
 
 It is also the example of a fast Python controller (README, "Fast Python controllers"): it is
 spun by rclpy's EventsExecutor (its callbacks are dispatched from rmw's new-message events in
-C++, not by a pass of Python over every entity of the node: bench_scenarios measures both),
-and the gain is read from a cache that the parameter callback keeps, not with
-`get_parameter` per message.
+C++, not by a pass of Python over every entity of the node: bench_scenarios measures both);
+it takes each state as its CDR bytes (a raw subscription) and reads the one number it needs
+with `logs.parse_joint_state` instead of having rclpy build a JointState object, and answers
+with bytes (`cdr.float64`); the gain is read from a cache that the parameter callback keeps,
+not with `get_parameter` per message.
 """
 import math
 from typing import Any, Optional
@@ -17,9 +19,12 @@ from typing import Any, Optional
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ..logs import parse_joint_state
+from . import cdr
 from .qos import topic_qos
 from .runner import spin
 
@@ -38,20 +43,33 @@ class DemoController(Node):
         self._read_gain()
         self.add_post_set_parameters_callback(lambda _: self._read_gain())
         self._pub = self.create_publisher(Float64, 'force_command', topic_qos())
-        self._command = Float64()
-        self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos())
+        self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos(),
+                                 raw=True)
 
     def _read_gain(self) -> None:
         """The gain the next answer uses: -damping, or None when disabled (force 0)."""
         enabled = self.get_parameter('enabled').value
         self._gain = -self.get_parameter('damping').value if enabled else None
 
-    def _on_state(self, msg: JointState) -> None:
-        if not msg.velocity:
+    def _on_state(self, data: bytes) -> None:
+        """Answer a state (its CDR bytes); one without a finite velocity gets force 0.
+
+        Bytes that are no JointState (a raw publisher can send any) get no answer.
+        """
+        try:
+            if data[:2] == cdr.ENCAPSULATION[:2]:  # little-endian plain CDR, as Fast DDS sends
+                v = parse_joint_state(data)[2]
+            else:  # any other encoding: rclpy decodes it
+                velocity = deserialize_message(data, JointState).velocity
+                v = velocity[0] if len(velocity) else math.nan
+        except Exception as error:  # struct.error, IndexError, rclpy's RMWError
+            self.get_logger().warning(f'ignored {len(data)} bytes on joint_states that are no '
+                                      f'sensor_msgs/JointState ({error})',
+                                      throttle_duration_sec=1.0)
             return
-        v, gain = msg.velocity[0], self._gain
-        self._command.data = gain * v if gain is not None and math.isfinite(v) else 0.0
-        self._pub.publish(self._command)
+        gain = self._gain
+        self._pub.publish(cdr.float64(gain * v if gain is not None and math.isfinite(v)
+                                      else 0.0))
 
 
 def main(args: Optional[list[str]] = None) -> None:
