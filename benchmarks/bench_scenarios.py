@@ -1,6 +1,8 @@
 """Controller-test runs of a 60 s scenario at 1 kHz: the plant alone, a Python callable
 in-process, and a Python ROS 2 controller over DDS (demo_controller), timed the same way."""
 import os
+import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -30,17 +32,30 @@ def main() -> None:
     row('scenario', 'Python callable controller [x real time]', f'{60.0 / callable_:.0f}',
         '>= 50x')
     runs = iter(range(3))
+    loop_walls: list[float] = []
 
     def over_dds() -> None:
         log = os.path.join(directory, f'ros{next(runs)}', 'run.mcap')  # a log is never replaced
         result = run_ros_scenario(s, 'demo_controller', verbose=False, log_path=log)
         if result.exit_code != 0 or len(result.log.t) != 60001:
             raise RuntimeError(f'the ROS run did not complete: {result.message}')
+        with open(os.path.join(os.path.dirname(log), 'plant.log'), encoding='utf-8') as f:
+            done = re.search(r'simulated in ([0-9.]+) s of wall time', f.read())
+        if done is None:
+            raise RuntimeError('the plant did not report its loop time')
+        loop_walls.append(float(done.group(1)))
 
     ros = median_time(over_dds, 3)
     row('scenario', 'Python ROS controller over DDS, 60 s [s wall] (median of 3)', f'{ros:.1f}',
         '<= 20 s')
     row('scenario', 'Python ROS controller [x real time]', f'{60.0 / ros:.2f}', '>= 3x')
+    # The same runs without the start-up of the two processes, DDS discovery and the shut-down:
+    # the plant's loop from state 0 to the last state, as its log line reports it.
+    loop = statistics.median(loop_walls)
+    row('scenario', "Python ROS controller, the plant's loop alone [s wall] (median of 3)",
+        f'{loop:.1f}')
+    row('scenario', "Python ROS controller, the plant's loop alone [x real time]",
+        f'{60.0 / loop:.2f}')
     # The floor: the same round trip between two bare rclpy nodes (no physics, no recording):
     # SingleThreadedExecutor, EventsExecutor (demo_controller's) or wait sets on both sides.
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'roundtrip.py')

@@ -420,6 +420,7 @@ class FrictionOscillatorNode(Node):
             return
         every, dt, command = sc.steps_per_command, sc.step_size, 0.0
         events: list[Event] = []
+        started = time.monotonic()
         for k in range(sc.steps + 1):
             if not self._running:
                 return
@@ -449,7 +450,9 @@ class FrictionOscillatorNode(Node):
             if failure is not None:
                 self.fatal = f'the plant failed at t = {t:.6g} s: {failure}'
                 return
-        self.get_logger().info(f'scenario {sc.name} done: {sc.duration:g} s simulated')
+        wall = time.monotonic() - started
+        self.get_logger().info(f'scenario {sc.name} done: {sc.duration:g} s simulated in '
+                               f'{wall:.2f} s of wall time ({sc.duration / wall:.2f}x real time)')
         self.done = True
 
     def _controller_connected(self) -> bool:
