@@ -40,6 +40,10 @@ def test_messages_are_taken_by_the_waiting_thread_not_the_executor(rclpy_context
             ran += waiter.wait(0.5)
         assert [value for value, _ in received] == [1.0, 2.0, 3.0]
         assert {thread for _, thread in received} == {threading.get_ident()}
+        kept = waiter._wait_set
+        for _ in range(50):
+            waiter.wait(0.0)
+        assert kept is not None and waiter._wait_set is kept  # one, not one a wait
         publisher.publish(Float64(data=4.0))  # the kept wait set, after a close, is made anew
         waiter.close()
         assert wait_for(lambda: waiter.wait(0.1) == 1, 5.0) and received[-1][0] == 4.0

@@ -98,7 +98,8 @@ class SubscriptionWaiter:
             held.enter_context(subscription.handle)
         wait_set = _rclpy.WaitSet(len(self._subscriptions), 1, 0, 0, 0, 0, self._context.handle)
         held.callback(wait_set.destroy_when_not_in_use)
-        self._wait_set = held.enter_context(wait_set)
+        held.enter_context(wait_set)  # (its __enter__ returns None)
+        self._wait_set = wait_set
         return wait_set
 
     def close(self) -> None:
