@@ -610,7 +610,9 @@ class _KernelAdvance(HybridEngine):
             raise RuntimeError('numba is not installed: use the pure-Python engine')
         self._rtol = rtol
         self._h = self._rk.stepper.h
-        self._model = np.empty(len(MODEL_FIELDS))
+        # The parameters' part is fixed for the engine's life (a parameter change makes a new
+        # engine); an advance sets only the inputs V, fc (`_kernel_model`).
+        self._model = _model_arguments(self.params, 0.0, 0.0, rtol, self._exact_stick)
         self._model_inputs: Optional[tuple[float, float]] = None
         self._points = np.empty((POINT_BUFFER, 5))  # reused: what is kept is copied out
         self._found = np.empty((EVENT_BUFFER, 4))
@@ -620,10 +622,10 @@ class _KernelAdvance(HybridEngine):
                 self._kernel_model(), 0.0, 0, 0, self._points, self._found)
 
     def _kernel_model(self) -> np.ndarray:
+        """The model array of `_advance` with the current inputs."""
         inputs = (self._inputs.V, self._inputs.f_c)
         if inputs != self._model_inputs:
-            self._model = _model_arguments(self.params, inputs[0], inputs[1], self._rtol,
-                                           self._exact_stick)
+            self._model[0], self._model[1] = inputs
             self._model_inputs = inputs
         return self._model
 

@@ -130,6 +130,9 @@ class FrictionOscillatorNode(Node):
         self._sub_joint_commands = self.create_subscription(
             messages.JointState, 'joint_commands', self._on_joint_commands, qos,
             event_callbacks=command_events, callback_group=commands)
+        # Their topic names, looked up once (rclpy asks rcl at every `topic_name`).
+        self._topics = {subscription: subscription.topic_name for subscription in
+                        (self._sub_base, self._sub_force, self._sub_joint_commands)}
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
         self.create_service(Trigger, '~/step', self._srv_step)
@@ -251,13 +254,13 @@ class FrictionOscillatorNode(Node):
         return False
 
     def _on_base_velocity(self, msg: Float64) -> None:
-        self._record(self._sub_base.topic_name, msg)
+        self._record(self._topics[self._sub_base], msg)
         if self._accept(msg.data, self._settings.max_base_velocity, 'base_velocity'):
             with self._command_lock:
                 self._base_velocity = float(msg.data)
 
     def _on_force(self, msg: Float64) -> None:
-        self._record(self._sub_force.topic_name, msg)
+        self._record(self._topics[self._sub_force], msg)
         self._command(msg.data, 'force_command')
 
     def _on_force_cdr(self, data: bytes) -> None:
@@ -280,7 +283,7 @@ class FrictionOscillatorNode(Node):
                     self._answers.put(None)
                 return
             data = cdr.float64(value)
-        self._record(self._sub_force.topic_name, data)
+        self._record(self._topics[self._sub_force], data)
         self._command(value, 'force_command')
 
     def _on_joint_commands(self, msg: Any) -> None:
@@ -289,7 +292,7 @@ class FrictionOscillatorNode(Node):
         Messages for other joints only are ignored (and counted); position or velocity commands
         for our joint are rejected: the plant is force-controlled.
         """
-        self._record(self._sub_joint_commands.topic_name, msg)
+        self._record(self._topics[self._sub_joint_commands], msg)
         name = self._settings.joint_name
         if name not in msg.name:
             self.stats['ignored_joint_commands'] += 1
@@ -418,10 +421,10 @@ class FrictionOscillatorNode(Node):
         plant = ScenarioPlant(sc, seed)
         if not self._controller_connected():
             return
-        every, dt, command = sc.steps_per_command, sc.step_size, 0.0
+        every, dt, command, steps = sc.steps_per_command, sc.step_size, 0.0, sc.steps
         events: list[Event] = []
         started = time.monotonic()
-        for k in range(sc.steps + 1):
+        for k in range(steps + 1):
             if not self._running:
                 return
             self._requests.serve()
@@ -431,7 +434,7 @@ class FrictionOscillatorNode(Node):
             ns = self._grid.stamp_ns(k)
             measured = plant.measure(t)
             self._publish_scenario_state(ns, events, measured)
-            if k == sc.steps:
+            if k == steps:
                 break
             if k % every == 0 and measured is not None:
                 timeout = self._settings.command_wait_timeout
