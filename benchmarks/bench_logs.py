@@ -57,7 +57,7 @@ def main() -> None:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    from friction_osc_ros.logs import parse_joint_state
+    from friction_osc_ros.ros.cdr import parse_joint_state
     n = int(MINUTES * 60 * 1000)
     path = os.path.join(tempfile.mkdtemp(), 'hour.mcap')
     start = time.perf_counter()

@@ -10,7 +10,6 @@ small CDR reader (1.4 us a message against 7-12 us for mcap-ros2-support and rcl
 from dataclasses import dataclass
 import heapq
 import json
-import math
 import struct
 from typing import Any, Callable, Iterable, Iterator, Optional, Union
 import zlib
@@ -23,6 +22,9 @@ import numpy as np
 
 from .dynamics import Event, OscillatorParams, Trajectory
 from .dynamics.params import FIELD_NAMES
+
+# The CDR reader of the plant's messages (pure Python, no rclpy); parse_* are this module's too.
+from .ros.cdr import CDR_BASE, names_offset, parse_joint_state, parse_wrench_force_x
 
 STATE_TOPIC = 'joint_states'
 #: The LuGre law's mean bristle deflection z [m] (std_msgs/Float64, stamped by log time).
@@ -42,53 +44,8 @@ class LogError(Exception):
 LogData = Trajectory
 
 
-_CDR_BASE = 4  # alignment is relative to the end of the encapsulation header
-
-
-def _names_offset(data: bytes) -> int:
-    """Offset of a CDR JointState's `name` sequence (after the stamp and frame_id)."""
-    o = _CDR_BASE + 8
-    (n,) = _UINT32.unpack_from(data, o)  # frame_id, length with the terminating NUL
-    o += 4 + n
-    return _CDR_BASE + (o - _CDR_BASE + 3) // 4 * 4
-
-
-def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
-    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
-    base = _CDR_BASE
-    sec, nsec = _STAMP.unpack_from(data, base)
-    o = _names_offset(data)
-    (count,) = _UINT32.unpack_from(data, o)
-    o += 4
-    for _ in range(count):
-        o = base + (o - base + 3) // 4 * 4
-        (n,) = _UINT32.unpack_from(data, o)
-        o += 4 + n
-    values = []
-    for _ in range(3):
-        o = base + (o - base + 3) // 4 * 4
-        (count,) = _UINT32.unpack_from(data, o)
-        o += 4
-        if count:
-            o = base + (o - base + 7) // 8 * 8
-            values.append(_DOUBLE.unpack_from(data, o)[0])
-            o += 8 * count
-        else:
-            values.append(math.nan)
-    return sec * 1_000_000_000 + nsec, values[0], values[1], values[2]
-
-
 #: The plant's exact state beside the measured one (`sensors` realism).
 GROUND_TRUTH_TOPIC = 'ground_truth/joint_states'
-
-
-def parse_wrench_force_x(data: bytes) -> tuple[int, float]:
-    """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped."""
-    sec, nsec = _STAMP.unpack_from(data, _CDR_BASE)
-    o = _CDR_BASE + 8
-    (n,) = _UINT32.unpack_from(data, o)  # frame_id, with its NUL
-    o = _CDR_BASE + (o + 4 + n - _CDR_BASE + 7) // 8 * 8
-    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(data, o)[0]
 
 
 def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
@@ -98,7 +55,7 @@ def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
     The value is force.x of a WrenchStamped, data of a Float64, position[0] of a JointState.
     """
     readers = {'geometry_msgs/msg/WrenchStamped': lambda d: parse_wrench_force_x(d)[1],
-               'std_msgs/msg/Float64': lambda d: _DOUBLE.unpack_from(d, _CDR_BASE)[0],
+               'std_msgs/msg/Float64': lambda d: _DOUBLE.unpack_from(d, CDR_BASE)[0],
                'sensor_msgs/msg/JointState': lambda d: parse_joint_state(d)[1]}
     times, values = [], []
     for _, schema, log_time, data in iter_messages(path, [topic], warnings, log_time_order=True):
@@ -400,9 +357,9 @@ def _joint_state_layout(data: bytes) -> Optional[tuple[tuple[int, ...], tuple[in
 
     (position[0], velocity[0], effort[0]); None for any other shape.
     """
-    base = _CDR_BASE
+    base = CDR_BASE
     lengths = [base + 8]  # frame_id length
-    o = _names_offset(data)
+    o = names_offset(data)
     lengths.append(o)  # names count
     if _UINT32.unpack_from(data, o)[0] != 1:
         return None
@@ -444,8 +401,8 @@ def _bulk_joint_states(buf: np.ndarray, records: bytes, offsets: np.ndarray
         if (_gather(buf, data + position, '<u4') != first).any():
             return None
     log_time = _gather(buf, offsets + 15, '<u8').astype(np.int64)
-    stamp = (_gather(buf, data + _CDR_BASE, '<i4').astype(np.int64) * 1_000_000_000
-             + _gather(buf, data + _CDR_BASE + 4, '<u4'))
+    stamp = (_gather(buf, data + CDR_BASE, '<i4').astype(np.int64) * 1_000_000_000
+             + _gather(buf, data + CDR_BASE + 4, '<u4'))
     x, v, e = (_gather(buf, data + p, '<f8') for p in layout[1])
     return log_time, stamp, x, v, e
 
@@ -688,7 +645,7 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
                 # (the CDR of a Bool is 5 bytes, or 8 with the padding rclpy writes)
                 if len(where) and lengths[0] >= 22 + 5 and (lengths == lengths[0]).all():
                     columns.bulk_sticks(_gather(buf, where + 15, '<u8').astype(np.int64),
-                                        buf[where + 31 + _CDR_BASE] != 0)
+                                        buf[where + 31 + CDR_BASE] != 0)
                     continue
             for o in where:
                 o = int(o)
@@ -698,7 +655,7 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
 
 
 def _first_name(data: bytes) -> str:
-    o = _names_offset(data)
+    o = names_offset(data)
     (count,) = _UINT32.unpack_from(data, o)
     if not count:
         return ''

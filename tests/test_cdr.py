@@ -81,3 +81,18 @@ def test_the_float64_decoder_reads_rclpys_bytes_and_declines_the_rest():
     assert deserialize_message(big_endian, Float64).data == -2.5
     for short in (b'', b'\x00\x01', b'\x00\x01\x00\x00', b'\x00\x01\x00\x00' + bytes(7)):
         assert cdr.float64_value(short) is None
+
+
+@pytest.mark.parametrize(('name', 'frame_id'), NAMES)
+def test_the_state_decoders_read_rclpys_bytes(name, frame_id):
+    for ns in STAMPS:
+        for x, v, effort in VALUES:
+            data = serialize_message(_joint_state(ns, name, x, v, effort, frame_id))
+            assert cdr.parse_joint_state(data) == (ns, x, v, effort)
+            assert cdr.parse_wrench_force_x(serialize_message(_wrench(ns, frame_id, v))) == (ns, v)
+    # several joints (the first one's values), and empty sequences (NaN)
+    msg = messages.JointState(name=[name, 'other', 'third'], position=[1.0, 2.0, 3.0],
+                              velocity=[], effort=[-4.0, 5.0, 6.0])
+    msg.header.frame_id = frame_id
+    ns_, x, v, effort = cdr.parse_joint_state(serialize_message(msg))
+    assert (ns_, x, effort) == (0, 1.0, -4.0) and math.isnan(v)

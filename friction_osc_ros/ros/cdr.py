@@ -1,14 +1,17 @@
-"""CDR encoders of the plant's messages, and a decoder of the command it takes (std_msgs/Float64).
+"""CDR encoders of the plant's messages; decoders of the command it takes and of its states.
 
 Building a message object and serialising it costs the plant more than its physics
 (benchmarks/bench_node.py); these encoders write the same bytes (plain CDR, little endian, as
 Fast DDS serialises them) into a copy of a template that holds every constant field (string
 lengths, names, sequence counts, alignment), and rclpy publishers accept the bytes as they are.
 tests/test_cdr.py checks them byte for byte against `rclpy.serialization.serialize_message`.
-No rclpy, no message objects: the plant publishes these bytes at every step and decodes the
-controller's force_command from the bytes it takes.
+No rclpy, no message objects (nor numpy): the plant publishes these bytes at every step and
+decodes the controller's force_command from the bytes it takes; the decoders of JointState and
+WrenchStamped serve the log reader (`friction_osc_ros.logs`) and a controller that takes its
+states raw (`demo_controller`).
 """
 from functools import lru_cache
+import math
 import struct
 from typing import Optional
 
@@ -160,3 +163,49 @@ def float64_value(data: bytes) -> Optional[float]:
 def boolean(value: bool) -> bytes:
     """std_msgs/Bool."""
     return _BOOL_BYTES[bool(value)]
+
+
+#: Where a message's body starts: CDR aligns relative to the end of the encapsulation header.
+CDR_BASE = 4
+
+
+def names_offset(data: bytes) -> int:
+    """Offset of a CDR JointState's `name` sequence (after the stamp and frame_id)."""
+    o = CDR_BASE + 8
+    (n,) = _U32.unpack_from(data, o)  # frame_id, length with the terminating NUL
+    o += 4 + n
+    return CDR_BASE + (o - CDR_BASE + 3) // 4 * 4
+
+
+def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
+    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
+    base = CDR_BASE
+    sec, nsec = _STAMP.unpack_from(data, base)
+    o = names_offset(data)
+    (count,) = _U32.unpack_from(data, o)
+    o += 4
+    for _ in range(count):
+        o = base + (o - base + 3) // 4 * 4
+        (n,) = _U32.unpack_from(data, o)
+        o += 4 + n
+    values = []
+    for _ in range(3):
+        o = base + (o - base + 3) // 4 * 4
+        (count,) = _U32.unpack_from(data, o)
+        o += 4
+        if count:
+            o = base + (o - base + 7) // 8 * 8
+            values.append(_DOUBLE.unpack_from(data, o)[0])
+            o += 8 * count
+        else:
+            values.append(math.nan)
+    return sec * 1_000_000_000 + nsec, values[0], values[1], values[2]
+
+
+def parse_wrench_force_x(data: bytes) -> tuple[int, float]:
+    """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped."""
+    sec, nsec = _STAMP.unpack_from(data, CDR_BASE)
+    o = CDR_BASE + 8
+    (n,) = _U32.unpack_from(data, o)  # frame_id, with its NUL
+    o = CDR_BASE + (o + 4 + n - CDR_BASE + 7) // 8 * 8
+    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(data, o)[0]

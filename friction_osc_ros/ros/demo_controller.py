@@ -9,7 +9,7 @@ It is also the example of a fast Python controller (README, "Fast Python control
 spun by rclpy's EventsExecutor (its callbacks are dispatched from rmw's new-message events in
 C++, not by a pass of Python over every entity of the node: bench_scenarios measures both);
 it takes each state as its CDR bytes (a raw subscription) and reads the one number it needs
-with `logs.parse_joint_state` instead of having rclpy build a JointState object, and answers
+with `cdr.parse_joint_state` instead of having rclpy build a JointState object, and answers
 with bytes (`cdr.float64`); the gain is read from a cache that the parameter callback keeps,
 not with `get_parameter` per message.
 """
@@ -23,7 +23,6 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ..logs import parse_joint_state
 from . import cdr
 from .qos import topic_qos
 from .runner import spin
@@ -58,7 +57,7 @@ class DemoController(Node):
         """
         try:
             if data[:2] == cdr.ENCAPSULATION[:2]:  # little-endian plain CDR, as Fast DDS sends
-                v = parse_joint_state(data)[2]
+                v = cdr.parse_joint_state(data)[2]
             else:  # any other encoding: rclpy decodes it
                 velocity = deserialize_message(data, JointState).velocity
                 v = velocity[0] if len(velocity) else math.nan
