@@ -453,7 +453,7 @@ class FrictionOscillatorNode(Node):
             if failure is not None:
                 self.fatal = f'the plant failed at t = {t:.6g} s: {failure}'
                 return
-        wall = time.monotonic() - started
+        wall = max(time.monotonic() - started, 1e-9)
         self.get_logger().info(f'scenario {sc.name} done: {sc.duration:g} s simulated in '
                                f'{wall:.2f} s of wall time ({sc.duration / wall:.2f}x real time)')
         self.done = True
