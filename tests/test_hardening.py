@@ -164,6 +164,7 @@ def test_a_signal_during_start_up_exits_quietly(delay):
     (['-p', 'joint_name:='], '`joint_name`'),
     (['-p', 'stiffness:=1e9'], 'period'),
     (['-p', 'base_velocity:=50.0'], '`base_velocity`'),
+    (['-p', 'wait_for_command:=true'], '`wait_for_command` needs `time_mode` lockstep'),
     (['--params-file', '/nonexistent.yaml'], 'nonexistent'),
     (['--params-file', os.path.join(REPO, 'README.md')], 'README'),
 ])

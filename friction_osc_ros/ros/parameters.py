@@ -175,8 +175,8 @@ def check(values: dict[str, Any]) -> Optional[str]:
     """Reason the full parameter set `values` is invalid, or None.
 
     Checks each value (choices, finiteness, range) and the rules between them: the model's own
-    (`OscillatorParams`), the belt speed within the command limit, and the step against the
-    model's fastest oscillation (`MAX_PHASE_PER_STEP`).
+    (`OscillatorParams`), the belt speed within the command limit, wait_for_command only in
+    lockstep, and the step against the model's fastest oscillation (`MAX_PHASE_PER_STEP`).
     """
     for name, value in values.items():
         spec = SPEC_BY_NAME.get(name)
@@ -202,6 +202,9 @@ def check(values: dict[str, Any]) -> Optional[str]:
     if abs(values['base_velocity']) > values['max_base_velocity']:
         return (f"`base_velocity` ({values['base_velocity']!r} m/s) exceeds "
                 f"`max_base_velocity` ({values['max_base_velocity']!r} m/s)")
+    if values['wait_for_command'] and values['time_mode'] != 'lockstep':
+        return ('`wait_for_command` needs `time_mode` lockstep (a realtime plant steps on the '
+                'clock and does not wait for answers)')
     if values['time_mode'] == 'lockstep':
         step, what = values['step_size'], f"`step_size` ({values['step_size']:g} s)"
     else:
