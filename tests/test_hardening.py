@@ -301,14 +301,14 @@ def test_force_commands_in_big_endian_cdr_apply_and_bytes_that_are_no_float64_ar
     def force(k):
         return 0.4 * math.sin(0.02 * k)
 
+    def big_endian(f):  # and at step 5 three bytes that are no Float64
+        return b'\x00\x01\x00' if f is None else b'\x00\x00\x00\x00' + struct.pack('>d', f)
+
     def run(name, raw):
         path = tmp_path / f'{name}.mcap'
         node = launch(time_mode='lockstep', wait_for_command=True, command_wait_timeout=10.0,
                       record=True, record_path=str(path))
         plant = Plant(probe)
-        def big_endian(f):  # and at step 5 three bytes that are no Float64
-            return b'\x00\x01\x00' if f is None else b'\x00\x00\x00\x00' + struct.pack('>d', f)
-
         if raw:
             done, sub = answer_each_state(plant, lambda k: None if k == 5 else force(k),
                                           wrap=big_endian)

@@ -143,15 +143,12 @@ class FrictionOscillatorNode(Node):
         self._force = 0.0
         self._force_time = 0.0
         self._answers: CommandQueue[Optional[float]] = CommandQueue()  # wait_for_command
-        self._command_poll: Optional[SubscriptionWaiter] = None  # realtime
-        self._waiter = waiter
+        self._waiter = waiter  # realtime: polled at every tick; wait_for_command: waited on
         if waiter is not None:
             waiter.add(self._sub_force)
             waiter.add(self._sub_joint_commands)
             if s.wait_for_command:
                 self._answers = WaitingCommandQueue(waiter)
-            else:
-                self._command_poll = waiter
         self._requests = RequestQueue(self._answers.wake)
         self._paused = s.start_paused
         self._running = True
@@ -260,8 +257,8 @@ class FrictionOscillatorNode(Node):
                 self._base_velocity = float(msg.data)
 
     def _on_force(self, msg: Float64) -> None:
-        self._record(self._topics[self._sub_force], msg)
-        self._command(msg.data, 'force_command')
+        """A force_command message object (from Foxglove): the path of the subscription's bytes."""
+        self._on_force_cdr(cdr.float64(msg.data))
 
     def _on_force_cdr(self, data: bytes) -> None:
         """force_command as its CDR bytes (the subscription is raw).
@@ -276,11 +273,9 @@ class FrictionOscillatorNode(Node):
             try:
                 value = deserialize_message(data, Float64).data
             except Exception as error:  # rclpy raises its RMWError
-                self.stats['rejected_commands'] += 1
-                self._warn('force_command', f'rejected a force_command of {len(data)} bytes '
-                                            f'that is not a std_msgs/Float64 ({error})')
-                if self._settings.wait_for_command:
-                    self._answers.put(None)
+                self._reject_command('force_command', f'rejected a force_command of {len(data)} '
+                                                      f'bytes that is not a std_msgs/Float64 '
+                                                      f'({error})')
                 return
             data = cdr.float64(value)
         self._record(self._topics[self._sub_force], data)
@@ -305,12 +300,20 @@ class FrictionOscillatorNode(Node):
         elif len(msg.effort) <= i:
             reason = 'has no effort for the joint'
         if reason is not None:
-            self.stats['rejected_commands'] += 1
-            self._warn('joint_commands', f'rejected joint_commands for {name!r}: it {reason}')
-            if self._settings.wait_for_command:
-                self._answers.put(None)  # it still answers the state (the force is kept)
+            self._reject_command('joint_commands',
+                                 f'rejected joint_commands for {name!r}: it {reason}')
             return
         self._command(msg.effort[i], 'joint_commands')
+
+    def _reject_command(self, what: str, text: str) -> None:
+        """Count and warn of a command that carries no usable force.
+
+        In wait_for_command it still answers the state (the force is kept).
+        """
+        self.stats['rejected_commands'] += 1
+        self._warn(what, text)
+        if self._settings.wait_for_command:
+            self._answers.put(None)
 
     def _command(self, value: float, what: str) -> None:
         """A force command from either topic: limits, counting, the lockstep handshake."""
@@ -524,8 +527,8 @@ class FrictionOscillatorNode(Node):
         while self._running:
             if self._pacer.wait():
                 self._overruns.add()
-            if self._command_poll is not None:
-                self._command_poll.poll()  # the commands that arrived during the wait
+            if self._waiter is not None:  # (always, in realtime)
+                self._waiter.poll()  # the commands that arrived during the wait
             self._requests.serve()  # before reading the elapsed time: reset/resume resync it
             elapsed = self._pacer.elapsed()
             self._housekeeping()
