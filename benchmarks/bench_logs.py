@@ -57,7 +57,7 @@ def main() -> None:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    from friction_osc_ros.ros.cdr import parse_joint_state
+    from friction_osc_ros.wire.cdr import parse_joint_state
     n = int(MINUTES * 60 * 1000)
     path = os.path.join(tempfile.mkdtemp(), 'hour.mcap')
     start = time.perf_counter()
@@ -92,8 +92,8 @@ def main() -> None:
                       ('mcap-ros2-support decoder', lambda: decoder(raw))):
         row('logs', f'decode one JointState, {label} [us]', f'{per_call_us(fn):.2f}')
     # What the plant does per state message: build and serialise (rclpy) or pack (cdr.py).
-    from friction_osc_ros.ros import cdr
     from friction_osc_ros.ros.messages import Clock, time_of, WrenchStamped
+    from friction_osc_ros.wire import cdr
     ns = 123_456_789
 
     def joint_state():
@@ -124,7 +124,7 @@ def write_rows() -> None:
 
     from common import median_time
 
-    from friction_osc_ros.ros.mcapwriter import FastMcapWriter
+    from friction_osc_ros.wire.mcapwriter import FastMcapWriter
     n, states = 100_000, [bytes(range(i % 7, i % 7 + 100)) for i in range(7)]
 
     def run(make) -> None:

@@ -36,8 +36,8 @@ def publish_lockstep(node) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool
 
-    from friction_osc_ros.ros import cdr
     from friction_osc_ros.ros.qos import clock_qos, topic_qos
+    from friction_osc_ros.wire import cdr
     qos = topic_qos()
     clock = node.create_publisher(Clock, '/clock', clock_qos()).handle
     truth = node.create_publisher(JointState, 'ground_truth/joint_states', qos).handle

@@ -1,7 +1,7 @@
 """Dry-friction oscillator with a moving base (Andreaus & Casini, J. Sound Vib. 2001).
 
-`friction_osc_ros.dynamics` and `friction_osc_ros.analysis` are pure numpy/scipy; the ROS 2 layer
-lives in `friction_osc_ros.ros` and is imported only by the executables (but for its CDR codec,
-`ros/cdr.py`: plain Python, which the log reader uses too).
+Layers, each importing only those before it (tests/test_layers.py): `dynamics`; `analysis`,
+`realism`, `presets`, `wire` (CDR, MCAP records, the topic table); `logs`; `scenario`;
+`identification`, `plotting`; `ros` (the only rclpy users); `testing`; the entry points.
 """
 __version__ = '0.1.0'

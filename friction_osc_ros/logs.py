@@ -12,9 +12,9 @@ import heapq
 import json
 import struct
 from typing import Any, Callable, Iterable, Iterator, Optional, Union
-import zlib
 
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -22,9 +22,26 @@ import numpy as np
 
 from .dynamics import Event, OscillatorParams, Trajectory
 from .dynamics.params import FIELD_NAMES
-
-# The CDR reader of the plant's messages (pure Python, no rclpy); parse_* are this module's too.
-from .ros.cdr import CDR_BASE, names_offset, parse_joint_state, parse_wrench_force_x
+from .wire.cdr import (
+    align,
+    CDR_BASE,
+    CdrError,
+    first_name,
+    float64_value,
+    is_little_endian,
+    names_offset,
+    parse_joint_state,
+    parse_wrench_force_x,
+)
+from .wire.mcap import (
+    channel_offsets,
+    chunk_records,
+    DATA_AT,
+    LENGTH_AT,
+    LOG_TIME_AT,
+    MESSAGE_FIELDS,
+    walk_messages,
+)
 
 STATE_TOPIC = 'joint_states'
 #: The LuGre law's mean bristle deflection z [m] (std_msgs/Float64, stamped by log time).
@@ -32,8 +49,6 @@ BRISTLE_TOPIC = 'bristle_deflection'
 TIME_BASES = ('log', 'header')
 _UINT32 = struct.Struct('<I')
 _UINT64 = struct.Struct('<Q')
-_STAMP = struct.Struct('<iI')
-_DOUBLE = struct.Struct('<d')
 
 
 class LogError(Exception):
@@ -55,7 +70,7 @@ def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
     The value is force.x of a WrenchStamped, data of a Float64, position[0] of a JointState.
     """
     readers = {'geometry_msgs/msg/WrenchStamped': lambda d: parse_wrench_force_x(d)[1],
-               'std_msgs/msg/Float64': lambda d: _DOUBLE.unpack_from(d, CDR_BASE)[0],
+               'std_msgs/msg/Float64': _float64,
                'sensor_msgs/msg/JointState': lambda d: parse_joint_state(d)[1]}
     times, values = [], []
     for _, schema, log_time, data in iter_messages(path, [topic], warnings, log_time_order=True):
@@ -230,58 +245,6 @@ def _iter_scan(f, path: str, wanted: Optional[Callable[[str], bool]], warnings: 
                         f'({error.__class__.__name__}: {error}); the rest is skipped')
 
 
-_CHUNK_HEAD = struct.Struct('<BQQQQI')  # opcode, length, start, end, uncompressed size, crc
-_RECORD_HEAD = struct.Struct('<BQ')
-_MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
-_MESSAGE_OPCODE = 0x05
-
-
-def _chunk_records(f, index, decompressor) -> bytes:
-    """The decompressed records of the chunk at `index` (raises on any damage)."""
-    f.seek(index.chunk_start_offset)
-    raw = f.read(index.chunk_length)
-    if len(raw) != index.chunk_length:
-        raise EOFError(f'chunk truncated ({len(raw)} of {index.chunk_length} bytes)')
-    _, _, _, _, size, crc = _CHUNK_HEAD.unpack_from(raw, 0)
-    o = _CHUNK_HEAD.size
-    (n,) = _UINT32.unpack_from(raw, o)
-    compression = raw[o + 4:o + 4 + n].decode()
-    o += 4 + n + 8  # records length (u64) follows
-    body = raw[o:]
-    if compression == 'zstd':
-        records = decompressor.decompress(body, max_output_size=size)
-    elif compression == 'lz4':
-        import lz4.frame
-        records = lz4.frame.decompress(body)
-    elif compression == '':
-        records = body
-    else:
-        raise McapError(f'unsupported chunk compression {compression!r}')
-    if len(records) != size:
-        raise McapError(f'chunk decompressed to {len(records)} bytes, expected {size}')
-    if crc and zlib.crc32(records) != crc:
-        raise McapError('chunk CRC mismatch')
-    return records
-
-
-def _walk(records: bytes, wanted: dict) -> list[tuple[str, str, int, bytes]]:
-    """The wanted channels' messages of a decompressed chunk, walking its records."""
-    out = []
-    o, end = 0, len(records)
-    while o < end:
-        opcode, length = _RECORD_HEAD.unpack_from(records, o)
-        o += 9
-        if o + length > end:
-            raise McapError('record runs past the end of its chunk')
-        if opcode == _MESSAGE_OPCODE:
-            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, o)
-            target = wanted.get(channel_id)
-            if target is not None:
-                out.append((target[0], target[1], log_time, records[o + 22:o + length]))
-        o += length
-    return out
-
-
 def _damaged(path: str, index: Any, error: Exception) -> str:
     return (f'{path}: chunk at byte {index.chunk_start_offset} (messages '
             f'{index.message_start_time * 1e-9:.9g}-{index.message_end_time * 1e-9:.9g} s '
@@ -305,8 +268,8 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
             while pending and pending[0][0] < index.message_start_time:
                 yield heapq.heappop(pending)[2]
         try:
-            records = _chunk_records(f, index, decompressor)
-            out = _walk(records, wanted)
+            records = chunk_records(f, index, decompressor)
+            out = walk_messages(records, wanted)
         except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
             warnings.append(_damaged(path, index, error))
             continue
@@ -319,8 +282,6 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
         yield heapq.heappop(pending)[2]
 
 
-_MESSAGE_INDEX_HEAD = struct.Struct('<BQHI')  # opcode, length, channel id, records length
-_MESSAGE_INDEX_ENTRY = np.dtype([('log_time', '<u8'), ('offset', '<u8')])
 _BYTES = {4: np.arange(4), 8: np.arange(8)}
 
 
@@ -330,35 +291,15 @@ def _gather(buf: np.ndarray, positions: np.ndarray, dtype: str) -> np.ndarray:
     return buf[positions[:, None] + _BYTES[size]].copy().view(dtype).ravel()
 
 
-def _channel_offsets(f, index, wanted: dict) -> Optional[dict[int, np.ndarray]]:
-    """Record offsets in the chunk of each wanted channel, in file order.
-
-    From the chunk's MessageIndex records; None when the file has none (then the records are
-    walked).
-    """
-    if not index.message_index_offsets:
-        return None
-    out = {}
-    for channel_id, position in index.message_index_offsets.items():
-        if channel_id not in wanted:
-            continue
-        f.seek(position)
-        head = f.read(_MESSAGE_INDEX_HEAD.size)
-        opcode, _, cid, length = _MESSAGE_INDEX_HEAD.unpack(head)
-        if opcode != 0x07 or cid != channel_id:
-            raise McapError(f'bad message index at byte {position}')
-        entries = np.frombuffer(f.read(length), dtype=_MESSAGE_INDEX_ENTRY)
-        out[channel_id] = np.sort(entries['offset'].astype(np.int64))
-    return out
-
-
 def _joint_state_layout(data: bytes) -> Optional[tuple[tuple[int, ...], tuple[int, int, int]]]:
     """Offsets of a one-joint JointState's CDR length fields and of its three values.
 
-    (position[0], velocity[0], effort[0]); None for any other shape.
+    (position[0], velocity[0], effort[0]); None for any other shape, or a byte order other than
+    little endian (the bulk path reads little-endian numbers; others go message by message).
     """
-    base = CDR_BASE
-    lengths = [base + 8]  # frame_id length
+    if not is_little_endian(data):
+        return None
+    lengths = [CDR_BASE + 8]  # frame_id length
     o = names_offset(data)
     lengths.append(o)  # names count
     if _UINT32.unpack_from(data, o)[0] != 1:
@@ -368,12 +309,11 @@ def _joint_state_layout(data: bytes) -> Optional[tuple[tuple[int, ...], tuple[in
     o += 4 + _UINT32.unpack_from(data, o)[0]
     values = []
     for _ in range(3):
-        o = base + (o - base + 3) // 4 * 4
+        o = align(o, 4)
         lengths.append(o)
         if _UINT32.unpack_from(data, o)[0] != 1:
             return None
-        o += 4
-        o = base + (o - base + 7) // 8 * 8
+        o = align(o + 4, 8)
         values.append(o)
         o += 8
     if o != len(data):
@@ -387,20 +327,20 @@ def _bulk_joint_states(buf: np.ndarray, records: bytes, offsets: np.ndarray
 
     None when they are not one-joint states of one layout (then they are decoded one by one).
     """
-    lengths = _gather(buf, offsets + 1, '<u8')
-    if len(offsets) == 0 or (lengths != lengths[0]).any() or (buf[offsets] != _MESSAGE_OPCODE
+    lengths = _gather(buf, offsets + LENGTH_AT, '<u8')
+    if len(offsets) == 0 or (lengths != lengths[0]).any() or (buf[offsets] != Opcode.MESSAGE
                                                               ).any():
         return None
-    start = int(offsets[0]) + 9 + 22
-    layout = _joint_state_layout(records[start:start + int(lengths[0]) - 22])
+    start = int(offsets[0]) + DATA_AT
+    layout = _joint_state_layout(records[start:start + int(lengths[0]) - MESSAGE_FIELDS])
     if layout is None:
         return None
-    data = offsets + 31
+    data = offsets + DATA_AT
     for position in layout[0]:
         first = _UINT32.unpack_from(records, start + position)[0]
         if (_gather(buf, data + position, '<u4') != first).any():
             return None
-    log_time = _gather(buf, offsets + 15, '<u8').astype(np.int64)
+    log_time = _gather(buf, offsets + LOG_TIME_AT, '<u8').astype(np.int64)
     stamp = (_gather(buf, data + CDR_BASE, '<i4').astype(np.int64) * 1_000_000_000
              + _gather(buf, data + CDR_BASE + 4, '<u4'))
     x, v, e = (_gather(buf, data + p, '<f8') for p in layout[1])
@@ -558,8 +498,8 @@ class _Columns:
                 self._stick_rows.append((log_time, data[4] != 0))
             elif name == 'events' and schema == 'sensor_msgs/msg/JointState':
                 ns, p0, v0, _ = parse_joint_state(data)
-                self.events.append((ns if self.header else log_time, _first_name(data), p0, v0))
-        except (struct.error, IndexError, UnicodeDecodeError):
+                self.events.append((ns if self.header else log_time, first_name(data), p0, v0))
+        except (struct.error, IndexError, UnicodeDecodeError, CdrError):
             if topic not in self._unparseable:
                 self._unparseable.add(topic)
                 self.warnings.append(f'{topic}: a message could not be parsed (skipped)')
@@ -622,13 +562,13 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
               for cid, c in summary.channels.items() if _topic_name(c.topic) in roles}
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         try:
-            records = _chunk_records(f, index, decompressor)
-            offsets = _channel_offsets(f, index, wanted)
+            records = chunk_records(f, index, decompressor)
+            offsets = channel_offsets(f, index, wanted)
         except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
             warnings.append(_damaged(path, index, error))
             continue
         if offsets is None:  # no message index in this file: walk the records
-            for message in _walk(records, wanted):
+            for message in walk_messages(records, wanted):
                 columns.message(*message)
             continue
         buf = np.frombuffer(records, dtype=np.uint8)
@@ -641,27 +581,19 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
                     columns.bulk_states(*bulk)
                     continue
             elif role == 'stick' and schema == 'std_msgs/msg/Bool':
-                lengths = _gather(buf, where + 1, '<u8')
+                lengths = _gather(buf, where + LENGTH_AT, '<u8')
                 # (the CDR of a Bool is 5 bytes, or 8 with the padding rclpy writes)
-                if len(where) and lengths[0] >= 22 + 5 and (lengths == lengths[0]).all():
-                    columns.bulk_sticks(_gather(buf, where + 15, '<u8').astype(np.int64),
-                                        buf[where + 31 + CDR_BASE] != 0)
+                if len(where) and lengths[0] >= MESSAGE_FIELDS + CDR_BASE + 1 \
+                        and (lengths == lengths[0]).all():
+                    columns.bulk_sticks(_gather(buf, where + LOG_TIME_AT, '<u8').astype(np.int64),
+                                        buf[where + DATA_AT + CDR_BASE] != 0)
                     continue
             for o in where:
                 o = int(o)
-                length = _UINT64.unpack_from(records, o + 1)[0]
-                log_time = _UINT64.unpack_from(records, o + 15)[0]
-                columns.message(topic, schema, log_time, records[o + 31:o + 9 + length])
-
-
-def _first_name(data: bytes) -> str:
-    o = names_offset(data)
-    (count,) = _UINT32.unpack_from(data, o)
-    if not count:
-        return ''
-    o += 4
-    (n,) = _UINT32.unpack_from(data, o)
-    return data[o + 4:o + 4 + n - 1].decode()
+                length = _UINT64.unpack_from(records, o + LENGTH_AT)[0]
+                log_time = _UINT64.unpack_from(records, o + LOG_TIME_AT)[0]
+                columns.message(topic, schema, log_time,
+                                records[o + DATA_AT:o + DATA_AT - MESSAGE_FIELDS + length])
 
 
 def _stick_at(stamps: np.ndarray, stick_t: np.ndarray, stick_v: np.ndarray) -> np.ndarray:
@@ -677,3 +609,10 @@ def _stick_at(stamps: np.ndarray, stick_t: np.ndarray, stick_v: np.ndarray) -> n
     valid = idx >= 0
     out[valid] = stick_v[idx[valid]]
     return out
+
+
+def _float64(data: bytes) -> float:
+    value = float64_value(data)
+    if value is None:
+        raise CdrError('not a std_msgs/Float64')
+    return value

@@ -79,7 +79,7 @@ def _write_both(tmp_path, messages, chunk_size):
     """The same calls through FastMcapWriter and mcap's Writer; the two paths."""
     from mcap.writer import CompressionType, Writer
 
-    from friction_osc_ros.ros.mcapwriter import FastMcapWriter
+    from friction_osc_ros.wire.mcapwriter import FastMcapWriter
     paths = []
     for name, make in (('fast', lambda f: FastMcapWriter(f, chunk_size=chunk_size)),
                        ('mcap', lambda f: Writer(f, chunk_size=chunk_size,

@@ -23,7 +23,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from . import cdr
+from ..wire import cdr
 from .qos import topic_qos
 from .runner import spin
 
@@ -56,9 +56,9 @@ class DemoController(Node):
         Bytes that are no JointState (a raw publisher can send any) get no answer.
         """
         try:
-            if data[:2] == cdr.ENCAPSULATION[:2]:  # little-endian plain CDR, as Fast DDS sends
+            try:  # plain CDR of either byte order (Fast DDS sends little endian)
                 v = cdr.parse_joint_state(data)[2]
-            else:  # any other encoding: rclpy decodes it
+            except cdr.CdrError:  # any other encapsulation: rclpy decodes it
                 velocity = deserialize_message(data, JointState).velocity
                 v = velocity[0] if len(velocity) else math.nan
         except Exception as error:  # struct.error, IndexError, rclpy's RMWError

@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 import yaml
 
-from .mcapwriter import FastMcapWriter
+from ..wire.mcapwriter import FastMcapWriter
 from .msgdefs import message_definition, type_hash, type_name_of
 from .qos import offered_qos_yaml
 

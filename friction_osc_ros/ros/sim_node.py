@@ -34,7 +34,8 @@ from std_srvs.srv import SetBool, Trigger
 from .. import __version__
 from ..analysis.cycles import CycleTracker
 from ..dynamics import continue_engine, Event, HybridEngine, make_engine
-from . import cdr, messages, msgdefs, parameters
+from ..wire import cdr
+from . import messages, msgdefs, parameters
 from .pacing import CommandQueue, RealtimePacer, RecentCounter, RequestQueue, StepGrid
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder, parameters_metadata

@@ -39,9 +39,8 @@ from mcap.records import (
 from mcap.writer import MCAP0_MAGIC as MAGIC
 import zstandard
 
-#: A message record's opcode, record length, channel id, sequence, log time, publish time.
-_MESSAGE = struct.Struct('<BQHIQQ')
-_MESSAGE_FIELDS = _MESSAGE.size - 9  # the record length counts what follows opcode and length
+from .mcap import MESSAGE_FIELDS, MESSAGE_RECORD
+
 _FOOTER_PREFIX = struct.Struct('<BQQQ')
 
 __all__ = ['FastMcapWriter']
@@ -125,7 +124,7 @@ class FastMcapWriter:
         if records is None:
             records = self._index[channel_id] = []
         records.append((log_time, len(chunk)))
-        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id,
+        chunk += MESSAGE_RECORD.pack(Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id,
                                sequence, log_time, publish_time)
         chunk += data
         self._counts[channel_id] += 1

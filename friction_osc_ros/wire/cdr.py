@@ -1,25 +1,65 @@
-"""CDR encoders of the plant's messages; decoders of the command it takes and of its states.
+"""CDR (plain, XCDR1) encoders of the plant's messages and decoders of what it reads.
 
 Building a message object and serialising it costs the plant more than its physics
 (benchmarks/bench_node.py); these encoders write the same bytes (plain CDR, little endian, as
 Fast DDS serialises them) into a copy of a template that holds every constant field (string
 lengths, names, sequence counts, alignment), and rclpy publishers accept the bytes as they are.
-tests/test_cdr.py checks them byte for byte against `rclpy.serialization.serialize_message`.
-No rclpy, no message objects (nor numpy): the plant publishes these bytes at every step and
-decodes the controller's force_command from the bytes it takes; the decoders of JointState and
-WrenchStamped serve the log reader (`friction_osc_ros.logs`) and a controller that takes its
-states raw (`demo_controller`).
+The decoders read the byte order from the encapsulation header (big- or little-endian plain
+CDR), as mcap-ros2-support's reader does; alignment is counted from the end of that header
+(`align`). tests/test_cdr.py checks both against `rclpy.serialization`.
+No rclpy, no message objects (nor numpy): the wire layer under the log reader, the scenario
+reader, the node and a controller that takes its states raw (`demo_controller`).
 """
 from functools import lru_cache
 import math
 import struct
-from typing import Optional
+from typing import NamedTuple, Optional
 
 #: Encapsulation header of little-endian plain CDR.
 ENCAPSULATION = b'\x00\x01\x00\x00'
-_STAMP = struct.Struct('<iI')
-_DOUBLE = struct.Struct('<d')
-_U32 = struct.Struct('<I')
+#: Where a message's body starts: CDR aligns relative to the end of the encapsulation header.
+CDR_BASE = len(ENCAPSULATION)
+
+
+class CdrError(ValueError):
+    """Bytes that are not the CDR of the expected message."""
+
+
+class _Order(NamedTuple):
+    """The structs of one byte order."""
+
+    stamp: struct.Struct
+    double: struct.Struct
+    u32: struct.Struct
+
+
+_LITTLE = _Order(struct.Struct('<iI'), struct.Struct('<d'), struct.Struct('<I'))
+_BIG = _Order(struct.Struct('>iI'), struct.Struct('>d'), struct.Struct('>I'))
+_STAMP, _DOUBLE, _U32 = _LITTLE
+
+
+def align(offset: int, alignment: int) -> int:
+    """`offset` (from the start of the bytes) rounded up to `alignment` within the body."""
+    return CDR_BASE + (offset - CDR_BASE + alignment - 1) // alignment * alignment
+
+
+def byte_order(data: bytes) -> _Order:
+    """The structs of the byte order named by the encapsulation header (plain CDR only).
+
+    Raises
+    ------
+    CdrError
+        Too short for a header, or an encapsulation other than plain CDR (0x0000 big endian,
+        0x0001 little endian).
+    """
+    if len(data) < CDR_BASE or data[0] != 0 or data[1] > 1:
+        raise CdrError(f'not plain CDR (encapsulation {bytes(data[:2]).hex() or "missing"})')
+    return _LITTLE if data[1] == 1 else _BIG
+
+
+def is_little_endian(data: bytes) -> bool:
+    """True if `data` is little-endian plain CDR (the layout the plant writes)."""
+    return len(data) >= CDR_BASE and data[0] == 0 and data[1] == 1
 
 
 class Template:
@@ -38,15 +78,16 @@ class Template:
         self.padding: list[tuple[int, int]] = []
 
     def _align(self, alignment: int) -> None:
-        pad = -len(self._body) % alignment
+        here = CDR_BASE + len(self._body)
+        pad = align(here, alignment) - here
         if pad:
-            self.padding.append((len(ENCAPSULATION) + len(self._body), pad))
+            self.padding.append((here, pad))
             self._body += b'\x00' * pad
 
     def stamp(self) -> 'Template':
         """builtin_interfaces/Time: int32 sec, uint32 nanosec."""
         self._align(4)
-        self.stamps.append(len(ENCAPSULATION) + len(self._body))
+        self.stamps.append(CDR_BASE + len(self._body))
         self._body += bytes(8)
         return self
 
@@ -66,13 +107,13 @@ class Template:
     def double(self) -> 'Template':
         """A float64 field."""
         self._align(8)
-        self.doubles.append(len(ENCAPSULATION) + len(self._body))
+        self.doubles.append(CDR_BASE + len(self._body))
         self._body += bytes(8)
         return self
 
     def boolean(self) -> 'Template':
         """A bool field (one byte)."""
-        self.bools.append(len(ENCAPSULATION) + len(self._body))
+        self.bools.append(CDR_BASE + len(self._body))
         self._body += b'\x00'
         return self
 
@@ -104,6 +145,7 @@ def wrench_stamped_template(frame_id: str) -> Template:
 CLOCK_TEMPLATE = Template().stamp().end()
 BOOL_TEMPLATE = Template().boolean().end()
 FLOAT64_TEMPLATE = Template().double().end()
+_FLOAT64_AT = FLOAT64_TEMPLATE.doubles[0]
 _BOOL_BYTES = {}
 for _value in (False, True):
     _data = bytearray(BOOL_TEMPLATE.data)
@@ -145,19 +187,8 @@ def clock(ns: int) -> bytes:
 def float64(value: float) -> bytes:
     """std_msgs/Float64."""
     data = bytearray(FLOAT64_TEMPLATE.data)
-    _DOUBLE.pack_into(data, FLOAT64_TEMPLATE.doubles[0], value)
+    _DOUBLE.pack_into(data, _FLOAT64_AT, value)
     return bytes(data)
-
-
-def float64_value(data: bytes) -> Optional[float]:
-    """The value of a std_msgs/Float64 in little-endian plain CDR (as Fast DDS sends it).
-
-    None for any other encapsulation or a short payload: decode those with rclpy's
-    `deserialize_message`.
-    """
-    if len(data) < FLOAT64_TEMPLATE.doubles[0] + 8 or data[:2] != ENCAPSULATION[:2]:
-        return None
-    return _DOUBLE.unpack_from(data, FLOAT64_TEMPLATE.doubles[0])[0]
 
 
 def boolean(value: bool) -> bytes:
@@ -165,37 +196,58 @@ def boolean(value: bool) -> bytes:
     return _BOOL_BYTES[bool(value)]
 
 
-#: Where a message's body starts: CDR aligns relative to the end of the encapsulation header.
-CDR_BASE = 4
+def float64_value(data: bytes) -> Optional[float]:
+    """The value of a std_msgs/Float64 in plain CDR of either byte order.
+
+    None for any other encapsulation or a short payload (rclpy's `deserialize_message` may
+    still read it).
+    """
+    if len(data) < _FLOAT64_AT + 8 or data[0] != 0 or data[1] > 1:
+        return None
+    return (_DOUBLE if data[1] else _BIG.double).unpack_from(data, _FLOAT64_AT)[0]
+
+
+def _skip_string(data: bytes, o: int, order: _Order) -> int:
+    """The offset after the CDR string at `o` (uint32 length with its NUL, then the bytes)."""
+    o = align(o, 4)
+    return o + 4 + order.u32.unpack_from(data, o)[0]
 
 
 def names_offset(data: bytes) -> int:
     """Offset of a CDR JointState's `name` sequence (after the stamp and frame_id)."""
-    o = CDR_BASE + 8
-    (n,) = _U32.unpack_from(data, o)  # frame_id, length with the terminating NUL
-    o += 4 + n
-    return CDR_BASE + (o - CDR_BASE + 3) // 4 * 4
+    return align(_skip_string(data, CDR_BASE + 8, byte_order(data)), 4)
+
+
+def first_name(data: bytes) -> str:
+    """The first entry of a CDR JointState's `name` ('' if it has none)."""
+    order = byte_order(data)
+    o = names_offset(data)
+    if not order.u32.unpack_from(data, o)[0]:
+        return ''
+    n = order.u32.unpack_from(data, o + 4)[0]
+    return bytes(data[o + 8:o + 8 + n - 1]).decode()
 
 
 def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
-    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty)."""
-    base = CDR_BASE
-    sec, nsec = _STAMP.unpack_from(data, base)
+    """(stamp ns, position[0], velocity[0], effort[0]) of a CDR JointState (NaN if empty).
+
+    Raises `struct.error` or `CdrError` on bytes that are no JointState.
+    """
+    order = byte_order(data)
+    sec, nsec = order.stamp.unpack_from(data, CDR_BASE)
     o = names_offset(data)
-    (count,) = _U32.unpack_from(data, o)
+    (count,) = order.u32.unpack_from(data, o)
     o += 4
     for _ in range(count):
-        o = base + (o - base + 3) // 4 * 4
-        (n,) = _U32.unpack_from(data, o)
-        o += 4 + n
+        o = _skip_string(data, o, order)
     values = []
     for _ in range(3):
-        o = base + (o - base + 3) // 4 * 4
-        (count,) = _U32.unpack_from(data, o)
+        o = align(o, 4)
+        (count,) = order.u32.unpack_from(data, o)
         o += 4
         if count:
-            o = base + (o - base + 7) // 8 * 8
-            values.append(_DOUBLE.unpack_from(data, o)[0])
+            o = align(o, 8)
+            values.append(order.double.unpack_from(data, o)[0])
             o += 8 * count
         else:
             values.append(math.nan)
@@ -204,8 +256,7 @@ def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
 
 def parse_wrench_force_x(data: bytes) -> tuple[int, float]:
     """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped."""
-    sec, nsec = _STAMP.unpack_from(data, CDR_BASE)
-    o = CDR_BASE + 8
-    (n,) = _U32.unpack_from(data, o)  # frame_id, with its NUL
-    o = CDR_BASE + (o + 4 + n - CDR_BASE + 7) // 8 * 8
-    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(data, o)[0]
+    order = byte_order(data)
+    sec, nsec = order.stamp.unpack_from(data, CDR_BASE)
+    o = align(_skip_string(data, CDR_BASE + 8, order), 8)
+    return sec * 1_000_000_000 + nsec, order.double.unpack_from(data, o)[0]
