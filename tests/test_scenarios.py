@@ -12,6 +12,7 @@ import yaml
 
 from friction_osc_ros.dynamics import closed_form
 from friction_osc_ros.realism import Actuator, ActuatorSpec, NoiseSpec, Sensor, SensorSpec
+from friction_osc_ros.scenario import Segment
 from friction_osc_ros.testing import (
     controllers,
     junit_xml,
@@ -20,7 +21,6 @@ from friction_osc_ros.testing import (
     Scenario,
     ScenarioError,
 )
-from friction_osc_ros.testing.scenario import Segment
 
 SCENARIOS = os.path.join(REPO, 'config', 'scenarios')
 

@@ -9,17 +9,19 @@ Use::
 
 Pure numpy/scipy for a Python controller; writing a log (`log_path`) needs rclpy.
 """
-from .run import (
+from ..scenario import (
     AssessmentResult,
     BAD_SCENARIO,
     FAILED,
     INCOMPLETE,
-    junit_xml,
     PASSED,
-    run_scenario,
+    Profile,
+    Scenario,
+    ScenarioError,
     ScenarioResult,
 )
-from .scenario import Profile, Scenario, ScenarioError
+from .junit import junit_xml
+from .run import run_scenario
 
 __all__ = ['AssessmentResult', 'BAD_SCENARIO', 'FAILED', 'INCOMPLETE', 'junit_xml', 'PASSED',
            'Profile', 'run_scenario', 'Scenario', 'ScenarioError', 'ScenarioResult']

@@ -19,8 +19,9 @@ import sys
 import time
 from typing import Optional
 
-from .run import BAD_SCENARIO, junit_xml, run_scenario, ScenarioResult
-from .scenario import Scenario, ScenarioError
+from ..scenario import BAD_SCENARIO, Scenario, ScenarioError, ScenarioResult
+from .junit import junit_xml
+from .run import run_scenario
 
 _PYTHON = re.compile(r'^python:([A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$', re.DOTALL)
 

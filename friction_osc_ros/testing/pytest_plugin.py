@@ -10,8 +10,8 @@ from typing import Any, Callable, Optional, Union
 
 import pytest
 
-from .run import run_scenario, ScenarioResult
-from .scenario import Scenario
+from ..scenario import Scenario, ScenarioResult
+from .run import run_scenario
 
 
 class FrictionPlant:

@@ -1,19 +1,17 @@
 """A scenario run as an MCAP log in rosbag2's layout (the recorder's topics; needs rclpy)."""
 import json
 import math
-from typing import TYPE_CHECKING
 
 from std_msgs.msg import Float64
 
-from ..ros import cdr, messages
+from ..ros import messages
 from ..ros.qos import topic_qos
 from ..ros.recorder import McapRecorder, parameters_metadata
+from ..scenario import ScenarioResult
+from ..wire import cdr
 
-if TYPE_CHECKING:
-    from .run import ScenarioResult
 
-
-def write_log(result: 'ScenarioResult', path: str) -> None:
+def write_log(result: ScenarioResult, path: str) -> None:
     """Write the run's signals: measured and true joint states, friction, stick, events, forces.
 
     `joint_states` holds what the sensors delivered, `ground_truth/joint_states` the exact

@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import __version__
 from ..plotting.plots import plot_phase_portrait
-from .run import ScenarioResult
+from ..scenario import ScenarioResult
 
 
 def _png(fig) -> str:

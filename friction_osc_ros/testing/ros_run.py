@@ -20,17 +20,17 @@ import numpy as np
 
 from ..dynamics import Trajectory
 from ..logs import load_log, LogError, read_series
-from .run import (
-    _events,
-    _not_evaluated,
+from ..scenario import (
     default_guard,
     evaluate,
     FAILED,
     INCOMPLETE,
+    not_evaluated,
     PASSED,
+    Scenario,
     ScenarioResult,
+    transitions,
 )
-from .scenario import Scenario
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:
@@ -73,7 +73,7 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
                         ('force_applied', '/actuator/force')):
         times, values = read_series(path, topic)
         signals[name] = held(times, values)
-    log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, _events(signals),
+    log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, transitions(signals),
                      scenario.params, truth.metadata, truth.warnings)
     return signals, log
 
@@ -155,6 +155,6 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
         results = [evaluate(a, signals, log, scenario) for a in scenario.assessments]
         code = PASSED if all(r.passed for r in results) else FAILED
     else:
-        results = [_not_evaluated(a, message) for a in scenario.assessments]
+        results = [not_evaluated(a, message) for a in scenario.assessments]
         code = INCOMPLETE
     return ScenarioResult(scenario, seed, results, log, signals, code, message, log_path)

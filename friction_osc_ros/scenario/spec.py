@@ -1,4 +1,4 @@
-"""Controller-test scenarios: one YAML file = one test (pure: no ROS).
+"""Controller-test scenarios: one YAML file = one test (the spec and its parser; pure: no ROS).
 
 A scenario names the plant, a timeline of inputs in simulated time, the sensor and actuator
 realism, the controller's period and the assessments. Every key is checked: an unknown key, a
@@ -22,6 +22,7 @@ from ..presets import (
     MOVING_BASE_STRIBECK,
 )
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
+from ..wire.cdr import float64_value
 
 #: Plant presets by name (the config/*.yaml files of the same names).
 PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
@@ -159,6 +160,11 @@ class Scenario:
     def from_dict(cls, data: Any, path: str = '<scenario>') -> 'Scenario':
         """Build and check a scenario from its parsed YAML (`path` names it in errors)."""
         return _Parser(path).scenario(data)
+
+
+def default_guard(scenario: Scenario) -> float:
+    """The default wall-clock guard of a run [s]: 60 s plus 5 s per simulated second."""
+    return 60.0 + 5.0 * scenario.duration
 
 
 @dataclass(frozen=True)
@@ -359,13 +365,14 @@ class _Parser:
         segments: list[Segment] = []
         try:
             origin = int(read_metadata(path).get('time_origin_ns', 0))
-            segments = [Segment((t - origin) * 1e-9, value=_float64(data))
+            segments = [Segment((t - origin) * 1e-9, value=float64_value(data))
                         for topic, _, t, data in iter_messages(
                             path, lambda topic: topic.rsplit('/', 1)[-1] == 'base_velocity',
                             log_time_order=True)]
         except LogError as error:
             raise self.fail('inputs.from_log.path', str(error)) from None
-        segments = [s for s in segments if s.at >= 0 and math.isfinite(s.value or 0.0)]
+        segments = [s for s in segments if s.at >= 0 and s.value is not None
+                    and math.isfinite(s.value)]
         return {'base_velocity': Profile(tuple(segments), base.initial)}
 
     def spec(self, cls: type, value: Any, key: str) -> Any:
@@ -412,9 +419,3 @@ class _Parser:
         label = value.get('name') or kind + ''.join(
             f' {k}={options[k]}' for k in keys if k in ('signal', 't', 'after', 'by'))
         return Assessment(kind, str(label), options)
-
-
-def _float64(data: bytes) -> float:
-    """The value of a CDR std_msgs/Float64."""
-    import struct
-    return struct.unpack_from('<d', data, 4)[0]

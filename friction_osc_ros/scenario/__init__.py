@@ -1,0 +1,33 @@
+"""The pure scenario layer: spec and parser, realism files, the plant, the verdicts.
+
+The scenario plant is the one that sim_node's scenario mode and the in-process runner both step.
+
+No ROS: the runners that start and record the plant are `friction_osc_ros.testing`.
+"""
+from .plant import ScenarioPlant
+from .spec import (
+    Assessment,
+    default_guard,
+    load_realism,
+    Profile,
+    Realism,
+    Scenario,
+    ScenarioError,
+    Segment,
+)
+from .verdicts import (
+    AssessmentResult,
+    BAD_SCENARIO,
+    evaluate,
+    FAILED,
+    INCOMPLETE,
+    not_evaluated,
+    PASSED,
+    ScenarioResult,
+    transitions,
+)
+
+__all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'default_guard', 'evaluate',
+           'FAILED', 'INCOMPLETE', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
+           'Realism', 'Scenario', 'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'Segment',
+           'transitions']
