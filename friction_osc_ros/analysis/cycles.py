@@ -96,7 +96,7 @@ class CycleTracker:
         return out
 
     def _closed_forms(self, x: float, v: float) -> dict[str, float]:
-        if self._inputs is None or self.params.friction_law != 'coulomb':
+        if self._inputs is None or not self.params.law_traits.closed_form:
             return {}
         base_velocity, external_force = self._inputs
         p = self.params.replace(base_velocity=base_velocity)

@@ -18,6 +18,7 @@ from ..dynamics import (
     make_engine,
     OscillatorParams,
     simulate,
+    Status,
     Trajectory,
 )
 from ..dynamics.lugre import friction_for_velocity
@@ -128,7 +129,7 @@ def breakaway_force(rate: float, params: OscillatorParams = TABLE_I,
         k += 1
         advance = engine.advance_to(k * dt, external_force=rate * (k - 0.5) * dt,
                                     sample_dt=None)
-        if advance.status == 'failed':
+        if advance.status == Status.FAILED:
             raise FloatingPointError(advance.message)
         fast = np.flatnonzero(np.abs(advance.samples.v) > threshold)
         if fast.size:
@@ -181,7 +182,7 @@ def pid_hunting(params: OscillatorParams = TABLE_I, kv: float = 6.0, kp: float =
         command = -kv * engine.v + kp * error + ki * integral
         integral += error * period
         advance = engine.advance_to(k * period, external_force=command, samples=False)
-        if advance.status == 'failed':
+        if advance.status == Status.FAILED:
             raise FloatingPointError(advance.message)
         out[k] = engine.t, engine.x, engine.v, engine.friction
         stick[k] = engine.stick

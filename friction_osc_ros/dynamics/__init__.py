@@ -8,10 +8,11 @@ Pure numpy/scipy (no ROS). Typical use::
     closed_form.steady_stick_duration(p)
 """
 from . import closed_form
-from .constants import Mode
+from .constants import Mode, Status
 from .engine import Advance, Event, HybridEngine, Samples, Trajectory
 from .event import EventEngine
 from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law, StribeckLaw
+from .laws import LAW_TRAITS, LawKind, LawTraits, SlipCurve, stribeck_curve
 from .lugre import dissipativity_violation, DissipativityWarning, LuGreEngine
 from .params import FRICTION_LAWS, OscillatorParams, UNITS
 from .simulate import continue_engine, ENGINES, make_engine, simulate
@@ -21,7 +22,7 @@ __all__ = [
     'Advance', 'closed_form', 'continue_engine', 'CoulombLaw', 'dissipativity_violation',
     'DissipativityWarning',
     'ENGINES', 'Event', 'EventEngine', 'ExponentialLaw', 'FRICTION_LAWS', 'FrictionLaw',
-    'HybridEngine', 'LuGreEngine', 'make_engine', 'make_law', 'Mode',
-    'OscillatorParams', 'Samples', 'simulate', 'StribeckLaw', 'SwitchEngine', 'Trajectory',
-    'UNITS',
+    'HybridEngine', 'LAW_TRAITS', 'LawKind', 'LawTraits', 'LuGreEngine', 'make_engine',
+    'make_law', 'Mode', 'OscillatorParams', 'Samples', 'simulate', 'SlipCurve', 'Status',
+    'stribeck_curve', 'StribeckLaw', 'SwitchEngine', 'Trajectory', 'UNITS',
 ]

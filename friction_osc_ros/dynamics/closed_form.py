@@ -46,7 +46,7 @@ class LimitCycle:
 
 def _section3(p: OscillatorParams) -> tuple[float, float, float, float]:
     """Check that section 3.1 applies and return (omega, V, a, b)."""
-    if p.friction_law != 'coulomb':
+    if not p.law_traits.closed_form:
         raise ValueError('closed forms of section 3.1 need `friction_law` = coulomb, '
                          f'got {p.friction_law!r}.')
     if p.drive_amplitude != 0.0:
@@ -181,7 +181,7 @@ def forced_critical_base_velocity(p: OscillatorParams) -> float:
     Above it the relative velocity never vanishes and the response is independent of v0
     (Coulomb's law). Infinite at resonance.
     """
-    if p.friction_law != 'coulomb':
+    if not p.law_traits.closed_form:
         raise ValueError('eq. (30) holds for `friction_law` = coulomb; use '
                          'analysis.critical_base_velocity_numeric for the exponential law.')
     eta = p.eta

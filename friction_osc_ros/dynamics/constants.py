@@ -69,3 +69,43 @@ MAX_INSTANT_SWITCHES = 8
 ARGMAX_SAMPLES = 9
 #: Floor of the state scale (m) used for tolerances when every physical scale is zero.
 SCALE_FLOOR = 1e-9
+
+# LuGre's Rosenbrock method (ode23s), for `lugre.LuGreEngine` and `lugre_kernel`.
+#: ode23s's coefficients: d = 1 / (2 + sqrt 2), e32 = 6 + sqrt 2.
+LUGRE_D = 1.0 / (2.0 + 2.0 ** 0.5)
+LUGRE_E32 = 6.0 + 2.0 ** 0.5
+#: Default relative tolerance; the absolute ones are this times the bristle and band scales.
+LUGRE_RTOL = 1e-7
+#: Step-size control of a third-order error estimate (ode23s's factors).
+LUGRE_SAFETY, LUGRE_MIN_FACTOR, LUGRE_MAX_FACTOR, LUGRE_EXPONENT = 0.8, 0.1, 5.0, -1.0 / 3.0
+#: First step tried, as a fraction of the bristle period over 2 pi (1 / sqrt(sigma_0 / k)).
+LUGRE_FIRST_STEP_FRACTION = 0.1
+
+
+class Status(enum.StrEnum):
+    """The one status vocabulary of every engine, compiled or not (scipy's `OdeSolver`).
+
+    An engine is 'running' until it fails; an advance ends 'finished' (the target reached),
+    'budget' (its work budget ran out first: call again) or 'failed'.
+    """
+
+    RUNNING = 'running'
+    FINISHED = 'finished'
+    BUDGET = 'budget'
+    FAILED = 'failed'
+
+
+class KernelCode(enum.IntEnum):
+    """What a compiled advance returns (numba sees the integers); `status` is its Status."""
+
+    FINISHED = 0
+    BUDGET = 1
+    UNDERFLOW = 2
+    CHATTER = 3
+    FULL = 4  # the sample or event buffer is full: the caller empties it and goes on
+
+    @property
+    def status(self) -> Status:
+        """The engines' status of this code."""
+        return {KernelCode.FINISHED: Status.FINISHED,
+                KernelCode.BUDGET: Status.BUDGET}.get(self, Status.FAILED)

@@ -20,6 +20,7 @@ from .constants import (
     ROOT_RTOL,
     ROOT_XTOL,
     SCALE_FLOOR,
+    Status,
 )
 from .friction import FrictionLaw, make_law
 from .params import OscillatorParams
@@ -79,9 +80,18 @@ class Trajectory:
 Samples = Trajectory
 
 
-#: `Advance.status` values: the target was reached; the work budget ran out first (the engine
-#: stopped at a piece boundary and can go on); the engine failed (it cannot go on).
-FINISHED, BUDGET, FAILED = 'finished', 'budget', 'failed'
+#: `Advance.status` values (`constants.Status`): the target was reached; the work budget ran
+#: out first (the engine stopped at a piece boundary and can go on); the engine failed.
+FINISHED, BUDGET, FAILED = Status.FINISHED, Status.BUDGET, Status.FAILED
+
+
+def state_scale(p: OscillatorParams) -> float:
+    """The state's scale for tolerances (non-dimensional).
+
+    The largest of the static deflection u0, the belt's v0/omega and the drive's u_s, at least
+    `SCALE_FLOOR`.
+    """
+    return max(p.u0, abs(p.base_velocity) / p.omega, abs(p.u_s), SCALE_FLOOR)
 
 
 class Advance:
@@ -102,7 +112,7 @@ class Advance:
     """
 
     def __init__(self, collector: '_Collector', events: list[Event], omega: float,
-                 k: float, status: str = FINISHED, message: str = '') -> None:
+                 k: float, status: Status = FINISHED, message: str = '') -> None:
         self.events = events
         self.status, self.message = status, message
         self._collector, self._omega, self._k = collector, omega, k
@@ -264,7 +274,7 @@ class HybridEngine(ABC):
         self._b = p.static_deflection
         self._u_s = p.u_s
         self._eta = p.eta
-        self._scale = max(p.u0, abs(p.base_velocity) / p.omega, abs(p.u_s), SCALE_FLOOR)
+        self._scale = state_scale(p)
         self._graze = GRAZE_RELATIVE * self._scale
         self._inputs = _Inputs(V=p.base_velocity / p.omega, f_c=0.0)
         self._t = t0 * self._omega
@@ -272,7 +282,7 @@ class HybridEngine(ABC):
         self._y = xdot0 / self._omega
         self._mode = self._classify()
         self._enter(self._mode)
-        self.status, self.message = 'running', ''
+        self.status, self.message = Status.RUNNING, ''
 
     # ----------------------------------------------------------------- public state
     @property
@@ -397,7 +407,7 @@ class HybridEngine(ABC):
                        max_pieces: Optional[int], samples: bool = True
                        ) -> tuple[float, list[Event], '_Collector']:
         """Check `advance_to`'s arguments and apply the inputs: (target, events, collector)."""
-        if self.status == 'failed':
+        if self.status == FAILED:
             raise RuntimeError(f'the engine failed earlier ({self.message}): build a new one')
         if max_pieces is not None and max_pieces < 1:
             raise ValueError(f'`max_pieces` must be at least 1, got {max_pieces!r}.')
@@ -418,10 +428,10 @@ class HybridEngine(ABC):
         first = None if dt is None else math.floor(self._t / dt + 1e-9) + 1
         return target, events, _Collector(dt, first, keep=samples)
 
-    def _end_advance(self, out: '_Collector', events: list[Event], status: str,
+    def _end_advance(self, out: '_Collector', events: list[Event], status: Status,
                      message: str) -> Advance:
         if status == FAILED:
-            self.status, self.message = 'failed', message
+            self.status, self.message = FAILED, message
         if out.dt is None and out.keep:
             self._collect_point(out, self._t)
         return Advance(out, events, self._omega, self._k, status, message)

@@ -139,7 +139,7 @@ class EventEngine(HybridEngine):
 
     def _commit(self, t: float, x: float, y: float) -> None:
         super()._commit(t, x, y)
-        if self._mode is not Mode.STICK and self.params.friction_law != 'coulomb':
+        if self._mode is not Mode.STICK and not self.params.law_traits.closed_form:
             self._rk.committed(t, x, y)
 
     def _next_piece(self, target: float) -> tuple[Dense, float]:
@@ -149,7 +149,7 @@ class EventEngine(HybridEngine):
             span = math.inf if self._u_s == 0.0 else self._h_scan
             return self._segment, min(target, self._t + span)
         sign = 1 if self._mode is Mode.SLIP_POS else -1
-        if self.params.friction_law != 'coulomb':  # no closed form: Dormand-Prince
+        if not self.params.law_traits.closed_form:  # no closed form: Dormand-Prince
             return self._rk.piece(self._slip_field(sign), self._t, self._x, self._y, target)
         if self._segment is None:
             self._segment = self._coulomb_slip(sign)
@@ -165,7 +165,7 @@ class EventEngine(HybridEngine):
         if self._u_s == 0.0:
             if self._mode is Mode.STICK:
                 return self._stick_piece(target)
-            if self.params.friction_law == 'coulomb':
+            if self.params.law_traits.closed_form:
                 exact = self._unforced_slip_piece(target)
                 if exact is not None:
                     return exact

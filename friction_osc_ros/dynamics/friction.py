@@ -5,11 +5,9 @@ multiply by k on output. Relative velocity v_rel = v0 - x' [m/s] is the belt's v
 to the mass; friction acts along it.
 """
 from dataclasses import dataclass
-import math
 from typing import Protocol
 
-import numpy as np
-
+from .laws import exp, SlipCurve, stribeck_curve, stribeck_slope, traits
 from .params import OscillatorParams
 
 
@@ -56,11 +54,11 @@ class ExponentialLaw:
 
     def slip_magnitude(self, speed: float) -> float:
         """Return u0 [mu_k + (mu_s - mu_k) exp(-delta abs(v_rel))]."""
-        return self.kinetic + (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
+        return self.kinetic + (self.static_limit - self.kinetic) * exp(-self.decay * speed)
 
     def slip_slope(self, speed: float) -> float:
         """Return -delta u0 (mu_s - mu_k) exp(-delta abs(v_rel)) (the negative slope)."""
-        return -self.decay * (self.static_limit - self.kinetic) * _exp(-self.decay * speed)
+        return -self.decay * (self.static_limit - self.kinetic) * exp(-self.decay * speed)
 
 
 @dataclass(frozen=True)
@@ -79,20 +77,15 @@ class StribeckLaw:
 
     def slip_magnitude(self, speed: float) -> float:
         """Return u0 [mu_k + (mu_s - mu_k) exp(-(v / v_s)^i)] + sigma_2 v / k at v = speed."""
-        return (self.kinetic + (self.static_limit - self.kinetic)
-                * _exp(-(speed / self.velocity) ** self.exponent) + self.damping * speed)
+        return (stribeck_curve(speed, self.kinetic, self.static_limit - self.kinetic,
+                               self.velocity, self.exponent) + self.damping * speed)
 
     def slip_slope(self, speed: float) -> float:
         """Return the derivative of `slip_magnitude` with respect to the speed."""
-        ratio = speed / self.velocity
-        decay = (self.static_limit - self.kinetic) * _exp(-ratio ** self.exponent)
-        return -decay * self.exponent * ratio ** (self.exponent - 1) / self.velocity \
-            + self.damping
+        return stribeck_slope(speed, self.static_limit - self.kinetic, self.velocity,
+                              self.exponent) + self.damping
 
 
-def _exp(value):
-    """exp for a float (math, fast) or an array (numpy, for sampled output)."""
-    return math.exp(value) if type(value) is float else np.exp(value)
 
 
 def make_law(params: OscillatorParams) -> FrictionLaw:
@@ -102,9 +95,10 @@ def make_law(params: OscillatorParams) -> FrictionLaw:
     LuGre model's dynamics are in `lugre.LuGreEngine`).
     """
     a, b = params.kinetic_deflection, params.static_deflection
-    if params.friction_law == 'coulomb':
+    curve = traits(params.friction_law).slip_curve
+    if curve is SlipCurve.CONSTANT:
         return CoulombLaw(kinetic=a, static_limit=b)
-    if params.friction_law in ('stribeck', 'lugre'):  # LuGre's steady-state slip curve
+    if curve is SlipCurve.STRIBECK:  # (LuGre's steady-state slip curve too)
         return StribeckLaw(kinetic=a, static_limit=b, velocity=params.stribeck_velocity,
                            exponent=params.stribeck_exponent,
                            damping=params.viscous_damping / params.stiffness)

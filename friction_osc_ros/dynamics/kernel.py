@@ -21,6 +21,7 @@ from .constants import (
     ERROR_EXPONENT,
     FIRST_STEP,
     GRAZE_RELATIVE,
+    KernelCode,
     MAX_FACTOR,
     MAX_INSTANT_SWITCHES,
     MAX_STEP_FRACTION,
@@ -30,10 +31,12 @@ from .constants import (
     SAFETY,
     SCALE_FLOOR,
     SLIVER_RELATIVE,
+    Status,
     SWITCH_RTOL,
 )
-from .engine import Advance, Event, HybridEngine
+from .engine import Advance, Event, HybridEngine, state_scale
 from .event import EventEngine
+from .laws import LAW_TRAITS, SlipCurve
 from .params import OscillatorParams
 from .rk import RkMotion
 from .switch import SwitchEngine
@@ -57,7 +60,7 @@ TRANS_POS, TRANS_NEG = int(Mode.TRANSITION_POS), int(Mode.TRANSITION_NEG)
 
 
 #: The friction laws the kernel compiles (others run on the pure-Python engines).
-LAWS = ('coulomb', 'exponential', 'stribeck')
+LAWS = tuple(str(law) for law, t in LAW_TRAITS.items() if t.compiled_switch)
 
 
 def available() -> bool:
@@ -295,7 +298,7 @@ def _classify(t, x, y, V, fc, us, eta, b, band):
 
 
 #: `_advance` status codes.
-FINISHED, BUDGET, UNDERFLOW, CHATTER, FULL = 0, 1, 2, 3, 4
+FINISHED, BUDGET, UNDERFLOW, CHATTER, FULL = (int(code) for code in KernelCode)
 
 
 def _friction(mode, t, x, y, V, fc, us, eta, a, b, decay_omega, power, viscous):
@@ -548,7 +551,7 @@ def switch_transitions(p: OscillatorParams, x0: float, xdot0: float, transient: 
 
 def rollout(p: OscillatorParams, x0: float, xdot0: float, t0: float, points: np.ndarray,
             base_velocity: np.ndarray, force: np.ndarray, sample: np.ndarray,
-            rtol: float = SWITCH_RTOL) -> tuple[str, np.ndarray, np.ndarray]:
+            rtol: float = SWITCH_RTOL) -> tuple[Status, np.ndarray, np.ndarray]:
     """The switch model from (x0 [m], xdot0 [m/s]) at t0 [s] through `points` [s] (increasing).
 
     Over (points[k-1], points[k]] the belt speed is base_velocity[k] [m/s] and the force
@@ -568,7 +571,7 @@ def rollout(p: OscillatorParams, x0: float, xdot0: float, t0: float, points: np.
     status, _, n = ROLLOUT(t0 * omega, float(x0), xdot0 / omega, h,
                            np.ascontiguousarray(points, dtype=float) * omega, V, fc,
                            np.ascontiguousarray(sample, dtype=np.bool_), model, out)
-    return ('finished' if status == FINISHED else 'failed'), out[:n, 0], out[:n, 1] * omega
+    return KernelCode(status).status, out[:n, 0], out[:n, 1] * omega
 
 
 def _model_arguments(p: OscillatorParams, V: float, fc: float, rtol: float,
@@ -579,17 +582,18 @@ def _model_arguments(p: OscillatorParams, V: float, fc: float, rtol: float,
     engine's absolute tolerance; otherwise the switch model with `SwitchEngine`'s.
     """
     omega = p.omega
-    scale = max(p.u0, abs(p.base_velocity) / omega, abs(p.u_s), SCALE_FLOOR)
+    scale = state_scale(p)
     if exact_stick:
         band, atol = 0.0, rtol * max(p.u0, SCALE_FLOOR)
     else:
         band = p.stick_band / omega
         atol = min(rtol * scale, BAND_TOLERANCE_FRACTION * band)
-    if p.friction_law == 'stribeck':
+    curve = p.law_traits.slip_curve
+    if curve is SlipCurve.STRIBECK:
         shape = (omega / p.stribeck_velocity, p.stribeck_exponent,
                  p.viscous_damping * omega / p.stiffness)
     else:
-        shape = (p.decay * omega, 1.0 if p.friction_law == 'exponential' else 0.0, 0.0)
+        shape = (p.decay * omega, 1.0 if curve is SlipCurve.EXPONENTIAL else 0.0, 0.0)
     return np.array((V, fc, p.u_s, p.eta, p.kinetic_deflection, p.static_deflection, *shape,
                      band, rtol, atol, MAX_STEP_FRACTION / max(1.0, p.eta),
                      GRAZE_RELATIVE * scale), dtype=float)
@@ -673,16 +677,17 @@ class _KernelAdvance(HybridEngine):
             out.next_index = next_index
         return self._end_advance(out, events, *self._outcome(status, max_pieces))
 
-    def _outcome(self, status: int, max_pieces: Optional[int]) -> tuple[str, str]:
+    def _outcome(self, status: int, max_pieces: Optional[int]) -> tuple[Status, str]:
         """`Advance.status` and message of a kernel status."""
-        if status == FINISHED:
-            return 'finished', ''
-        if status == BUDGET:
-            return 'budget', f'work budget of {max_pieces} pieces used up at t = {self.t!r} s'
-        if status == UNDERFLOW:
-            return 'failed', (f'step size underflow at t={self._t!r} (at t = {self.t!r} s, '
+        code = KernelCode(status)
+        if code is KernelCode.FINISHED:
+            return code.status, ''
+        if code is KernelCode.BUDGET:
+            return code.status, f'work budget of {max_pieces} pieces used up at t = {self.t!r} s'
+        if code is KernelCode.UNDERFLOW:
+            return code.status, (f'step size underflow at t={self._t!r} (at t = {self.t!r} s, '
                               f'{self._mode.label})')
-        return 'failed', (f'mode chattering at t = {self.t!r} s: more than '
+        return code.status, (f'mode chattering at t = {self.t!r} s: more than '
                           f'{MAX_INSTANT_SWITCHES} mode changes without advancing')
 
 
@@ -702,7 +707,7 @@ class CompiledSwitchEngine(_KernelAdvance, SwitchEngine):
 
 
 #: The laws of the compiled event engine (Coulomb's arcs are closed forms in `EventEngine`).
-EVENT_LAWS = ('exponential', 'stribeck')
+EVENT_LAWS = tuple(str(law) for law, t in LAW_TRAITS.items() if t.compiled_event)
 
 
 class CompiledEventEngine(_KernelAdvance, EventEngine):

@@ -15,6 +15,7 @@ Comput. 18, 1997) with the exact Jacobian, its embedded third-order error estima
 continuous extension. The stick flag is abs(v_rel) <= stick_band; its changes are located as the
 switch engine locates its band crossings.
 """
+from dataclasses import dataclass
 import math
 from typing import Any, Callable, Optional
 import warnings
@@ -24,23 +25,44 @@ from scipy.integrate import solve_ivp
 
 from .constants import (
     GRAZE_RELATIVE,
+    LUGRE_EXPONENT,
+    LUGRE_FIRST_STEP_FRACTION,
+    LUGRE_MAX_FACTOR,
+    LUGRE_MIN_FACTOR,
+    LUGRE_RTOL,
+    LUGRE_SAFETY,
     MAX_STEP_FRACTION,
     MIN_RELATIVE_STEP,
     Mode,
     SLIVER_RELATIVE,
 )
+from .constants import LUGRE_D as D
+from .constants import LUGRE_E32 as E32
 from .engine import band_guards, Guard, HybridEngine, sin, slip_side
+from .laws import stribeck_curve, stribeck_slope
 from .params import OscillatorParams
 
-#: ode23s's coefficients: d = 1 / (2 + sqrt 2), e32 = 6 + sqrt 2.
-D = 1.0 / (2.0 + math.sqrt(2.0))
-E32 = 6.0 + math.sqrt(2.0)
-#: Default relative tolerance; the absolute ones are this times the bristle and band scales.
-LUGRE_RTOL = 1e-7
-#: Step-size control of a third-order error estimate (ode23s's factors).
-_SAFETY, _MIN_FACTOR, _MAX_FACTOR, _EXPONENT = 0.8, 0.1, 5.0, -1.0 / 3.0
-#: First step tried, as a fraction of the bristle period over 2 pi (1 / sqrt(sigma_0 / k)).
-_FIRST_STEP_FRACTION = 0.1
+
+@dataclass(frozen=True)
+class LuGreScales:
+    """The scales of the LuGre integration (non-dimensional, t = omega tau), engine and kernel.
+
+    z: F_S / sigma_0 [m]; v: max(stick band, v_s) / omega; the largest and the first step.
+    """
+
+    z: float
+    v: float
+    max_step: float
+    first_step: float
+
+    @classmethod
+    def of(cls, p: OscillatorParams) -> 'LuGreScales':
+        """The scales of the model `p`."""
+        max_step = MAX_STEP_FRACTION / max(1.0, p.eta)
+        return cls(p.mu_static * p.normal_force / p.bristle_stiffness,
+                   max(p.stick_band, p.stribeck_velocity) / p.omega, max_step,
+                   min(max_step, LUGRE_FIRST_STEP_FRACTION
+                       / math.sqrt(1.0 + p.bristle_stiffness / p.stiffness)))
 
 
 class DissipativityWarning(UserWarning):
@@ -63,7 +85,7 @@ def dissipativity_violation(params: OscillatorParams) -> Optional[str]:
     and the power sigma_1 dz/dt v_rel then outweighs sigma_2 v_rel^2 (derivation: docs/model.md
     section 9). The LuGre paper's Table I (sigma_1 = sqrt(1e5), sigma_2 = 0.4) breaks it.
     """
-    if params.friction_law != 'lugre':
+    if not params.law_traits.bristles:
         return None
     bound = dissipativity_bound(params)
     if params.bristle_damping <= bound:
@@ -130,7 +152,7 @@ class LuGreEngine(HybridEngine):
 
     def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
                  t0: float = 0.0, z0: float = 0.0, rtol: float = LUGRE_RTOL) -> None:
-        if params.friction_law != 'lugre':
+        if not params.law_traits.bristles:
             raise ValueError(f'LuGreEngine needs `friction_law` = lugre, got '
                              f'{params.friction_law!r}.')
         if not math.isfinite(z0):
@@ -150,12 +172,12 @@ class LuGreEngine(HybridEngine):
         self._vs = p.stribeck_velocity / omega
         self._exponent = p.stribeck_exponent
         self._band = p.stick_band / omega
-        z_scale = f_s / sigma_0
-        v_scale = max(p.stick_band, p.stribeck_velocity) / omega
+        scales = LuGreScales.of(p)
+        z_scale = scales.z
         self._rtol = rtol
-        self._atol = (rtol * z_scale, rtol * v_scale, rtol * z_scale)
-        self._max_step = MAX_STEP_FRACTION / max(1.0, p.eta)
-        self._h = min(self._max_step, _FIRST_STEP_FRACTION / math.sqrt(1.0 + self._c0))
+        self._atol = (rtol * z_scale, rtol * scales.v, rtol * z_scale)
+        self._max_step = scales.max_step
+        self._h = scales.first_step
         self._z = float(z0)
         self._piece: Optional[RosenbrockStep] = None
         super().__init__(params, x0, xdot0, t0)
@@ -174,8 +196,7 @@ class LuGreEngine(HybridEngine):
     # ----------------------------------------------------------------- model
     def _steady_deflection(self, speed: Any) -> Any:
         """z_ss = g(v) / sigma_0 [m] at abs(w) = `speed` (the Stribeck curve, LuGre eq. 3)."""
-        decay = -(speed / self._vs) ** self._exponent
-        return self._zc + self._zd * (math.exp(decay) if type(decay) is float else np.exp(decay))
+        return stribeck_curve(speed, self._zc, self._zd, self._vs, self._exponent)
 
     def _rates(self, t: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         w = self._inputs.V - y
@@ -189,10 +210,8 @@ class LuGreEngine(HybridEngine):
         """(d y'/dy, d y'/dz, d z'/dy, d z'/dz); the x row and d y'/dx = -1 are constant."""
         w = self._inputs.V - y
         speed = abs(w)
-        ratio = speed / self._vs
-        decay = self._zd * math.exp(-ratio ** self._exponent)
-        z_ss = self._zc + decay
-        slope = (-decay * self._exponent * ratio ** (self._exponent - 1.0) / self._vs
+        z_ss = self._steady_deflection(speed)
+        slope = (stribeck_slope(speed, self._zd, self._vs, self._exponent)
                  if speed > 0.0 else 0.0)  # d z_ss / d speed
         sign = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
         # z' = w - phi(w) z, phi = abs(w) / z_ss(abs(w)); w = V - y.
@@ -277,12 +296,13 @@ class LuGreEngine(HybridEngine):
                 abs(e * (k1[1] - 2.0 * k2[1] + k3[1])) / (atol_y + rtol * max(abs(y), abs(y_new))),
                 abs(e * (k1[2] - 2.0 * k2[2] + k3[2])) / (atol_z + rtol * max(abs(z), abs(z_new))))
             if err <= 1.0:
-                factor = _MAX_FACTOR if err == 0.0 else min(_MAX_FACTOR,
-                                                            _SAFETY * err ** _EXPONENT)
+                factor = LUGRE_MAX_FACTOR if err == 0.0 else min(
+                    LUGRE_MAX_FACTOR, LUGRE_SAFETY * err ** LUGRE_EXPONENT)
                 if not (h == span and h < self._h):  # a clipped step says nothing of the next
                     self._h = min(self._max_step, h * factor)
                 return RosenbrockStep(t, h, (x, y, z), (x_new, y_new, z_new), k1, k2)
-            h *= max(_MIN_FACTOR, _SAFETY * err ** _EXPONENT) if err < math.inf else _MIN_FACTOR
+            h *= (max(LUGRE_MIN_FACTOR, LUGRE_SAFETY * err ** LUGRE_EXPONENT)
+                  if err < math.inf else LUGRE_MIN_FACTOR)
             if h < MIN_RELATIVE_STEP * max(1.0, abs(t)):
                 raise FloatingPointError(f'step size underflow at t={t!r}')
 
@@ -308,8 +328,7 @@ def friction_for_velocity(params: OscillatorParams, t: np.ndarray,
 
     def z_rate(tau: float, z: np.ndarray) -> np.ndarray:
         v = velocity(tau)
-        g = f_c + (f_s - f_c) * math.exp(-abs(v / v_s) ** i)
-        return v - sigma_0 * abs(v) * z / g
+        return v - sigma_0 * abs(v) * z / stribeck_curve(abs(v), f_c, f_s - f_c, v_s, i)
 
     solution = solve_ivp(z_rate, (float(t[0]), float(t[-1])), [z0], method='Radau', t_eval=t,
                          rtol=rtol, atol=rtol * f_s / sigma_0)
@@ -317,6 +336,5 @@ def friction_for_velocity(params: OscillatorParams, t: np.ndarray,
         raise FloatingPointError(solution.message)
     z = solution.y[0]
     v = np.array([velocity(tau) for tau in t])
-    g = f_c + (f_s - f_c) * np.exp(-np.abs(v / v_s) ** i)
-    rate = v - sigma_0 * np.abs(v) * z / g
+    rate = v - sigma_0 * np.abs(v) * z / stribeck_curve(np.abs(v), f_c, f_s - f_c, v_s, i)
     return sigma_0 * z + params.bristle_damping * rate + params.viscous_damping * v, z

@@ -9,7 +9,21 @@ import math
 
 import numpy as np
 
-from .lugre import _FIRST_STEP_FRACTION, _MAX_FACTOR, _MIN_FACTOR, _SAFETY, D, E32, LUGRE_RTOL
+from . import laws
+from .constants import LUGRE_D as D
+from .constants import LUGRE_E32 as E32
+from .constants import (
+    LUGRE_EXPONENT,
+    LUGRE_MAX_FACTOR,
+    LUGRE_MIN_FACTOR,
+    LUGRE_RTOL,
+    LUGRE_SAFETY,
+    MIN_RELATIVE_STEP,
+    SLIVER_RELATIVE,
+    Status,
+)
+from .laws import stribeck_curve, stribeck_slope
+from .lugre import LuGreScales
 from .params import OscillatorParams
 
 try:
@@ -26,17 +40,15 @@ def available() -> bool:
 def _rates(t, x, y, z, V, fc, us, eta, c0, c1, c2, zc, zd, vs, power):
     w = V - y
     speed = abs(w)
-    z_rate = w - speed * z / (zc + zd * math.exp(-(speed / vs) ** power))
+    z_rate = w - speed * z / stribeck_curve(speed, zc, zd, vs, power)
     return y, -x + us * math.cos(eta * t) + fc + c0 * z + c1 * z_rate + c2 * w, z_rate
 
 
 def _jacobian(y, z, V, c0, c1, c2, zc, zd, vs, power):
     w = V - y
     speed = abs(w)
-    ratio = speed / vs
-    decay = zd * math.exp(-ratio ** power)
-    z_ss = zc + decay
-    slope = -decay * power * ratio ** (power - 1.0) / vs if speed > 0.0 else 0.0
+    z_ss = stribeck_curve(speed, zc, zd, vs, power)
+    slope = stribeck_slope(speed, zd, vs, power) if speed > 0.0 else 0.0
     sign = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
     dphi_dw = sign * (1.0 / z_ss - speed * slope / (z_ss * z_ss))
     zy = -(1.0 - z * dphi_dw)
@@ -89,8 +101,8 @@ def _rollout(t, x, y, z, h, points, V, fc, sample, us, eta, c0, c1, c2, zc, zd, 
                           abs(e * (k1z - 2.0 * k2z + k3z)) / (atol_z + rtol * max(abs(z),
                                                                                   abs(zn))))
                 if err <= 1.0:
-                    factor = _MAX_FACTOR if err == 0.0 else min(_MAX_FACTOR,
-                                                                _SAFETY * err ** (-1.0 / 3.0))
+                    factor = LUGRE_MAX_FACTOR if err == 0.0 else min(
+                        LUGRE_MAX_FACTOR, LUGRE_SAFETY * err ** LUGRE_EXPONENT)
                     if not (hh == span and hh < h):
                         h = min(max_step, hh * factor)
                     t, x, y, z = t + hh, xn, yn, zn
@@ -98,9 +110,9 @@ def _rollout(t, x, y, z, h, points, V, fc, sample, us, eta, c0, c1, c2, zc, zd, 
                         t = target
                     break
                 if err < math.inf:
-                    hh *= max(_MIN_FACTOR, _SAFETY * err ** (-1.0 / 3.0))
+                    hh *= max(LUGRE_MIN_FACTOR, LUGRE_SAFETY * err ** LUGRE_EXPONENT)
                 else:
-                    hh *= _MIN_FACTOR
+                    hh *= LUGRE_MIN_FACTOR
                 if hh < min_relative * max(1.0, abs(t)):
                     return 1, n
         if sample[k]:
@@ -112,6 +124,14 @@ def _rollout(t, x, y, z, h, points, V, fc, sample, us, eta, c0, c1, c2, zc, zd, 
 
 
 if njit is not None:
+    from numba.extending import overload
+
+    @overload(laws.exp)
+    def _exp(value):  # the laws' exp of a float, in compiled code
+        return lambda value: math.exp(value)
+
+    stribeck_curve = njit(cache=True)(stribeck_curve)
+    stribeck_slope = njit(cache=True)(stribeck_slope)
     _rates = njit(cache=True)(_rates)
     _jacobian = njit(cache=True)(_jacobian)
     _solve = njit(cache=True)(_solve)
@@ -126,16 +146,13 @@ def rollout(p: OscillatorParams, x0: float, xdot0: float, z0: float, t0: float,
 
     Returns (status, x [m], x' [m/s], z [m]) at the sampled points ('finished' or 'failed').
     """
-    from .constants import MAX_STEP_FRACTION, MIN_RELATIVE_STEP, SLIVER_RELATIVE
     if njit is None:
         raise RuntimeError('numba is not installed: use LuGreEngine')
     omega, k, sigma_0 = p.omega, p.stiffness, p.bristle_stiffness
     f_c, f_s = p.mu_kinetic * p.normal_force, p.mu_static * p.normal_force
-    z_scale = f_s / sigma_0
-    v_scale = max(p.stick_band, p.stribeck_velocity) / omega
+    scales = LuGreScales.of(p)
+    z_scale, v_scale, max_step, h = scales.z, scales.v, scales.max_step, scales.first_step
     c0 = sigma_0 / k
-    max_step = MAX_STEP_FRACTION / max(1.0, p.eta)
-    h = min(max_step, _FIRST_STEP_FRACTION / math.sqrt(1.0 + c0))
     out = np.empty((int(np.count_nonzero(sample)), 3))
     status, n = _rollout(
         t0 * omega, float(x0), xdot0 / omega, float(z0), h,
@@ -146,5 +163,5 @@ def rollout(p: OscillatorParams, x0: float, xdot0: float, z0: float, t0: float,
         f_c / sigma_0, (f_s - f_c) / sigma_0, p.stribeck_velocity / omega, p.stribeck_exponent,
         rtol, rtol * z_scale, rtol * v_scale, rtol * z_scale, max_step, MIN_RELATIVE_STEP,
         SLIVER_RELATIVE, out)
-    return (('finished' if status == 0 else 'failed'), out[:n, 0], out[:n, 1] * omega,
+    return ((Status.FINISHED if status == 0 else Status.FAILED), out[:n, 0], out[:n, 1] * omega,
             out[:n, 2])

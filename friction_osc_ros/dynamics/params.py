@@ -3,7 +3,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import math
 from typing import Any
 
-FRICTION_LAWS = ('coulomb', 'exponential', 'stribeck', 'lugre')
+from .laws import FRICTION_LAWS, LawTraits, traits
 
 #: Units of every field, for logs and parameter descriptors.
 UNITS = {
@@ -109,10 +109,15 @@ class OscillatorParams:
                  self.bristle_stiffness)
         _require(self.bristle_damping >= 0, 'bristle_damping', 'must be >= 0',
                  self.bristle_damping)
-        if self.friction_law == 'lugre':  # g(v) >= F_C divides the bristle dynamics
+        if self.law_traits.bristles:  # g(v) >= F_C divides the bristle dynamics
             _require(self.mu_kinetic * self.normal_force > 0, 'mu_kinetic',
                      'times `normal_force` (F_C) must be positive for the lugre law',
                      self.mu_kinetic)
+
+    @property
+    def law_traits(self) -> LawTraits:
+        """What the engines and analyses need to know of the friction law (`laws`)."""
+        return traits(self.friction_law)
 
     # Derived quantities of section 2 (the paper's notation).
     @property

@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 
 from .constants import Mode
 from .friction import make_law
+from .laws import stribeck_curve
 from .params import OscillatorParams
 
 SLIP_POS, SLIP_NEG, STICK = Mode.SLIP_POS, Mode.SLIP_NEG, Mode.STICK
@@ -133,7 +134,7 @@ def lugre_solve_ivp(p: OscillatorParams, t_eval: np.ndarray, x0: float = 0.0,
     def field(t: float, state: np.ndarray) -> list[float]:
         x, v, z = state
         v_rel = v0 - v
-        g = f_c + (f_s - f_c) * math.exp(-abs(v_rel / p.stribeck_velocity) ** p.stribeck_exponent)
+        g = stribeck_curve(abs(v_rel), f_c, f_s - f_c, p.stribeck_velocity, p.stribeck_exponent)
         dz = v_rel - s0 * abs(v_rel) * z / g
         force = s0 * z + s1 * dz + s2 * v_rel
         drive = p.drive_amplitude * math.cos(p.drive_frequency * t)

@@ -3,6 +3,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from .constants import Status
 from .engine import HybridEngine, Trajectory
 from .event import EventEngine
 from .lugre import LuGreEngine
@@ -30,7 +31,7 @@ def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
         engine_class: Callable[..., HybridEngine] = ENGINES[method]
     except KeyError:
         raise ValueError(f'`method` must be one of {sorted(ENGINES)}, got {method!r}.') from None
-    if params.friction_law == 'lugre':
+    if params.law_traits.bristles:
         if compiled:
             raise ValueError('the lugre law has no compiled engine (`compiled=True`)')
         return LuGreEngine(params, x0=x0, xdot0=xdot0, **options)
@@ -51,7 +52,7 @@ def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
 def continue_engine(engine: HybridEngine, params: OscillatorParams,
                     method: str = 'switch') -> HybridEngine:
     """A new engine for `params` at `engine`'s state: t, x, x' (and z from LuGre to LuGre)."""
-    if engine.bristle is not None and params.friction_law == 'lugre':
+    if engine.bristle is not None and params.law_traits.bristles:
         return make_engine(params, engine.x, engine.v, method, t0=engine.t, z0=engine.bristle)
     return make_engine(params, engine.x, engine.v, method, t0=engine.t)
 
@@ -91,7 +92,7 @@ def simulate(params: OscillatorParams, duration: float, x0: float = 0.0, xdot0: 
     engine = make_engine(params, x0, xdot0, method, **options)
     start = (engine.t, engine.x, engine.v, engine.friction, engine.stick, engine.bristle)
     step = engine.advance_to(duration, sample_dt=sample_dt)
-    if step.status == 'failed':
+    if step.status == Status.FAILED:
         raise FloatingPointError(step.message)
     s = step.samples_after(start)
     return Trajectory(t=s.t, x=s.x, v=s.v, friction=s.friction, stick=s.stick,

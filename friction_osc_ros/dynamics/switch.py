@@ -11,8 +11,8 @@ output of an adaptive Dormand-Prince 5(4) integration whose tolerance is far bel
 import math
 from typing import Any, Optional
 
-from .constants import BAND_TOLERANCE_FRACTION, MAX_STEP_FRACTION, Mode, SCALE_FLOOR, SWITCH_RTOL
-from .engine import band_guards, Dense, Guard, HybridEngine, slip_side
+from .constants import BAND_TOLERANCE_FRACTION, MAX_STEP_FRACTION, Mode, SWITCH_RTOL
+from .engine import band_guards, Dense, Guard, HybridEngine, slip_side, state_scale
 from .params import OscillatorParams
 from .rk import RkMotion, VectorField
 
@@ -32,9 +32,7 @@ class SwitchEngine(HybridEngine):
     def __init__(self, params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
                  t0: float = 0.0, rtol: float = SWITCH_RTOL) -> None:
         band = params.stick_band / params.omega
-        scale = max(params.u0, abs(params.base_velocity) / params.omega, abs(params.u_s),
-                    SCALE_FLOOR)
-        atol = min(rtol * scale, BAND_TOLERANCE_FRACTION * band)
+        atol = min(rtol * state_scale(params), BAND_TOLERANCE_FRACTION * band)
         self._band = band
         self._rk = RkMotion(rtol=rtol, atol=atol,
                             max_step=MAX_STEP_FRACTION / max(1.0, params.eta))

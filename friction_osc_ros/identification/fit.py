@@ -20,7 +20,15 @@ from scipy import sparse
 from scipy.optimize import least_squares
 from scipy.signal import savgol_filter
 
-from ..dynamics import DissipativityWarning, kernel, lugre_kernel, make_engine, OscillatorParams
+from ..dynamics import (
+    DissipativityWarning,
+    kernel,
+    lugre_kernel,
+    make_engine,
+    OscillatorParams,
+    Status,
+)
+from ..dynamics.laws import SlipCurve, stribeck_curve
 from ..dynamics.lugre import dissipativity_bound
 from ..dynamics.params import FIELD_NAMES
 from .data import IdentificationError, read_recording, recorded_params, Recording, Series
@@ -141,7 +149,7 @@ class _Problem:
             changes['bristle_damping'] = changes['bristle_damping'] * _damping_scale(p)
         delay = float(theta[len(self.names)]) if self.fit_delay else self.delay
         p = self.base.replace(**changes)
-        if p.friction_law == 'lugre' and 'bristle_damping' not in changes:
+        if p.law_traits.bristles and 'bristle_damping' not in changes:
             # a held sigma_1 stays within the dissipativity bound
             p = p.replace(bristle_damping=min(p.bristle_damping, dissipativity_bound(p)))
         return p, delay
@@ -167,7 +175,7 @@ class _Problem:
     # ------------------------------------------------------------- rollouts
     def compiled(self, p: OscillatorParams) -> bool:
         """True if the rollouts of `p` run in the compiled kernel (`kernel.rollout`)."""
-        return self.method == 'switch' and kernel.available() and p.friction_law in kernel.LAWS
+        return self.method == 'switch' and kernel.available() and p.law_traits.compiled_switch
 
     def rollout(self, p: OscillatorParams, delay: float, a: int, b: int, x0: float,
                 v0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -188,14 +196,14 @@ class _Problem:
         if self.compiled(p):
             status, xs, vs = kernel.rollout(p, x0, v0, t[a], timeline, belt, force, is_sample)
             return self._held_after_failure(status, xs, vs, x0, v0, a, b, t)
-        if p.friction_law == 'lugre' and lugre_kernel.available():
+        if p.law_traits.bristles and lugre_kernel.available():
             status, xs, vs, _ = lugre_kernel.rollout(
                 p, x0, v0, _steady_bristle(p, x0, v0, rec, delay, t[a]), t[a], timeline, belt,
                 force, is_sample)
             return self._held_after_failure(status, xs, vs, x0, v0, a, b, t)
         with python_warnings.catch_warnings():
             python_warnings.simplefilter('ignore', DissipativityWarning)
-            if p.friction_law == 'lugre':
+            if p.law_traits.bristles:
                 engine = make_engine(p, x0, v0, t0=t[a],
                                      z0=_steady_bristle(p, x0, v0, rec, delay, t[a]))
             else:
@@ -209,7 +217,7 @@ class _Problem:
                 advance = engine.advance_to(end, base_velocity=float(belt[first]),
                                             external_force=float(force[first]),
                                             sample_dt=rec.period)
-                if advance.status == 'failed':
+                if advance.status == Status.FAILED:
                     self.failures.append(advance.message)
                     break
                 x_parts.append(advance.samples.x)
@@ -223,10 +231,10 @@ class _Problem:
         x_out, v_out = [x0], [v0]
         for target, f, vb, sample in zip(timeline.tolist(), force.tolist(), belt.tolist(),
                                          is_sample.tolist(), strict=True):
-            if engine.status != 'failed':
+            if engine.status != Status.FAILED:
                 advance = engine.advance_to(target, base_velocity=vb, external_force=f,
                                             samples=False)
-                if advance.status == 'failed':
+                if advance.status == Status.FAILED:
                     self.failures.append(advance.message)
             if sample:
                 x_out.append(engine.x)
@@ -237,7 +245,7 @@ class _Problem:
                             v0: float, a: int, b: int, t: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray]:
         """A compiled rollout's samples from sample a, the last state held after a failure."""
-        if status != 'finished':
+        if status != Status.FINISHED:
             self.failures.append(f'the {self.base.friction_law} model failed after '
                                  f't = {t[a + len(xs)]:g} s (step-size underflow)')
             xs = np.concatenate((xs, np.full(b - a - len(xs), xs[-1] if len(xs) else x0)))
@@ -304,8 +312,8 @@ def _steady_bristle(p: OscillatorParams, x: float, v: float, rec: Recording, del
     v_rel = belt - v
     f_c, f_s = p.mu_kinetic * p.normal_force, p.mu_static * p.normal_force
     if abs(v_rel) > p.stick_band:
-        g = f_c + (f_s - f_c) * math.exp(-abs(v_rel / p.stribeck_velocity)
-                                         ** p.stribeck_exponent)
+        g = stribeck_curve(abs(v_rel), f_c, f_s - f_c, p.stribeck_velocity,
+                           p.stribeck_exponent)
         return math.copysign(g, v_rel) / p.bristle_stiffness
     force = float(rec.force.at(np.array([t - delay]))[0])
     held = max(-f_s, min(f_s, p.stiffness * x - force))
@@ -365,7 +373,7 @@ def _initial_guess(rec: Recording, base: OscillatorParams, feats: _Features, nam
         columns = [-feats.x, sign, np.ones(len(rec.t))]
         if has_force:
             columns.insert(1, rec.force.at(rec.t - lag))
-        if base.friction_law in ('stribeck', 'lugre'):
+        if base.law_traits.slip_curve is SlipCurve.STRIBECK:
             columns.append(feats.belt - feats.v)
         A = np.column_stack(columns)[slip]
         if len(A) < 2 * A.shape[1]:
@@ -392,7 +400,7 @@ def _initial_guess(rec: Recording, base: OscillatorParams, feats: _Features, nam
             changes['stiffness'] = k_over_m * mass
         if kinetic > 0 and base.normal_force > 0:
             changes['mu_kinetic'] = kinetic / base.normal_force
-        if base.friction_law in ('stribeck', 'lugre') and coef[-1] > 0:
+        if base.law_traits.slip_curve is SlipCurve.STRIBECK and coef[-1] > 0:
             changes['viscous_damping'] = coef[-1] * mass
     changes = {k: v for k, v in changes.items() if k in names and k not in fixed}
     p = base.replace(**changes)
@@ -478,7 +486,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
         names = tuple(n for n in names if n != 'mass')
         notes.append(f'mass cannot be identified without a varying force input: fixed at '
                      f'{base.mass:g} kg (use --fix mass=...)')
-    if law == 'lugre' and 'bristle_damping' in names and 'viscous_damping' not in names \
+    if base.law_traits.bristles and 'bristle_damping' in names and 'viscous_damping' not in names \
             and base.viscous_damping == 0:
         notes.append('bristle_damping is bounded by sigma_2 F_C / (F_S - F_C) = 0 '
                      '(viscous_damping fixed at 0)')
@@ -494,7 +502,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
                      f'= {presliding:.3g} m is below the position noise {feats.sigma_x:.3g} m, '
                      'so the data cannot pin them (--fix them, or record finer positions)')
     guess, delay0 = _initial_guess(rec, base, feats, names, max_delay, fix, notes)
-    if law == 'lugre':  # steady LuGre slip is the Stribeck law: its (fast, robust) fit first
+    if base.law_traits.bristles:  # steady LuGre slip is Stribeck's: its (fast, robust) fit first
         stribeck = identify(rec, law='stribeck',
                             fix={k: v for k, v in fix.items() if k in FIELD_NAMES
                                  and k not in ('bristle_stiffness', 'bristle_damping')
@@ -534,7 +542,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     result = least_squares(problem.residuals, z0, jac='2-point',
                            jac_sparsity=problem.sparsity(), bounds=(z_low, z_high),
                            x_scale='jac', max_nfev=max_iterations,
-                           diff_step=LUGRE_DIFF_STEP if law == 'lugre' else DIFF_STEP,
+                           diff_step=LUGRE_DIFF_STEP if base.law_traits.bristles else DIFF_STEP,
                            method='trf', tr_solver='lsmr')
     p, delay = problem.to_params(result.x[:problem.n_global])
     free = names + (('delay',) if problem.fit_delay else ())

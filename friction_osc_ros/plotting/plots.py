@@ -42,7 +42,7 @@ def plot_phase_portrait(ax, data: Any, overlay: bool = False, **style: Any) -> l
 
 def plot_closed_form_overlay(ax, params: OscillatorParams) -> list:
     """Gamma_s boundary (eq. 9) and the limit cycle chi_ss (eq. 11), where they apply."""
-    if (params.friction_law != 'coulomb' or params.drive_amplitude != 0.0
+    if (not params.law_traits.closed_form or params.drive_amplitude != 0.0
             or params.base_velocity <= 0):
         return []
     cycle = closed_form.limit_cycle(params)

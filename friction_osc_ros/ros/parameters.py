@@ -213,7 +213,7 @@ def check(values: dict[str, Any]) -> Optional[str]:
                 f"(`rate` {values['rate']:g} Hz)")
     frequencies = [(p.omega, 'natural frequency sqrt(stiffness/mass)'),
                    (p.drive_frequency, 'drive_frequency')]
-    if p.friction_law == 'lugre':
+    if p.law_traits.bristles:
         frequencies.append((math.sqrt(p.bristle_stiffness / p.mass),
                             'bristle frequency sqrt(bristle_stiffness/mass)'))
     for frequency, name in frequencies:
