@@ -8,19 +8,16 @@ Each executable's own `main()` then installs the handlers that finalise its work
 import importlib
 import signal
 import sys
-from typing import Callable, Optional
+from typing import Callable
+
+from . import startup
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
-#: The stop signal that arrived before the executable's own handlers, or None. It is kept as
-#: well as raised: raised inside a weakref callback or a `__del__` during an import, the
-#: KeyboardInterrupt is printed as "Exception ignored" and dropped (`runner.spin` checks this).
-stop_signal: Optional[int] = None
-
 
 def _interrupt(signum: int, frame: object) -> None:
-    global stop_signal
-    stop_signal = signum
+    # Kept as well as raised (`startup.stop_signal`): an import may swallow the raise.
+    startup.stop_signal = signum
     raise KeyboardInterrupt
 
 
@@ -29,7 +26,7 @@ def _run(module: str) -> None:
         signal.signal(sig, _interrupt)
     try:
         main = importlib.import_module(f'friction_osc_ros.{module}').main
-        if stop_signal is None:  # else the import swallowed the KeyboardInterrupt
+        if startup.stop_signal is None:  # else the import swallowed the KeyboardInterrupt
             sys.exit(main())
     except KeyboardInterrupt:
         pass

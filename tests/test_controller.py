@@ -61,19 +61,26 @@ def test_demo_controller_answers_and_follows_its_parameters(launch, probe):
     plant = Plant(probe)  # its helpers: wait, call
     assert plant.wait(lambda: states.get_subscription_count() > 0, 20.0)
 
-    def answer(velocity: float) -> float:
+    def expect_answer(velocity: float, expected: float) -> None:
+        """Fail unless the controller answers states of `velocity` with `expected`.
+
+        States are sent until that answer arrives: the first ones may precede the match of
+        the answer's reader, and answers to the states of the step before may still be on
+        their way (each step's expected answer differs from the one before).
+        """
         before = len(answers)
-        for _ in range(50):  # the first states may precede the match of the answer's reader
+        for _ in range(50):
             states.publish(JointState(name=['mass'], position=[0.0], velocity=[velocity],
                                       effort=[0.0]))
-            if plant.wait(lambda: len(answers) > before, 0.2):
-                return answers[-1]
-        raise AssertionError('no answer: ' + controller.output())
+            if plant.wait(lambda: expected in answers[before:], 0.2):
+                return
+        raise AssertionError(f'no answer {expected} to {velocity} (got {answers[before:]}): '
+                             + controller.output())
 
-    assert answer(2.0) == -1.0
-    assert answer(math.nan) == 0.0  # a non-finite velocity gets no force
+    expect_answer(2.0, -1.0)
+    expect_answer(math.nan, 0.0)  # a non-finite velocity gets no force
     states.publish(b'\x00\x01\x00\x00\x05')  # no JointState: ignored, not a crash
-    assert answer(-4.0) == 2.0
+    expect_answer(-4.0, 2.0)
     for name, value in (('damping', ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                    double_value=0.25)),
                         ('enabled', ParameterValue(type=ParameterType.PARAMETER_BOOL,
@@ -82,13 +89,13 @@ def test_demo_controller_answers_and_follows_its_parameters(launch, probe):
                             SetParameters.Request(parameters=[Parameter(name=name,
                                                                         value=value)]))
         assert result.results[0].successful
-    assert answer(2.0) == -0.5
+    expect_answer(2.0, -0.5)
     disable = Parameter(name='enabled', value=ParameterValue(type=ParameterType.PARAMETER_BOOL,
                                                              bool_value=False))
     result = plant.call(SetParameters, '/demo_controller/set_parameters',
                         SetParameters.Request(parameters=[disable]))
     assert result.results[0].successful
-    assert answer(2.0) == 0.0
+    expect_answer(2.0, 0.0)
     refused = Parameter(name='damping', value=ParameterValue(
         type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))
     result = plant.call(SetParameters, '/demo_controller/set_parameters',

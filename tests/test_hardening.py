@@ -276,9 +276,9 @@ def test_a_stop_signal_lost_in_an_import_still_stops_the_executable():
     """A KeyboardInterrupt raised in a weakref callback is dropped ("Exception ignored"):
     the signal the entry point recorded still ends the run, with 0."""
     script = ('import signal, rclpy\n'
-              'from friction_osc_ros import entry\n'
+              'from friction_osc_ros import startup\n'
               'from friction_osc_ros.ros.runner import spin\n'
-              'entry.stop_signal = signal.SIGINT\n'
+              'startup.stop_signal = signal.SIGINT\n'
               "spin(lambda: rclpy.create_node('lost_signal_probe'), [], 'probe')\n"
               "print('stopped')\n")
     result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,

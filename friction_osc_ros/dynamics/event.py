@@ -11,7 +11,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .constants import Mode, RATE_TOLERANCE_FACTOR, SCALE_FLOOR
+from .constants import Mode, RATE_TOLERANCE_FACTOR, SCALE_FLOOR, Status
 from .engine import cos, Dense, Guard, HybridEngine, sin
 from .params import OscillatorParams
 from .rk import RkMotion
@@ -104,7 +104,7 @@ class EventEngine(HybridEngine):
             out.arcs.append((out.next_index, last, t_stop, arc))
             out.next_index = last + 1
 
-    def _end_advance(self, out: Any, events: list, status: str, message: str) -> Any:
+    def _end_advance(self, out: Any, events: list, status: Status, message: str) -> Any:
         self._sample_arcs(out)
         return super()._end_advance(out, events, status, message)
 

@@ -141,7 +141,7 @@ if njit is not None:
 def rollout(p: OscillatorParams, x0: float, xdot0: float, z0: float, t0: float,
             points: np.ndarray, base_velocity: np.ndarray, force: np.ndarray,
             sample: np.ndarray, rtol: float = LUGRE_RTOL
-            ) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+            ) -> tuple[Status, np.ndarray, np.ndarray, np.ndarray]:
     """LuGre motion from (x0, xdot0, z0) at t0 [s] through `points` [s], as `kernel.rollout`.
 
     Returns (status, x [m], x' [m/s], z [m]) at the sampled points ('finished' or 'failed').

@@ -2,7 +2,7 @@
 
 Defaults here are the ones in config/default.yaml (a test checks that they agree).
 """
-from dataclasses import asdict, dataclass, make_dataclass
+from dataclasses import asdict, dataclass, field, fields
 import math
 from typing import Any, Optional
 
@@ -47,121 +47,173 @@ class ParamSpec:
 
 
 _PHYSICS = OscillatorParams()
-SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec('mass', _PHYSICS.mass, 'Mass m', UNITS['mass'], 1e-6, 1e6),
-    ParamSpec('stiffness', _PHYSICS.stiffness, 'Spring stiffness k', UNITS['stiffness'],
-              1e-6, 1e9),
-    ParamSpec('normal_force', _PHYSICS.normal_force, 'Normal force Fn', UNITS['normal_force'],
-              0.0, 1e9),
-    ParamSpec('mu_static', _PHYSICS.mu_static, 'Static friction coefficient mu_s', '', 0.0, 10.0),
-    ParamSpec('mu_kinetic', _PHYSICS.mu_kinetic,
-              'Kinetic friction coefficient mu_k (<= mu_static)', '', 0.0, 10.0),
-    ParamSpec('friction_law', _PHYSICS.friction_law,
-              "Friction law: 'coulomb' (eq. 4), 'exponential' (eq. 8), 'stribeck' "
-              "(Stribeck curve with viscous damping) or 'lugre' (bristle dynamics, LuGre 1995)",
-              choices=FRICTION_LAWS),
-    ParamSpec('decay', _PHYSICS.decay, 'Decay delta of the exponential law', UNITS['decay'],
-              0.0, 1e6),
-    ParamSpec('stick_band', _PHYSICS.stick_band, 'Stick band vbar of the switch model',
-              UNITS['stick_band'], 1e-9, 1.0),
-    ParamSpec('base_velocity', _PHYSICS.base_velocity,
-              'Belt speed v0 (the base_velocity topic overrides it at run time; at most '
-              'max_base_velocity in magnitude)', UNITS['base_velocity'], -100.0, 100.0),
-    ParamSpec('drive_amplitude', _PHYSICS.drive_amplitude, 'Harmonic drive amplitude F0',
-              UNITS['drive_amplitude'], -1e9, 1e9),
-    ParamSpec('drive_frequency', _PHYSICS.drive_frequency, 'Harmonic drive frequency Omega',
-              UNITS['drive_frequency'], 0.0, 1e4),
-    ParamSpec('stribeck_velocity', _PHYSICS.stribeck_velocity,
-              'Stribeck velocity v_s of the stribeck law', UNITS['stribeck_velocity'], 1e-9, 1e3),
-    ParamSpec('stribeck_exponent', _PHYSICS.stribeck_exponent,
-              'Stribeck exponent i of the stribeck law', '', 1e-3, 10.0),
-    ParamSpec('viscous_damping', _PHYSICS.viscous_damping,
-              'Viscous friction sigma_2 of the stribeck and lugre laws', UNITS['viscous_damping'],
-              0.0, 1e6),
-    ParamSpec('bristle_stiffness', _PHYSICS.bristle_stiffness,
-              'Bristle stiffness sigma_0 of the lugre law', UNITS['bristle_stiffness'], 1e-3,
-              1e12),
-    ParamSpec('bristle_damping', _PHYSICS.bristle_damping,
-              'Bristle damping sigma_1 of the lugre law (at most sigma_2 F_C / (F_S - F_C): '
-              'larger values are rejected, the friction would not be dissipative)',
-              UNITS['bristle_damping'], 0.0, 1e9),
-    ParamSpec('initial_position', 0.0, 'Initial position x0 (used at start and reset)', 'm',
-              -1e6, 1e6),
-    ParamSpec('initial_velocity', 0.0, 'Initial velocity x0 (used at start and reset)', 'm/s',
-              -1e3, 1e3),
-    ParamSpec('engine', 'switch', "Engine: 'switch' (switch model) or 'event' (band-free)",
-              choices=('switch', 'event'), read_only=True),
-    ParamSpec('rate', 1000.0, 'State publication rate in realtime mode', 'Hz', 1.0, 10000.0,
-              read_only=True),
-    ParamSpec('step_size', 0.001, 'Simulated time per step in lockstep mode', 's', 1e-6, 1.0,
-              read_only=True),
-    ParamSpec('time_mode', 'realtime',
-              "'realtime' (wall clock x real_time_factor) or 'lockstep' (simulated, /clock)",
-              choices=('realtime', 'lockstep'), read_only=True),
-    ParamSpec('real_time_factor', 1.0, 'Simulated seconds per wall second (realtime mode)', '',
-              0.01, 100.0),
-    ParamSpec('clock_check_timeout', 3.5,
-              'Lockstep: how long the start waits to discover another /clock publisher on the '
-              'domain, and refuses to start if one exists (0 = no check; a DDS discovery '
-              'announcement can take 3 s on a loaded machine)', 's', 0.0, 30.0,
-              read_only=True),
-    ParamSpec('wait_for_command', False,
-              'Lockstep: advance to step k+1 only after a force command answers state k',
-              read_only=True),
-    ParamSpec('command_wait_timeout', 1.0,
-              'Lockstep with wait_for_command: wall time to wait for a command (counted)', 's',
-              0.0, 60.0),
-    ParamSpec('start_paused', False, 'Start paused (advance with ~/step or ~/pause false)',
-              read_only=True),
-    ParamSpec('command_timeout', 0.5,
-              'Force command falls back to 0 after this much simulated time without one '
-              '(0 disables)', 's', 0.0, 3600.0),
-    ParamSpec('max_base_velocity', 10.0, 'Base velocity commands beyond this are rejected',
-              'm/s', 0.0, 100.0),
-    ParamSpec('max_force', 1000.0, 'Force commands beyond this are rejected', 'N', 0.0, 1e9),
-    ParamSpec('joint_name', 'mass', 'Joint name in joint_states (and frame_id of friction); '
-              'not empty', read_only=True),
-    ParamSpec('record', False, 'Record everything published and received to MCAP',
-              read_only=True),
-    ParamSpec('record_path', '',
-              "MCAP file to write ('' = bags/friction_oscillator_<time>.mcap); never overwritten",
-              read_only=True),
-    ParamSpec('scenario', '',
-              "A controller-test scenario (YAML, config/scenarios/) to play: its plant, inputs "
-              "and realism replace the parameters above; lockstep, one force_command per "
-              "controller period; the node exits 0 at its end ('' = none)", read_only=True),
-    ParamSpec('realism', '',
-              "Sensor and actuator realism (YAML with the `sensors`, `actuator` and `seed` keys "
-              "of a scenario): joint_states then carries what the sensors measure "
-              "('' = none)", read_only=True),
-    ParamSpec('seed', -1, "Seed of the realism's random streams (-1 = the file's own)",
-              read_only=True),
-    ParamSpec('foxglove_port', 0,
-              'Serve the plant to the Foxglove app on this WebSocket port (foxglove-sdk; 0 = off)',
-              '', 0, 65535, read_only=True),
-    ParamSpec('foxglove_address', '127.0.0.1',
-              "Address the Foxglove WebSocket server listens on ('0.0.0.0': every interface)",
-              read_only=True),
-)
+
+
+def _param(default: Any, description: str, unit: str = '', low: Optional[float] = None,
+           high: Optional[float] = None, *, choices: tuple[str, ...] = (),
+           read_only: bool = False) -> Any:
+    """A `Settings` field with its parameter spec (the one table of the node's parameters)."""
+    return field(default=default, metadata={'spec': dict(
+        description=description, unit=unit, low=low, high=high, choices=choices,
+        read_only=read_only)})
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every sim_node parameter, validated, typed: the loop swaps in a whole new one.
+
+    Each field's metadata is its declaration (description, unit, range, read_only): `SPECS`.
+    """
+
+    mass: float = _param(
+        _PHYSICS.mass, 'Mass m', UNITS['mass'], 1e-6, 1e6)
+    stiffness: float = _param(
+        _PHYSICS.stiffness, 'Spring stiffness k', UNITS['stiffness'],
+        1e-6, 1e9)
+    normal_force: float = _param(
+        _PHYSICS.normal_force, 'Normal force Fn', UNITS['normal_force'],
+        0.0, 1e9)
+    mu_static: float = _param(
+        _PHYSICS.mu_static, 'Static friction coefficient mu_s', '', 0.0, 10.0)
+    mu_kinetic: float = _param(
+        _PHYSICS.mu_kinetic,
+        'Kinetic friction coefficient mu_k (<= mu_static)', '', 0.0, 10.0)
+    friction_law: str = _param(
+        _PHYSICS.friction_law,
+        "Friction law: 'coulomb' (eq. 4), 'exponential' (eq. 8), 'stribeck' "
+        "(Stribeck curve with viscous damping) or 'lugre' (bristle dynamics, LuGre 1995)",
+        choices=FRICTION_LAWS)
+    decay: float = _param(
+        _PHYSICS.decay, 'Decay delta of the exponential law', UNITS['decay'],
+        0.0, 1e6)
+    stick_band: float = _param(
+        _PHYSICS.stick_band, 'Stick band vbar of the switch model',
+        UNITS['stick_band'], 1e-9, 1.0)
+    base_velocity: float = _param(
+        _PHYSICS.base_velocity,
+        'Belt speed v0 (the base_velocity topic overrides it at run time; at most '
+        'max_base_velocity in magnitude)', UNITS['base_velocity'], -100.0, 100.0)
+    drive_amplitude: float = _param(
+        _PHYSICS.drive_amplitude, 'Harmonic drive amplitude F0',
+        UNITS['drive_amplitude'], -1e9, 1e9)
+    drive_frequency: float = _param(
+        _PHYSICS.drive_frequency, 'Harmonic drive frequency Omega',
+        UNITS['drive_frequency'], 0.0, 1e4)
+    stribeck_velocity: float = _param(
+        _PHYSICS.stribeck_velocity,
+        'Stribeck velocity v_s of the stribeck law', UNITS['stribeck_velocity'], 1e-9, 1e3)
+    stribeck_exponent: float = _param(
+        _PHYSICS.stribeck_exponent,
+        'Stribeck exponent i of the stribeck law', '', 1e-3, 10.0)
+    viscous_damping: float = _param(
+        _PHYSICS.viscous_damping,
+        'Viscous friction sigma_2 of the stribeck and lugre laws', UNITS['viscous_damping'],
+        0.0, 1e6)
+    bristle_stiffness: float = _param(
+        _PHYSICS.bristle_stiffness,
+        'Bristle stiffness sigma_0 of the lugre law', UNITS['bristle_stiffness'], 1e-3,
+        1e12)
+    bristle_damping: float = _param(
+        _PHYSICS.bristle_damping,
+        'Bristle damping sigma_1 of the lugre law (at most sigma_2 F_C / (F_S - F_C): '
+        'larger values are rejected, the friction would not be dissipative)',
+        UNITS['bristle_damping'], 0.0, 1e9)
+    initial_position: float = _param(
+        0.0, 'Initial position x0 (used at start and reset)', 'm',
+        -1e6, 1e6)
+    initial_velocity: float = _param(
+        0.0, 'Initial velocity x0 (used at start and reset)', 'm/s',
+        -1e3, 1e3)
+    engine: str = _param(
+        'switch', "Engine: 'switch' (switch model) or 'event' (band-free)",
+        choices=('switch', 'event'), read_only=True)
+    rate: float = _param(
+        1000.0, 'State publication rate in realtime mode', 'Hz', 1.0, 10000.0,
+        read_only=True)
+    step_size: float = _param(
+        0.001, 'Simulated time per step in lockstep mode', 's', 1e-6, 1.0,
+        read_only=True)
+    time_mode: str = _param(
+        'realtime',
+        "'realtime' (wall clock x real_time_factor) or 'lockstep' (simulated, /clock)",
+        choices=('realtime', 'lockstep'), read_only=True)
+    real_time_factor: float = _param(
+        1.0, 'Simulated seconds per wall second (realtime mode)', '',
+        0.01, 100.0)
+    clock_check_timeout: float = _param(
+        3.5,
+        'Lockstep: how long the start waits to discover another /clock publisher on the '
+        'domain, and refuses to start if one exists (0 = no check; a DDS discovery '
+        'announcement can take 3 s on a loaded machine)', 's', 0.0, 30.0,
+        read_only=True)
+    wait_for_command: bool = _param(
+        False,
+        'Lockstep: advance to step k+1 only after a force command answers state k',
+        read_only=True)
+    command_wait_timeout: float = _param(
+        1.0,
+        'Lockstep with wait_for_command: wall time to wait for a command (counted)', 's',
+        0.0, 60.0)
+    start_paused: bool = _param(
+        False, 'Start paused (advance with ~/step or ~/pause false)',
+        read_only=True)
+    command_timeout: float = _param(
+        0.5,
+        'Force command falls back to 0 after this much simulated time without one '
+        '(0 disables)', 's', 0.0, 3600.0)
+    max_base_velocity: float = _param(
+        10.0, 'Base velocity commands beyond this are rejected',
+        'm/s', 0.0, 100.0)
+    max_force: float = _param(
+        1000.0, 'Force commands beyond this are rejected', 'N', 0.0, 1e9)
+    joint_name: str = _param(
+        'mass', 'Joint name in joint_states (and frame_id of friction); '
+        'not empty', read_only=True)
+    record: bool = _param(
+        False, 'Record everything published and received to MCAP',
+        read_only=True)
+    record_path: str = _param(
+        '',
+        "MCAP file to write ('' = bags/friction_oscillator_<time>.mcap); never overwritten",
+        read_only=True)
+    scenario: str = _param(
+        '',
+        "A controller-test scenario (YAML, config/scenarios/) to play: its plant, inputs "
+        "and realism replace the parameters above; lockstep, one force_command per "
+        "controller period; the node exits 0 at its end ('' = none)", read_only=True)
+    realism: str = _param(
+        '',
+        "Sensor and actuator realism (YAML with the `sensors`, `actuator` and `seed` keys "
+        "of a scenario): joint_states then carries what the sensors measure "
+        "('' = none)", read_only=True)
+    seed: int = _param(
+        -1, "Seed of the realism's random streams (-1 = the file's own)",
+        read_only=True)
+    foxglove_port: int = _param(
+        0,
+        'Serve the plant to the Foxglove app on this WebSocket port (foxglove-sdk; 0 = off)',
+        '', 0, 65535, read_only=True)
+    foxglove_address: str = _param(
+        '127.0.0.1',
+        "Address the Foxglove WebSocket server listens on ('0.0.0.0': every interface)",
+        read_only=True)
+
+
+SPECS: tuple[ParamSpec, ...] = tuple(ParamSpec(f.name, f.default, **f.metadata['spec'])
+                                     for f in fields(Settings))
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
 PHYSICS_FIELDS = FIELD_NAMES
 #: The published state must resolve the fastest oscillation of the model: at most this phase
 #: [rad] of the natural or the drive frequency per step (Nyquist: two steps per period).
 MAX_PHASE_PER_STEP = math.pi
 
-#: A validated snapshot of every parameter (typed attributes generated from SPECS), swapped into
-#: the loop as a whole.
-Settings = make_dataclass('Settings', [(spec.name, type(spec.default)) for spec in SPECS],
-                          frozen=True)
-Settings.__doc__ = 'Every sim_node parameter, validated; fields as in `SPECS`.'
 
-
-def settings(values: dict[str, Any]) -> Any:
+def settings(values: dict[str, Any]) -> Settings:
     """`Settings` from a full parameter dict (ints given for floats become floats)."""
     return Settings(**{spec.name: type(spec.default)(values[spec.name]) for spec in SPECS})
 
 
-def settings_values(s: Any) -> dict[str, Any]:
+def settings_values(s: Settings) -> dict[str, Any]:
     """The parameter dict of a `Settings`."""
     return asdict(s)
 

@@ -103,6 +103,8 @@ class ReplayNode(Node):
         self._offset_ns = round(offset * 1e9)
         self.published = 0
         self.done = False
+        #: Never set: a bad log is refused at start-up (`Supervised`).
+        self.fatal: Optional[str] = None
         self._foxglove = None
         if self.get_parameter('answer_states').value:
             self._answer_states()

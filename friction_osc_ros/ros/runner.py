@@ -9,7 +9,7 @@ missing or not YAML, a node that refuses its configuration) prints one line and 
 import signal
 import sys
 import threading
-from typing import Callable, Optional
+from typing import Callable, Optional, Protocol, runtime_checkable
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 import yaml
 
-from .. import entry
+from .. import startup
 
 #: Longest wait of the executor between checks of the stop request and the node's `fatal`
 #: [s]: how late a stop is noticed. Each pass of the executor over an idle node costs CPU
@@ -74,6 +74,26 @@ def ros_arguments_error(args: list[str]) -> Optional[str]:
     return None
 
 
+@runtime_checkable
+class Supervised(Protocol):
+    """A node that ends its executable itself.
+
+    `done` true: exit 0; `fatal` a reason: that line and exit 1; `shutdown()` finishes its work
+    before the node is destroyed.
+    """
+
+    @property
+    def done(self) -> bool:  # noqa: D102
+        ...
+
+    @property
+    def fatal(self) -> Optional[str]:  # noqa: D102
+        ...
+
+    def shutdown(self) -> None:  # noqa: D102
+        ...
+
+
 def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
          fatal: tuple[type[BaseException], ...] = (), exit_code: int = 1,
          executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
@@ -83,14 +103,14 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
     timeout, the only way it runs callbacks in these wheels).
 
     `fatal` are the node's own start-up errors (exit `exit_code`); rclpy's parameter and
-    argument errors exit 1. A node whose `fatal` attribute becomes a reason (found by one of its
-    threads) stops the executable with that line and exit code 1; one whose `done` becomes
-    true ends it with 0.
+    argument errors exit 1. A `Supervised` node whose `fatal` becomes a reason (found by one of
+    its threads) stops the executable with that line and exit code 1; one whose `done` becomes
+    true ends it with 0; its `shutdown()` runs before it is destroyed.
     """
     stop = threading.Event()
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda signum, frame: stop.set())
-    if entry.stop_signal is not None:  # it came before these handlers and was not raised
+    if startup.stop_signal is not None:  # it came before these handlers and was not raised
         stop.set()
     node = None
     code = 0
@@ -103,11 +123,14 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         node = make_node()
         spinner = executor()
         spinner.add_node(node)
+        supervised = node if isinstance(node, Supervised) else None
         while not stop.is_set() and rclpy.ok():
             spinner.spin_once(timeout_sec=SPIN_PERIOD)
-            if getattr(node, 'done', False):
+            if supervised is None:
+                continue
+            if supervised.done:
                 break  # the node finished its work (replay_node at the end of the bag)
-            reason = getattr(node, 'fatal', None)
+            reason = supervised.fatal
             if reason:
                 print(f'{program}: {reason}', flush=True)
                 code = 1
@@ -127,9 +150,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         code = 1
     finally:
         if node is not None:
-            shutdown = getattr(node, 'shutdown', None)
-            if shutdown is not None:
-                shutdown()
+            if isinstance(node, Supervised):
+                node.shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     if code:

@@ -45,6 +45,10 @@ class ScenarioPlant:
         """
         return self.sensors.measure(t, self.engine.x, self.engine.v)
 
+    def belt_speed(self, t: float) -> float:
+        """The belt speed v0 [m/s] in effect from `t` on (the base_velocity input)."""
+        return self.s.base_velocity.value_at(t)
+
     def advance(self, t0: float, t1: float, force: float) -> tuple[list[Event], Optional[str]]:
         """Advance from t0 to t1 with the actuator's force held: (events, error message or None).
 

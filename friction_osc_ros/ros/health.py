@@ -1,0 +1,112 @@
+"""The plant's health: counters, throttled warnings and /diagnostics (diagnostic_updater's form).
+
+The loop publishes diagnostics every `DIAGNOSTICS_PERIOD` of wall time; the level follows the
+last `pacing.STATUS_WINDOW` seconds, the totals stay in the report.
+"""
+import math
+import time
+from typing import Any, Optional
+
+from ..analysis.cycles import CycleTracker
+from ..dynamics import HybridEngine
+from ..wire.topics import CLOCK, DIAGNOSTICS
+from . import messages
+from .outputs import PlantOutputs
+from .pacing import RecentCounter
+
+#: Throttle period of repeated warnings [s].
+WARN_PERIOD = 2.0
+#: Wall time between diagnostics [s] (published from the loop, on the steady clock, so that a
+#: paused lockstep plant or a use_sim_time plant still reports).
+DIAGNOSTICS_PERIOD = 1.0
+
+
+class Health:
+    """What went wrong and how often, for the loop's status and the diagnostics.
+
+    Parameters
+    ----------
+    logger : rclpy logger
+        Where warnings go (each key at most once every `WARN_PERIOD`).
+    name : str
+        The node's fully qualified name (the diagnostics' status names).
+    count_clocks : callable
+        The number of /clock publishers on the domain (a second lockstep clock is an error).
+    """
+
+    def __init__(self, logger: Any, name: str, count_clocks: Any) -> None:
+        self._logger, self._prefix, self._count_clocks = logger, name.lstrip('/'), count_clocks
+        self.stats = {'steps': 0, 'rejected_commands': 0, 'lost_commands': 0,
+                      'command_waits': 0, 'ignored_joint_commands': 0}
+        self.overruns = RecentCounter()
+        self.engine_errors = RecentCounter()
+        self.lagging = RecentCounter()
+        self.wait_timeouts = RecentCounter()
+        self._last_warning: dict[str, float] = {}
+        self._recording_error_reported = False
+        self._window = (time.monotonic(), 0, 0.0)
+        self._next = time.monotonic() + DIAGNOSTICS_PERIOD
+
+    def warn(self, key: str, text: str) -> None:
+        """Log a warning, at most once every WARN_PERIOD per `key`."""
+        now = time.monotonic()
+        if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
+            self._last_warning[key] = now
+            self._logger.warning(text)
+
+    def due(self) -> bool:
+        """True when the next diagnostics are due (and counts them as published)."""
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + DIAGNOSTICS_PERIOD
+        return True
+
+    def status(self, halted: Optional[str], paused: bool,
+               outputs: PlantOutputs) -> tuple[bytes, str]:
+        """Level and message of the loop, judged on the last STATUS_WINDOW seconds."""
+        recorder = outputs.recorder
+        if halted:
+            return messages.ERROR, f'halted: {halted} (call ~/reset)'
+        if recorder is not None and recorder.error:
+            return messages.ERROR, f'recording stopped: {recorder.error}'
+        if outputs.has(CLOCK) and self._count_clocks() > 1:
+            return messages.ERROR, 'another node publishes /clock: simulated time is ambiguous'
+        if self.lagging.recent():
+            return messages.ERROR, 'the engine cannot keep up with real time'
+        recent = [f'{counter.recent()} {what}' for counter, what in (
+            (self.overruns, 'overruns'), (self.engine_errors, 'refused steps'),
+            (self.wait_timeouts, 'command wait time-outs')) if counter.recent()]
+        if recent:
+            return messages.WARN, ', '.join(recent) + ' in the last 5 s'
+        return messages.OK, 'paused' if paused else 'running'
+
+    def publish(self, outputs: PlantOutputs, engine: HybridEngine, tracker: CycleTracker,
+                stamp_ns: int, halted: Optional[str], paused: bool) -> None:
+        """Publish /diagnostics: the loop's status and rates, and the cycle analytics."""
+        now, steps, sim_t = time.monotonic(), self.stats['steps'], engine.t
+        t0, steps0, sim0 = self._window
+        self._window = (now, steps, sim_t)
+        wall = max(now - t0, 1e-9)
+        level, text = self.status(halted, paused, outputs)
+        loop = {'achieved_rate_hz': (steps - steps0) / wall,
+                'real_time_factor': (sim_t - sim0) / wall, 'sim_time_s': sim_t,
+                'paused': float(paused), 'halted': halted or '', **self.stats,
+                'overruns': self.overruns.total, 'engine_errors': self.engine_errors.total,
+                'lagging_steps': self.lagging.total,
+                'command_wait_timeouts': self.wait_timeouts.total}
+        recorder = outputs.recorder
+        if recorder is not None:
+            loop['record_dropped'] = recorder.dropped
+            loop['record_error'] = recorder.error or ''
+            if recorder.error and not self._recording_error_reported:
+                self._recording_error_reported = True
+                self._logger.error(f'recording stopped: {recorder.error}; the plant keeps '
+                                   'running, messages are counted as dropped')
+        analytics = tracker.report(engine.x, engine.v)
+        msg = messages.diagnostics(stamp_ns, [
+            messages.status(f'{self._prefix}: loop', level, text, loop),
+            messages.status(f'{self._prefix}: cycle analytics', messages.OK,
+                            'periodic' if analytics.get('periodic') else 'not periodic yet',
+                            analytics)])
+        outputs.publish(DIAGNOSTICS, msg, stamp_ns)

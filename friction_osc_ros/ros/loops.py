@@ -1,0 +1,229 @@
+"""The plant's three loops, run by its loop thread: realtime, lockstep and scenario.
+
+Each serves the requests of the services between steps, keeps diagnostics and heartbeats going
+(`Housekeeping`), and steps the shared `SteppingCore`. Realtime steps by the measured wall time
+on a steady clock (`pacing.RealtimePacer`); lockstep steps the grid k * step_size, waiting for
+the answer to each state with wait_for_command (PX4-style); scenario mode plays a scenario
+against a controller and stops at its end.
+"""
+import os
+import time
+from typing import Any, Callable, Optional
+
+from ..dynamics import Event
+from ..scenario import Scenario, ScenarioPlant
+from ..wire.topics import FORCE_COMMAND, JOINT_STATES
+from .commands import CommandIntake
+from .health import Health
+from .outputs import PlantOutputs
+from .pacing import RealtimePacer, RequestQueue
+from .settings import SettingsIntake
+from .stepping import SteppingCore
+
+#: While paused or halted, the unchanged state (and /clock) is republished this often [s].
+HEARTBEAT_PERIOD = 0.1
+#: Longest uninterrupted wait of the loop [s] (requests, heartbeats and diagnostics go on).
+HOUSEKEEPING_PERIOD = 0.05
+#: Work budget of one step, in engine pieces (an integration step or a scan piece costs
+#: ~10-50 us): realtime gets about half of its period, lockstep this many per loop turn.
+PIECE_COST = 50e-6
+MIN_REALTIME_PIECES = 8
+LOCKSTEP_PIECES = 200
+#: Scenario mode: how long the plant waits for a controller to connect [s] (wall time), and how
+#: long after the match it waits before state 0 (the other side of a reliable match).
+CONTROLLER_DISCOVERY = 30.0
+DISCOVERY_SETTLE = 0.5
+
+
+class Housekeeping:
+    """Diagnostics every DIAGNOSTICS_PERIOD; heartbeats while paused or halted."""
+
+    def __init__(self, core: SteppingCore, outputs: PlantOutputs, health: Health) -> None:
+        self._core, self._outputs, self._health = core, outputs, health
+        self._next_heartbeat = 0.0
+
+    def __call__(self) -> None:
+        """Do what is due now."""
+        core = self._core
+        now = time.monotonic()
+        if (core.paused or core.halted) and now >= self._next_heartbeat:
+            # Consumers of the state (RViz, TF, controllers) must not go stale: the unchanged
+            # state is republished, not recorded (the log holds each state once).
+            self._next_heartbeat = now + HEARTBEAT_PERIOD
+            core.publish_state([], record=False)
+        if self._health.due():
+            self._health.publish(self._outputs, core.engine, core.tracker,
+                                 core.state_stamp_ns(), core.halted, core.paused)
+
+
+class PlantLoop:
+    """What every loop has: the core, the commands, the requests, the health, a stop flag."""
+
+    def __init__(self, core: SteppingCore, commands: CommandIntake, requests: RequestQueue,
+                 housekeeping: Housekeeping, health: Health, settings: SettingsIntake,
+                 running: Callable[[], bool]) -> None:
+        self.core, self.commands, self.requests = core, commands, requests
+        self.housekeeping, self.health, self.settings = housekeeping, health, settings
+        self.running = running
+        #: Why the plant must stop (the runner exits with it), or None.
+        self.fatal: Optional[str] = None
+        #: True once a scenario has played to its end.
+        self.done = False
+
+    def run(self) -> None:
+        """The loop, until `running()` turns false."""
+        raise NotImplementedError
+
+
+class RealtimeLoop(PlantLoop):
+    """Steps of the measured wall time x real_time_factor at `rate`.
+
+    Deadlines on a steady clock; the commands are taken at every tick.
+    """
+
+    def run(self) -> None:  # noqa: D102
+        s, core = self.settings.current, self.core
+        core.pacer = pacer = RealtimePacer(1.0 / s.rate)
+        budget = max(MIN_REALTIME_PIECES, int(0.5 / (s.rate * PIECE_COST)))
+        waiter = self.commands.waiter
+        core.publish_state([])
+        while self.running():
+            if pacer.wait():
+                self.health.overruns.add()
+            if waiter is not None:  # (always, in realtime)
+                waiter.poll()  # the commands that arrived during the wait
+            self.requests.serve()  # before reading the elapsed time: reset/resume resync it
+            elapsed = pacer.elapsed()
+            self.housekeeping()
+            if core.paused or core.halted:
+                continue
+            core.step_by(elapsed * self.settings.current.real_time_factor, budget)
+
+
+class LockstepLoop(PlantLoop):
+    """Steps of step_size on the grid, as fast as the machine (or the controller) allows."""
+
+    def run(self) -> None:  # noqa: D102
+        core, answers = self.core, self.commands.answers
+        core.publish_state([])
+        wait_started: Optional[float] = None
+        while self.running():
+            self.requests.serve()
+            self.housekeeping()
+            if core.paused or core.halted:
+                answers.idle(HOUSEKEEPING_PERIOD)  # not a busy loop with answers queued
+                continue
+            s = self.settings.current
+            if s.wait_for_command and not core.in_step and core.state_sent:
+                # PX4-style lockstep: hold until a command answers the state last published.
+                if wait_started is None:
+                    wait_started = time.monotonic()
+                    self.health.stats['command_waits'] += 1
+                remaining = wait_started + s.command_wait_timeout - time.monotonic()
+                if remaining > 0 and not answers.wait(
+                        min(remaining, HOUSEKEEPING_PERIOD),
+                        lambda: self.requests.pending() or not self.running()):
+                    continue
+                if remaining <= 0:
+                    self.health.wait_timeouts.add()
+                wait_started = None
+            # Free-running, the executor thread still gets the GIL: CPython hands it over
+            # to a waiting thread within its switch interval (5 ms).
+            core.step_lockstep(LOCKSTEP_PIECES)
+
+
+class ScenarioLoop(PlantLoop):
+    """Play the scenario against the controller on joint_states/force_command, then stop.
+
+    Each controller period the plant publishes what the sensors deliver and waits for one
+    force_command (at most command_wait_timeout of wall time: a controller that does not
+    answer ends the run); the actuator shapes it; `ground_truth/joint_states`,
+    `actuator/command` and `actuator/force` carry the exact state and the forces.
+    """
+
+    def __init__(self, *args: Any, scenario: Scenario, node: Any, outputs: PlantOutputs,
+                 logger: Any) -> None:
+        super().__init__(*args)
+        self._scenario, self._node, self._outputs, self._logger = (scenario, node, outputs,
+                                                                   logger)
+
+    def run(self) -> None:  # noqa: D102
+        sc, core = self._scenario, self.core
+        seed = sc.seed if self.settings.current.seed < 0 else self.settings.current.seed
+        core.plant = plant = ScenarioPlant(sc, seed)
+        if not self._controller_connected():
+            return
+        every, dt, command, steps = sc.steps_per_command, sc.step_size, 0.0, sc.steps
+        answers = self.commands.answers
+        events: list[Event] = []
+        started = time.monotonic()
+        for k in range(steps + 1):
+            if not self.running():
+                return
+            self.requests.serve()
+            self.housekeeping()
+            t = k * dt
+            core.grid.index = k
+            ns = core.grid.stamp_ns(k)
+            measured = plant.measure(t)
+            core.publish_state(events, measured=measured)
+            if k == steps:
+                break
+            if k % every == 0 and measured is not None:
+                timeout = self.settings.current.command_wait_timeout
+                if not answers.wait(timeout, lambda: not self.running()):
+                    if self.running():
+                        self.fatal = (f'the controller did not answer the state at '
+                                      f't = {t:.6g} s within {timeout:g} s of wall time')
+                    return
+                answer = answers.pop()
+                if answer is not None:
+                    command = answer
+            applied = plant.actuator.apply(t, dt, command)
+            self._outputs.forces(ns, command, applied)
+            events, failure = plant.advance(t, (k + 1) * dt, applied)  # as run_scenario
+            self.health.stats['steps'] += 1
+            if failure is not None:
+                self.fatal = f'the plant failed at t = {t:.6g} s: {failure}'
+                return
+        wall = max(time.monotonic() - started, 1e-9)
+        self._logger.info(f'scenario {sc.name} done: {sc.duration:g} s simulated in '
+                          f'{wall:.2f} s of wall time ({sc.duration / wall:.2f}x real time)')
+        self.done = True
+
+    def _controller_connected(self) -> bool:
+        """Wait for a controller on joint_states and force_command before state 0."""
+        deadline = time.monotonic() + CONTROLLER_DISCOVERY
+        states = self._outputs.publishers[JOINT_STATES]
+        commands = self.commands.subscription_name(FORCE_COMMAND)
+        while self.running() and time.monotonic() < deadline:
+            if states.get_subscription_count() > 0 and self._node.count_publishers(commands):
+                time.sleep(DISCOVERY_SETTLE)  # the other side of the match completes later
+                return True
+            time.sleep(HOUSEKEEPING_PERIOD)
+        if self.running():
+            self.fatal = (f'no controller subscribed to {states.topic_name} and publishing '
+                          f'{commands} within {CONTROLLER_DISCOVERY:g} s')
+        return False
+
+
+def other_clock(node: Any, timeout: float, running: Callable[[], bool]) -> Optional[str]:
+    """Why this lockstep plant must not start: another /clock on the domain, or None.
+
+    A second lockstep clock would make simulated time jump back.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and running():
+        if node.count_publishers('/clock') > 1:
+            others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      for i in node.get_publishers_info_by_topic('/clock')
+                      if not (i.node_name == node.get_name()
+                              and i.node_namespace == node.get_namespace())
+                      and 'UNKNOWN' not in i.node_name]
+            domain = os.environ.get('ROS_DOMAIN_ID', '0')
+            return (f'another node publishes /clock on ROS_DOMAIN_ID {domain} '
+                    f'({", ".join(others) or "not yet named"}): a second lockstep clock '
+                    'would make simulated time jump back; use another ROS_DOMAIN_ID or '
+                    'time_mode:=realtime')
+        time.sleep(HOUSEKEEPING_PERIOD)
+    return None

@@ -1,0 +1,90 @@
+"""The node's parameters at run time: declared from the one table, validated, swapped whole.
+
+Start-up reads every parameter (a scenario's plant replaces the physics), refuses a bad set with
+the reason naming the field, and later changes are validated together before rclpy applies them;
+the loop takes a validated change between two steps (`take`), never half of one.
+"""
+import threading
+from typing import Any, Optional
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+
+from ..scenario import Scenario, ScenarioError
+from . import parameters
+from .parameters import Settings
+
+
+class StartupError(Exception):
+    """A bad start-up configuration: one line naming the parameter and the reason."""
+
+
+class SettingsIntake:
+    """Declares the parameters on `node`, validates every change, hands the loop new Settings.
+
+    Attributes
+    ----------
+    current : Settings
+        The settings in effect (the loop thread swaps a change in between steps).
+    scenario : Scenario or None
+        The scenario played (the `scenario` parameter), whose plant set the physics.
+    """
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        for spec in parameters.SPECS:
+            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        values = self._read()
+        self.scenario: Optional[Scenario] = None
+        if values['scenario']:
+            values = self._scenario_values(values)
+        reason = parameters.check(values)
+        if reason is not None:
+            raise StartupError(f'invalid parameters: {reason}')
+        node.add_on_set_parameters_callback(self._check)
+        node.add_post_set_parameters_callback(self._changed)
+        self.current: Settings = parameters.settings(values)
+        self._lock = threading.Lock()
+        self._pending: Optional[Settings] = None
+
+    def _scenario_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The parameters a scenario sets: its plant, lockstep, one command per period."""
+        try:
+            self.scenario = sc = Scenario.load(values['scenario'])
+        except ScenarioError as error:
+            raise StartupError(str(error)) from None
+        return dict(values, **sc.params.as_dict(), initial_position=sc.initial_position,
+                    initial_velocity=sc.initial_velocity, engine=sc.engine,
+                    step_size=sc.step_size, time_mode='lockstep', wait_for_command=True,
+                    command_timeout=0.0, start_paused=False,
+                    max_base_velocity=max(values['max_base_velocity'],
+                                          abs(sc.params.base_velocity)))
+
+    def _read(self) -> dict[str, Any]:
+        return {spec.name: self._node.get_parameter(spec.name).value
+                for spec in parameters.SPECS}
+
+    def _check(self, changed: list) -> SetParametersResult:
+        values = self._read()
+        values.update({p.name: p.value for p in changed})
+        reason = parameters.check(values)
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _changed(self, changed: list) -> None:
+        with self._lock:  # the loop takes it under the same lock: no update is lost
+            self._pending = parameters.settings(self._read())
+
+    def take(self) -> Optional[Settings]:
+        """The validated change waiting for the next step, or None (no lock unless one waits)."""
+        if self._pending is None:
+            return None
+        with self._lock:
+            pending, self._pending = self._pending, None
+        return pending
+
+    def swap(self, new: Settings) -> Settings:
+        """Put `new` in effect; return the settings it replaces."""
+        old, self.current = self.current, new
+        return old
