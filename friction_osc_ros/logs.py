@@ -22,6 +22,7 @@ import numpy as np
 
 from .dynamics import Event, OscillatorParams, Trajectory
 from .dynamics.params import FIELD_NAMES
+from .wire import topics as table
 from .wire.cdr import (
     align,
     CDR_BASE,
@@ -42,10 +43,8 @@ from .wire.mcap import (
     MESSAGE_FIELDS,
     walk_messages,
 )
+from .wire.topics import role
 
-STATE_TOPIC = 'joint_states'
-#: The LuGre law's mean bristle deflection z [m] (std_msgs/Float64, stamped by log time).
-BRISTLE_TOPIC = 'bristle_deflection'
 TIME_BASES = ('log', 'header')
 _UINT32 = struct.Struct('<I')
 _UINT64 = struct.Struct('<Q')
@@ -57,10 +56,6 @@ class LogError(Exception):
 
 #: A log read into arrays: the same record type as a simulation (`dynamics.Trajectory`).
 LogData = Trajectory
-
-
-#: The plant's exact state beside the measured one (`sensors` realism).
-GROUND_TRUTH_TOPIC = 'ground_truth/joint_states'
 
 
 def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
@@ -82,15 +77,8 @@ def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
     return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=float)
 
 
-def _topic_name(topic: str) -> str:
-    """The role of a topic for `load_log`: 'joint_states', 'ground_truth', 'stick', ..."""
-    if topic.rstrip('/').endswith('/' + GROUND_TRUTH_TOPIC) or topic == GROUND_TRUTH_TOPIC:
-        return 'ground_truth'
-    return topic.rsplit('/', 1)[-1]
-
-
-#: The roles that `load_log` reads.
-_LOADED = (STATE_TOPIC, 'ground_truth', 'stick', 'events')
+#: The roles (rows of the topic table) that `load_log` reads message by message.
+_LOADED = (table.JOINT_STATES, table.GROUND_TRUTH, table.STICK, table.EVENTS)
 
 
 @dataclass(frozen=True)
@@ -103,7 +91,7 @@ class ChannelInfo:
 
 
 def _is_loaded(topic: str) -> bool:
-    return _topic_name(topic) in _LOADED
+    return role(topic) in _LOADED
 
 
 def _open(path: str):
@@ -418,7 +406,7 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     LogError
         Not an MCAP file, unreadable, or without any state message.
     """
-    state_role = 'ground_truth' if ground_truth else STATE_TOPIC
+    state_role = table.GROUND_TRUTH if ground_truth else table.JOINT_STATES
     if time_base not in TIME_BASES:
         raise ValueError(f'`time_base` must be one of {TIME_BASES}, got {time_base!r}.')
     warnings: list[str] = []
@@ -434,8 +422,8 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     stamps, x, v, eff, stick_t, stick_v = columns.arrays()
     events = columns.events
     if not len(stamps):
-        topic = GROUND_TRUTH_TOPIC if ground_truth else STATE_TOPIC
-        raise LogError(f'{path}: no {topic} messages (is this a friction_osc_ros log?)')
+        raise LogError(f'{path}: no {state_role.name} messages (is this a friction_osc_ros '
+                       'log?)')
     if (np.diff(stamps) < 0).any():  # out of order in the file: sort (stable)
         order = np.argsort(stamps, kind='stable')
         stamps, x, v, eff = stamps[order], x[order], v[order], eff[order]
@@ -443,7 +431,10 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     origin = int(metadata.get('time_origin_ns', stamps_ns[0]))
     t = (stamps_ns - origin) * 1e-9
     stick = _stick_at(stamps_ns, stick_t, stick_v)
-    bristle = _bristle_at(path, stamps_ns, warnings)
+    names = channels(path, [])
+    bristle = _bristle_at(path, names, stamps_ns, warnings)
+    params = params_from_metadata(metadata)
+    belt = _belt_at(path, names, stamps_ns, params, metadata, warnings)
     del stamps_ns
     mask: Any = slice(None)  # no copies without a window
     if start is not None or end is not None:
@@ -457,27 +448,55 @@ def load_log(path: str, time_base: str = 'log', start: Optional[float] = None,
     ev = [e for e in ev if (start is None or e.t >= start) and (end is None or e.t <= end)]
     if not len(t[mask]):
         raise LogError(f'{path}: no states in the time window [{start}, {end}] s')
-    return LogData(t[mask], xs[mask], vs[mask], fs[mask], stick[mask], ev,
-                   params_from_metadata(metadata), metadata,
+    return LogData(t[mask], xs[mask], vs[mask], fs[mask], stick[mask], ev, params, metadata,
                    list(dict.fromkeys(warnings)),  # each read of a damaged file says it once
-                   None if bristle is None else bristle[mask])
+                   None if bristle is None else bristle[mask],
+                   None if belt is None else belt[mask])
 
 
-def _bristle_at(path: str, stamps: np.ndarray, warnings: list[str]) -> Optional[np.ndarray]:
+def _bristle_at(path: str, names: Iterable[str], stamps: np.ndarray,
+                warnings: list[str]) -> Optional[np.ndarray]:
     """z [m] at the state stamps (the recorder logs both at the state's time), or None."""
-    topics = [t for t in channels(path, []) if _topic_name(t) == BRISTLE_TOPIC]
-    if not topics:
+    found = [t for t in names if role(t) is table.BRISTLE_DEFLECTION]
+    if not found:
         return None
-    times, values = read_series(path, topics[0], warnings)
+    times, values = read_series(path, found[0], warnings)
     if not len(times):
         return None
     return np.interp(stamps, times, values)
 
 
+def _belt_at(path: str, names: Iterable[str], stamps: np.ndarray,
+             params: Optional[OscillatorParams], metadata: dict,
+             warnings: list[str]) -> Optional[np.ndarray]:
+    """The belt speed v0 [m/s] in effect at each state stamp, or None if unknown.
+
+    From `base_velocity/state` (the belt speed the plant publishes every step); for a log
+    without it, from the recorded `base_velocity` commands the plant would accept (finite,
+    within max_base_velocity), held from the model's v0 on.
+    """
+    initial = params.base_velocity if params is not None else None
+    by_role = {role(t): t for t in names}
+    if table.BELT_SPEED in by_role:
+        times, values = read_series(path, by_role[table.BELT_SPEED], warnings)
+    elif table.BASE_VELOCITY in by_role:
+        times, values = read_series(path, by_role[table.BASE_VELOCITY], warnings)
+        limit = json.loads(metadata.get('parameters', '{}')).get('max_base_velocity', np.inf)
+        keep = np.isfinite(values) & (np.abs(values) <= limit)
+        times, values = times[keep], values[keep]
+    else:
+        times = values = np.empty(0)
+    if not len(times):
+        return None if initial is None else np.full(len(stamps), initial)
+    idx = np.searchsorted(times, stamps, side='right') - 1
+    held = values[np.maximum(idx, 0)]
+    return np.where(idx >= 0, held, np.nan if initial is None else initial)
+
+
 class _Columns:
     """What load_log collects: states, stick flags, events; per message or in bulk."""
 
-    def __init__(self, state_role: str, time_base: str, warnings: list[str]) -> None:
+    def __init__(self, state_role: table.Topic, time_base: str, warnings: list[str]) -> None:
         self.state_role, self.header = state_role, time_base == 'header'
         self.warnings = warnings
         self.states: list[tuple[np.ndarray, ...]] = []
@@ -489,14 +508,14 @@ class _Columns:
 
     def message(self, topic: str, schema: str, log_time: int, data: bytes) -> None:
         """One message, decoded by hand (the fallback of the bulk path, and the scan's path)."""
-        name = _topic_name(topic)
+        name = role(topic)
         try:
-            if name == self.state_role and schema == 'sensor_msgs/msg/JointState':
+            if name is self.state_role and schema == 'sensor_msgs/msg/JointState':
                 ns, p0, v0, e0 = parse_joint_state(data)
                 self._rows.append((ns if self.header else log_time, p0, v0, e0))
-            elif name == 'stick' and schema == 'std_msgs/msg/Bool':
+            elif name is table.STICK and schema == 'std_msgs/msg/Bool':
                 self._stick_rows.append((log_time, data[4] != 0))
-            elif name == 'events' and schema == 'sensor_msgs/msg/JointState':
+            elif name is table.EVENTS and schema == 'sensor_msgs/msg/JointState':
                 ns, p0, v0, _ = parse_joint_state(data)
                 self.events.append((ns if self.header else log_time, first_name(data), p0, v0))
         except (struct.error, IndexError, UnicodeDecodeError, CdrError):
@@ -556,10 +575,10 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
     decompressor = zstandard.ZstdDecompressor()
     if progress:
         progress(summary.statistics.message_count if summary.statistics else None)
-    roles = (columns.state_role, 'stick', 'events')  # not the other state topic
+    roles = (columns.state_role, table.STICK, table.EVENTS)  # not the other state topic
     wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
                     if c.schema_id in summary.schemas else '')
-              for cid, c in summary.channels.items() if _topic_name(c.topic) in roles}
+              for cid, c in summary.channels.items() if role(c.topic) in roles}
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         try:
             records = chunk_records(f, index, decompressor)
@@ -574,13 +593,13 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
         buf = np.frombuffer(records, dtype=np.uint8)
         for channel_id, where in offsets.items():
             topic, schema = wanted[channel_id]
-            role = _topic_name(topic)
-            if role == columns.state_role and schema == 'sensor_msgs/msg/JointState':
+            kind = role(topic)
+            if kind is columns.state_role and schema == 'sensor_msgs/msg/JointState':
                 bulk = _bulk_joint_states(buf, records, where)
                 if bulk is not None:
                     columns.bulk_states(*bulk)
                     continue
-            elif role == 'stick' and schema == 'std_msgs/msg/Bool':
+            elif kind is table.STICK and schema == 'std_msgs/msg/Bool':
                 lengths = _gather(buf, where + LENGTH_AT, '<u8')
                 # (the CDR of a Bool is 5 bytes, or 8 with the padding rclpy writes)
                 if len(where) and lengths[0] >= MESSAGE_FIELDS + CDR_BASE + 1 \

@@ -31,15 +31,53 @@ def short(tmp_path):
     return Scenario.load(str(path))
 
 
-def test_a_ros_controller_gives_the_same_run_as_the_same_law_in_process(short, tmp_path):
+def _log_layout(path: str) -> tuple[dict, dict, dict]:
+    """(schema and message count by channel, metadata, the parameters) of a log."""
+    import json
+
+    from mcap.reader import make_reader
+
+    from friction_osc_ros.logs import read_metadata
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    counts = summary.statistics.channel_message_counts
+    channels = {c.topic: (summary.schemas[c.schema_id].name, counts.get(cid, 0))
+                for cid, c in summary.channels.items()}
+    metadata = read_metadata(path)
+    parameters = json.loads(metadata.pop('parameters'))
+    parameters.pop('record_path')
+    return channels, metadata, parameters
+
+
+def test_a_ros_controller_gives_the_same_run_and_log_as_the_same_law_in_process(short,
+                                                                               tmp_path):
+    ros_log, local_log = str(tmp_path / 'ros' / 'run.mcap'), str(tmp_path / 'local.mcap')
     ros = run_ros_scenario(short, 'demo_controller --ros-args -p damping:=0.8',
-                           log_path=str(tmp_path / 'ros' / 'run.mcap'), verbose=False)
+                           log_path=ros_log, verbose=False)
     assert ros.exit_code == 0, ros.message
-    local = run_scenario(short, controller=controllers.damping(0.8))
+    local = run_scenario(short, controller=controllers.damping(0.8), log_path=local_log)
     assert len(ros.signals['t']) == len(local.signals['t']) == short.steps + 1
-    for name in ('x', 'v', 'friction', 'stick', 'force_applied', 'x_measured'):
+    assert set(ros.signals) == set(local.signals)
+    for name in ('x', 'v', 'friction', 'stick', 'force_applied', 'x_measured',
+                 'base_velocity'):
         np.testing.assert_array_equal(ros.signals[name], local.signals[name], err_msg=name)
     assert [a.value for a in ros.assessments] == [a.value for a in local.assessments]
+    # One topic table: the same channels (with the same message counts), joint name, units
+    # and metadata, but for the node that wrote each (/diagnostics is the node's health).
+    ros_channels, ros_meta, ros_params = _log_layout(ros_log)
+    local_channels, local_meta, local_params = _log_layout(local_log)
+    assert ros_channels.pop('/diagnostics')[1] >= 1
+    assert ros_channels == local_channels
+    assert {'/joint_states', '/ground_truth/joint_states', '/force_command', '/actuator/command',
+            '/actuator/force', '/base_velocity/state', '/clock', '/events'} <= set(ros_channels)
+    assert ros_meta.pop('node') == '/friction_oscillator'
+    assert local_meta.pop('node') == '(in-process)'
+    assert ros_meta == local_meta and ros_meta['joint_name'] == 'mass'
+    assert ros_params == local_params
+    from friction_osc_ros.logs import load_log
+    for path in (ros_log, local_log):
+        log = load_log(path, ground_truth=True)
+        np.testing.assert_array_equal(log.belt_speed(), local.signals['base_velocity'])
 
 
 def test_a_crashing_or_silent_controller_ends_as_3_with_true_junit_counts(short, tmp_path):

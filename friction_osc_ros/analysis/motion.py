@@ -29,10 +29,14 @@ def cycle_window(data: Trajectory) -> Optional[tuple[float, float]]:
 
 
 def dissipated_energy(data: Trajectory, window: tuple[float, float]) -> float:
-    """Energy dissipated by friction in `window` [J]: the integral of lambda (v0 - x') dt."""
-    v0 = data.params.base_velocity if data.params is not None else 0.0
+    """Energy dissipated by friction in `window` [J]: the integral of lambda (v0 - x') dt.
+
+    v0 is the belt speed in effect at each sample (`Trajectory.belt_speed`: a log's recorded
+    one), not only the model's constant.
+    """
+    v0 = data.belt_speed()
     m = (data.t >= window[0]) & (data.t <= window[1])
-    return float(np.trapezoid(data.friction[m] * (v0 - data.v[m]), data.t[m]))
+    return float(np.trapezoid(data.friction[m] * (v0[m] - data.v[m]), data.t[m]))
 
 
 def transition_phases(data: Trajectory) -> tuple[np.ndarray, np.ndarray]:

@@ -62,6 +62,8 @@ class Trajectory:
         What could not be read (a damaged log).
     bristle : ndarray, shape (n,), or None
         Mean bristle deflection z [m] of the LuGre law (None for the other laws).
+    base_velocity : ndarray, shape (n,), or None
+        The belt speed v0 [m/s] in effect at each sample (a log's); None: ``params``' constant.
     """
 
     t: np.ndarray
@@ -74,6 +76,16 @@ class Trajectory:
     metadata: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     bristle: Optional[np.ndarray] = None
+    base_velocity: Optional[np.ndarray] = None
+
+    def belt_speed(self) -> np.ndarray:
+        """v0 [m/s] at each sample.
+
+        The recorded belt speed, else the model's constant (0 if the model is unknown).
+        """
+        if self.base_velocity is not None:
+            return self.base_velocity
+        return np.full(len(self.t), self.params.base_velocity if self.params else 0.0)
 
 
 #: The samples of one `advance_to` call (a Trajectory without events).

@@ -10,6 +10,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from ..dynamics import dissipativity_violation, OscillatorParams
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
+from ..scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -216,6 +217,22 @@ def settings(values: dict[str, Any]) -> Settings:
 def settings_values(s: Settings) -> dict[str, Any]:
     """The parameter dict of a `Settings`."""
     return asdict(s)
+
+
+def defaults() -> dict[str, Any]:
+    """Every parameter at its default."""
+    return {spec.name: spec.default for spec in SPECS}
+
+
+def scenario_values(values: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+    """`values` with what a scenario sets: its plant, lockstep, one command per period."""
+    sc = scenario
+    return dict(values, **sc.params.as_dict(), initial_position=sc.initial_position,
+                initial_velocity=sc.initial_velocity, engine=sc.engine,
+                step_size=sc.step_size, time_mode='lockstep', wait_for_command=True,
+                command_timeout=0.0, start_paused=False,
+                max_base_velocity=max(values['max_base_velocity'],
+                                      abs(sc.params.base_velocity)))
 
 
 def units() -> dict[str, str]:

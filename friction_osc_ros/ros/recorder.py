@@ -23,8 +23,12 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 import yaml
 
+from .. import __version__
+from ..scenario import Realism, Scenario
 from ..wire.mcapwriter import FastMcapWriter
+from . import parameters
 from .msgdefs import message_definition, type_hash, type_name_of
+from .parameters import Settings
 from .qos import offered_qos_yaml
 
 #: Wall time [s] between chunk flushes: the most a SIGKILL can lose.
@@ -231,8 +235,24 @@ class McapRecorder:
         return {c.topic: c.count for c in self._channels.values()}
 
 
-def parameters_metadata(values: dict[str, Any], units: dict[str, str],
-                        extra: dict[str, str]) -> dict[str, str]:
-    """The `friction_osc_ros` metadata record: parameters (JSON), units (JSON), extras."""
-    return {'parameters': json.dumps(values, sort_keys=True),
-            'units': json.dumps(units, sort_keys=True), **extra}
+def plant_metadata(s: Settings, *, origin_ns: int, node: str,
+                   realism: Optional[Realism] = None,
+                   scenario: Optional[Scenario] = None) -> dict[str, dict[str, str]]:
+    """The `friction_osc_ros` metadata record of a plant's log (sim_node's, an in-process run's).
+
+    Parameters and units (JSON, every sim_node parameter), the version, time mode, engine, time
+    origin, joint name, node; with realism or a scenario its name, sensors, actuator and the
+    seed its random streams really use.
+    """
+    extra = {'package_version': __version__, 'time_mode': s.time_mode, 'engine': s.engine,
+             'time_origin_ns': str(origin_ns), 'joint_name': s.joint_name, 'node': node,
+             'scenario': scenario.name if scenario is not None else ''}
+    seeded = scenario or realism
+    if seeded is not None:
+        extra['seed'] = str(seeded.seed if s.seed < 0 else s.seed)
+        extra['sensors'] = json.dumps({k: repr(v) for k, v in seeded.sensors.items()},
+                                      sort_keys=True)
+        extra['actuator'] = repr(seeded.actuator)
+    return {'friction_osc_ros': {
+        'parameters': json.dumps(parameters.settings_values(s), sort_keys=True),
+        'units': json.dumps(parameters.units(), sort_keys=True), **extra}}

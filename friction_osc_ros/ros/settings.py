@@ -50,15 +50,10 @@ class SettingsIntake:
     def _scenario_values(self, values: dict[str, Any]) -> dict[str, Any]:
         """The parameters a scenario sets: its plant, lockstep, one command per period."""
         try:
-            self.scenario = sc = Scenario.load(values['scenario'])
+            self.scenario = Scenario.load(values['scenario'])
         except ScenarioError as error:
             raise StartupError(str(error)) from None
-        return dict(values, **sc.params.as_dict(), initial_position=sc.initial_position,
-                    initial_velocity=sc.initial_velocity, engine=sc.engine,
-                    step_size=sc.step_size, time_mode='lockstep', wait_for_command=True,
-                    command_timeout=0.0, start_paused=False,
-                    max_base_velocity=max(values['max_base_velocity'],
-                                          abs(sc.params.base_velocity)))
+        return parameters.scenario_values(values, self.scenario)
 
     def _read(self) -> dict[str, Any]:
         return {spec.name: self._node.get_parameter(spec.name).value

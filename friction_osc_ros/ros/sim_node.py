@@ -14,7 +14,6 @@ from typing import Any, Optional
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
-from .. import __version__
 from ..scenario import load_realism, Realism, ScenarioError
 from ..wire import topics
 from . import parameters
@@ -31,7 +30,7 @@ from .loops import (
 )
 from .outputs import default_bag_path, PlantOutputs
 from .pacing import RequestQueue
-from .recorder import McapRecorder, parameters_metadata
+from .recorder import McapRecorder, plant_metadata
 from .settings import SettingsIntake, StartupError
 from .stepping import SteppingCore
 
@@ -57,7 +56,9 @@ class FrictionOscillatorNode(Node):
         self._health = health = Health(self.get_logger(), self.get_fully_qualified_name(),
                                        lambda: self.count_publishers('/clock'))
         origin_ns = 0 if lockstep else self.get_clock().now().nanoseconds
-        recorder = self._open_recorder(s, origin_ns, scenario or realism) if s.record else None
+        recorder = McapRecorder(s.record_path or default_bag_path(), plant_metadata(
+            s, origin_ns=origin_ns, node=self.get_fully_qualified_name(), realism=realism,
+            scenario=scenario)) if s.record else None
         self._outputs = outputs = PlantOutputs(self, active, s.joint_name, recorder)
         outputs.origin_ns = origin_ns
         core: Optional[SteppingCore] = None  # received commands are stamped from it
@@ -116,17 +117,6 @@ class FrictionOscillatorNode(Node):
             return load_realism(path)
         except ScenarioError as error:
             raise StartupError(f'parameter `realism`: {error}') from None
-
-    def _open_recorder(self, s: parameters.Settings, origin_ns: int,
-                       seeded: Optional[Any]) -> McapRecorder:
-        extra = {'package_version': __version__, 'time_mode': s.time_mode,
-                 'engine': s.engine, 'time_origin_ns': str(origin_ns),
-                 'joint_name': s.joint_name, 'node': self.get_fully_qualified_name()}
-        if seeded is not None:  # the seed the random streams really use
-            extra['seed'] = str(seeded.seed if s.seed < 0 else s.seed)
-        return McapRecorder(s.record_path or default_bag_path(), {
-            'friction_osc_ros': parameters_metadata(parameters.settings_values(s),
-                                                    parameters.units(), extra)})
 
     def _open_foxglove(self, s: parameters.Settings) -> Any:
         """The Foxglove WebSocket server (foxglove_bridge.py), or a StartupError."""

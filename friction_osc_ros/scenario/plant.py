@@ -5,11 +5,25 @@ applied exactly at its breakpoints (a step is split there), parameter changes co
 engine's state, the sensors measure the true state, the actuator shapes the command, and the
 disturbance force acts on the mass beside it.
 """
+from dataclasses import dataclass, field
 from typing import Optional
 
 from ..dynamics import continue_engine, Event, make_engine, Status
 from ..realism import Actuator, StateSensors
 from .spec import Scenario
+
+
+@dataclass
+class RunRecord:
+    """What a run's log needs beyond its signals.
+
+    The engine's transitions at their exact times, and per step whether the sensors delivered
+    a sample and whether the controller was asked.
+    """
+
+    events: list[Event] = field(default_factory=list)
+    delivered: list[bool] = field(default_factory=list)
+    asked: list[bool] = field(default_factory=list)
 
 
 class ScenarioPlant:

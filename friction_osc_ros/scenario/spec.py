@@ -34,7 +34,7 @@ PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
 #: sim_node parameters a scenario's `plant.params` may set besides the model's fields.
 PLANT_EXTRAS = ('initial_position', 'initial_velocity', 'engine')
 SIGNALS = ('x', 'v', 'friction', 'force_command', 'force_applied', 'x_measured', 'v_measured',
-           'stick')
+           'stick', 'base_velocity')
 #: Keys of each assessment kind (besides `kind` and an optional `name`).
 ASSESSMENT_KEYS = {
     'no_stick_after': ('t',),

@@ -1,62 +1,82 @@
-"""A scenario run as an MCAP log in rosbag2's layout (the recorder's topics; needs rclpy)."""
-import json
+"""An in-process scenario run as an MCAP log, as sim_node records the same scenario.
+
+The same channels, joint name, units and metadata (`wire.topics`, `ros.recorder.plant_metadata`).
+
+What sim_node publishes at a step, this writes at the same stamp: /clock, the exact and the
+measured state (a state only when the sensors delivered one), friction, stick, the belt speed,
+the bristle deflection (LuGre), the transitions at their times, the controller's answers on
+force_command, the command in effect and the applied force on actuator/command and
+actuator/force. Needs rclpy (for the recorder's serializer of the channels' schemas).
+"""
 import math
+import os
 
-from std_msgs.msg import Float64
+from ..ros import parameters
+from ..ros.msgdefs import message_class
+from ..ros.outputs import qos_of
+from ..ros.recorder import McapRecorder, plant_metadata
+from ..scenario import RunRecord, ScenarioResult
+from ..wire import cdr, topics
 
-from ..ros import messages
-from ..ros.qos import topic_qos
-from ..ros.recorder import McapRecorder, parameters_metadata
-from ..scenario import ScenarioResult
-from ..wire import cdr
+#: The `node` of an in-process run's metadata (there is none).
+IN_PROCESS = '(in-process)'
 
 
-def write_log(result: ScenarioResult, path: str) -> None:
-    """Write the run's signals: measured and true joint states, friction, stick, events, forces.
+def settings_of(result: ScenarioResult, path: str) -> parameters.Settings:
+    """The sim_node parameters of the same run through the ROS runner (`ros_run`)."""
+    s = result.scenario
+    seed = -1 if result.seed == s.seed else result.seed  # (the runner passes only another)
+    values = dict(parameters.defaults(), scenario=os.path.abspath(s.path), record=True,
+                  record_path=path, clock_check_timeout=0.0, seed=seed)
+    return parameters.settings(parameters.scenario_values(values, s))
 
-    `joint_states` holds what the sensors delivered, `ground_truth/joint_states` the exact
-    state, `force_command` the controller's commands and `actuator/force` (force.x) the force
-    the actuator applied; stamps are simulated time from 0.
-    """
+
+def write_log(result: ScenarioResult, path: str, record: RunRecord) -> None:
+    """Write the run at `path` (stamps are simulated time from 0)."""
     s, sig = result.scenario, result.signals
-    params = dict(s.params.as_dict(), initial_position=s.initial_position,
-                  initial_velocity=s.initial_velocity, engine=s.engine)
-    extra = {'scenario': s.name, 'seed': str(result.seed), 'time_origin_ns': '0',
-             'time_mode': 'lockstep', 'engine': s.engine, 'joint_name': 'mass',
-             'sensors': json.dumps({k: repr(v) for k, v in s.sensors.items()}),
-             'actuator': repr(s.actuator)}
-    units = {name: '' for name in params}
-    recorder = McapRecorder(path, {'friction_osc_ros': parameters_metadata(params, units,
-                                                                           extra)})
-    qos = topic_qos()
-    for topic, cls in (('/joint_states', messages.JointState),
-                       ('/ground_truth/joint_states', messages.JointState),
-                       ('/friction', messages.WrenchStamped), ('/stick', messages.Bool),
-                       ('/events', messages.JointState), ('/force_command', Float64),
-                       ('/actuator/force', messages.WrenchStamped)):
-        recorder.add_topic(topic, cls, qos)
-    every = s.steps_per_command
-    events = iter(result.log.events)
+    settings = settings_of(result, path)
+    recorder = McapRecorder(path, plant_metadata(settings, origin_ns=0, node=IN_PROCESS,
+                                                  scenario=s))
+    active = topics.active(lockstep=True, actuator=True,
+                           bristles=s.params.law_traits.bristles, node=False)
+    names = {t: t.resolved() for t in active}
+    for t in active:
+        recorder.add_topic(names[t], message_class(t.type), qos_of(t))
+
+    def write(topic: topics.Topic, data: bytes, ns: int) -> None:
+        recorder.write(names[topic], data, ns)
+
+    joint = settings.joint_name
+    events = iter(record.events)
     event = next(events, None)
-    for k in range(len(sig['t'])):
+    n = len(sig['t'])
+    for k in range(n):
         ns = round(sig['t'][k] * 1e9)
-        while event is not None and event.t <= sig['t'][k]:
+        friction = float(sig['friction'][k])
+        write(topics.CLOCK, cdr.clock(ns), ns)
+        while event is not None and event.t <= sig['t'][k] + 1e-12:
             event_ns = round(event.t * 1e9)
-            recorder.write('/events', cdr.joint_state(event_ns, event.kind, event.x, event.v,
-                                                      sig['friction'][k], frame_id='mass'),
-                           event_ns)
+            write(topics.EVENTS, cdr.joint_state(event_ns, event.kind, event.x, event.v,
+                                                 friction, frame_id=joint), event_ns)
             event = next(events, None)
-        truth = cdr.joint_state(ns, 'mass', sig['x'][k], sig['v'][k], sig['friction'][k])
-        recorder.write('/ground_truth/joint_states', truth, ns)
-        if math.isfinite(sig['x_measured'][k]) and math.isfinite(sig['v_measured'][k]):
-            recorder.write('/joint_states', cdr.joint_state(
-                ns, 'mass', sig['x_measured'][k], sig['v_measured'][k], sig['friction'][k]), ns)
-        recorder.write('/friction', cdr.wrench_x(ns, 'mass', sig['friction'][k]), ns)
-        recorder.write('/stick', cdr.boolean(bool(sig['stick'][k])), ns)
-        if k % every == 0:
-            recorder.write('/force_command', Float64(data=float(sig['force_command'][k])), ns)
-        recorder.write('/actuator/force',
-                       cdr.wrench_x(ns, 'mass', sig['force_applied'][k]), ns)
+        write(topics.GROUND_TRUTH, cdr.joint_state(ns, joint, sig['x'][k], sig['v'][k],
+                                                   friction), ns)
+        if record.delivered[k]:
+            write(topics.JOINT_STATES, cdr.joint_state(
+                ns, joint, sig['x_measured'][k], sig['v_measured'][k], friction), ns)
+        write(topics.FRICTION, cdr.wrench_x(ns, joint, friction), ns)
+        write(topics.STICK, cdr.boolean(bool(sig['stick'][k])), ns)
+        write(topics.BELT_SPEED, cdr.float64(float(sig['base_velocity'][k])), ns)
+        if topics.BRISTLE_DEFLECTION in names and math.isfinite(sig['bristle'][k]):
+            write(topics.BRISTLE_DEFLECTION, cdr.float64(float(sig['bristle'][k])), ns)
+        if k == n - 1 and k == s.steps:
+            break  # the last state: no command answers it
+        command = float(sig['force_command'][k])
+        if record.asked[k]:
+            write(topics.FORCE_COMMAND, cdr.float64(command), ns)
+        write(topics.ACTUATOR_COMMAND, cdr.wrench_x(ns, joint, command), ns)
+        write(topics.ACTUATOR_FORCE, cdr.wrench_x(ns, joint, float(sig['force_applied'][k])),
+              ns)
     recorder.close()
     if recorder.error:
         raise OSError(recorder.error)

@@ -31,6 +31,7 @@ from ..scenario import (
     ScenarioResult,
     transitions,
 )
+from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:
@@ -69,12 +70,14 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
         signals['v_measured'] = held(m_ns, measured.v)
     except LogError:
         signals['x_measured'] = signals['v_measured'] = np.full(len(t), np.nan)
-    for name, topic in (('force_command', '/actuator/command'),
-                        ('force_applied', '/actuator/force')):
-        times, values = read_series(path, topic)
+    for name, topic in (('force_command', ACTUATOR_COMMAND), ('force_applied', ACTUATOR_FORCE)):
+        times, values = read_series(path, topic.resolved())
         signals[name] = held(times, values)
+    signals['base_velocity'] = truth.belt_speed()
+    signals['bristle'] = truth.bristle if truth.bristle is not None else np.full(len(t), np.nan)
     log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, transitions(signals),
-                     scenario.params, truth.metadata, truth.warnings)
+                     scenario.params, truth.metadata, truth.warnings, truth.bristle,
+                     truth.base_velocity)
     return signals, log
 
 
@@ -143,7 +146,8 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
     except LogError as error:
         empty = np.empty(0)
         signals = {name: empty for name in ('t', 'x', 'v', 'friction', 'force_command',
-                                            'force_applied', 'x_measured', 'v_measured')}
+                                            'force_applied', 'x_measured', 'v_measured',
+                                            'base_velocity', 'bristle')}
         signals['stick'] = np.empty(0, dtype=bool)
         log = Trajectory(empty, empty, empty, empty, signals['stick'], [], scenario.params)
         message = message or f'no usable log: {error}'

@@ -19,6 +19,7 @@ from ..scenario import (
     INCOMPLETE,
     not_evaluated,
     PASSED,
+    RunRecord,
     Scenario,
     ScenarioPlant,
     ScenarioResult,
@@ -72,9 +73,10 @@ def run_scenario(scenario: Scenario,
 
     n, dt, every = scenario.steps, scenario.step_size, scenario.steps_per_command
     names = ('t', 'x', 'v', 'friction', 'stick', 'force_command', 'force_applied',
-             'x_measured', 'v_measured')
+             'x_measured', 'v_measured', 'base_velocity', 'bristle')
     rows = {name: np.full(n + 1, np.nan) for name in names}
     rows['stick'] = np.zeros(n + 1, dtype=bool)
+    record = RunRecord()
     command, measured = 0.0, [math.nan, math.nan]
     code, k = PASSED, 0
     for k in range(n + 1):
@@ -83,7 +85,10 @@ def run_scenario(scenario: Scenario,
         sample = plant.measure(t)
         if sample is not None:
             measured = list(sample)
-        if control is not None and k % every == 0 and k < n and sample is not None:
+        asked = control is not None and k % every == 0 and k < n and sample is not None
+        record.delivered.append(sample is not None)
+        record.asked.append(asked)
+        if asked and control is not None:
             try:
                 command = float(control(t, measured[0], measured[1]))
             except Exception as error:  # the controller under test failed: the run stops
@@ -97,7 +102,8 @@ def run_scenario(scenario: Scenario,
         for name, value in (('t', t), ('x', engine.x), ('v', engine.v),
                             ('friction', engine.friction), ('force_command', command),
                             ('force_applied', applied), ('x_measured', measured[0]),
-                            ('v_measured', measured[1])):
+                            ('v_measured', measured[1]), ('base_velocity', plant.belt_speed(t)),
+                            ('bristle', math.nan if engine.bristle is None else engine.bristle)):
             rows[name][k] = value
         rows['stick'][k] = engine.stick
         if k == n:
@@ -105,7 +111,8 @@ def run_scenario(scenario: Scenario,
         if k % 1000 == 0 and time.monotonic() > deadline:
             text, code = f'the wall-clock guard of {guard:g} s ran out', INCOMPLETE
             break
-        _, failure = plant.advance(t, (k + 1) * dt, applied)
+        events, failure = plant.advance(t, (k + 1) * dt, applied)
+        record.events += events
         if failure is not None:
             text, code = f'plant failed: {failure}', INCOMPLETE
             break
@@ -121,6 +128,6 @@ def run_scenario(scenario: Scenario,
     result = ScenarioResult(scenario, seed, results, log, signals, code, text)
     if log_path is not None:
         from .record import write_log
-        write_log(result, log_path)
+        write_log(result, log_path, record)
         result.log_path = log_path
     return result
