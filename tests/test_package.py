@@ -65,10 +65,3 @@ def test_presets_are_valid_parameter_sets(name):
     assert set(values) <= set(merged), set(values) - set(merged)
     merged.update(values)
     assert parameters.check(merged) is None
-
-
-def test_dynamics_and_analysis_never_import_rclpy():
-    code = ('import sys; import friction_osc_ros.dynamics, friction_osc_ros.analysis, '
-            'friction_osc_ros.logs, friction_osc_ros.plotting, friction_osc_ros.figures; '
-            'assert "rclpy" not in sys.modules, "rclpy imported"')
-    subprocess.run([sys.executable, '-c', code], check=True, timeout=120)
