@@ -1,22 +1,19 @@
 """Identification of a 60 s, 1 kHz log (Coulomb): the fit time, and the rollout behind it.
 
 The log is the plant with known parameters, 1 mm / 1 cm/s sensor noise and a 12 ms input delay
-(tests/identlogs.py). The peer of the compiled rollout (`kernel.rollout`) is the same rollout
-through the engine's `advance_to`, point by point, timed the same way (medians).
+(friction_osc_ros/testing/rigs.py). The peer of the compiled rollout (`kernel.rollout`) is the
+same rollout through the engine's `advance_to`, point by point, timed the same way (medians).
 """
 import os
-import sys
 import tempfile
 import time
 
 from common import median_time, row
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'tests'))
-from identlogs import excitation, simulate_rig, write_bag  # noqa: E402
-
-from friction_osc_ros.dynamics import make_engine, OscillatorParams  # noqa: E402
-from friction_osc_ros.identification import fit as fitting  # noqa: E402
-from friction_osc_ros.identification import identify, read_recording  # noqa: E402
+from friction_osc_ros.dynamics import make_engine, OscillatorParams
+from friction_osc_ros.identification import fit as fitting
+from friction_osc_ros.identification import identify, read_recording
+from friction_osc_ros.testing.rigs import excitation, simulate_rig, write_bag
 
 RIG = OscillatorParams(mass=1.2, stiffness=2.5, normal_force=1.0, mu_static=0.9, mu_kinetic=0.6,
                        base_velocity=0.3)

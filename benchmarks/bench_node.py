@@ -12,8 +12,9 @@ import time
 from common import row
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tests'))
-from conftest import NodeProcess  # noqa: E402  (sets an isolated ROS domain)
+from friction_osc_ros.testing.processes import isolate_ros_graph, NodeProcess
+
+isolate_ros_graph()  # before rclpy is imported
 
 WINDOW = float(os.environ.get('BENCH_WINDOW', '20'))
 DRIFT_WINDOW = float(os.environ.get('BENCH_DRIFT_WINDOW', '60'))

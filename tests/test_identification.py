@@ -4,13 +4,13 @@ import math
 import subprocess
 import sys
 
-from identlogs import excitation, simulate_rig, write_bag
 import numpy as np
 import pytest
 import yaml
 
 from friction_osc_ros.dynamics import OscillatorParams
 from friction_osc_ros.identification import IdentificationError, identify, read_recording
+from friction_osc_ros.testing.rigs import excitation, simulate_rig, write_bag
 
 RIG = OscillatorParams(mass=1.2, stiffness=2.5, normal_force=1.0, mu_static=0.9, mu_kinetic=0.6,
                        base_velocity=0.5)

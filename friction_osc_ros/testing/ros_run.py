@@ -9,7 +9,6 @@ import math
 import os
 import random
 import shlex
-import signal
 import subprocess
 import sys
 import tempfile
@@ -32,20 +31,7 @@ from ..scenario import (
     transitions,
 )
 from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-            return proc.wait(timeout)
-        except (subprocess.TimeoutExpired, ProcessLookupError):
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            return proc.wait()
-    return proc.returncode
+from .processes import stop_group
 
 
 def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarray], Trajectory]:
@@ -117,7 +103,7 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
         controller = subprocess.Popen(controller_cmd, env=env, stdout=controller_out,
                                       stderr=subprocess.STDOUT, start_new_session=True)
     except OSError as error:
-        _stop(plant)
+        stop_group(plant)
         plant_out.close()
         controller_out.close()
         raise ValueError(f'--controller {command!r}: {error.strerror}') from None
@@ -131,8 +117,8 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
                 break
             time.sleep(0.05)
     finally:
-        plant_code = _stop(plant)
-        _stop(controller)
+        plant_code = stop_group(plant)
+        stop_group(controller)
         plant_out.close()
         controller_out.close()
     if not message and plant_code != 0:

@@ -1,16 +1,22 @@
-"""Bags of a plant with known parameters, sensor noise and an input delay (for identification).
+"""Recordings of a synthetic rig: known parameters, sensor noise and an input delay.
 
-Independent of the identification code: its own input timeline and its own MCAP writing
-(mcap-ros2-support's writer from the message definitions), any topics and joint names.
+For the identification's tests and benchmarks, independent of the identification code: its own
+input timeline and its own MCAP writing (mcap-ros2-support's writer from the message
+definitions), any topics and joint names.
 """
+from typing import Optional, Sequence
+
 from mcap_ros2.writer import Writer
 import numpy as np
 
-from friction_osc_ros.dynamics import make_engine
-from friction_osc_ros.ros.msgdefs import message_definition
+from ..dynamics import make_engine, OscillatorParams
+from ..ros.msgdefs import message_definition
+
+Series = tuple[np.ndarray, np.ndarray]
 
 
-def excitation(duration, seed, force=0.15, hold=0.4, belt=(0.3, 0.2, 0.4)):
+def excitation(duration: float, seed: int, force: float = 0.15, hold: float = 0.4,
+               belt: Sequence[float] = (0.3, 0.2, 0.4)) -> tuple[Series, Series]:
     """A random held force command and belt speed steps: (times, forces), (times, speeds)."""
     rng = np.random.default_rng(seed)
     force_t = np.arange(0.0, duration, hold)
@@ -19,7 +25,9 @@ def excitation(duration, seed, force=0.15, hold=0.4, belt=(0.3, 0.2, 0.4)):
     return (force_t, force_v), (belt_t, np.array(belt, dtype=float))
 
 
-def simulate_rig(params, duration, delay, forces, belts, rate=1000.0, method='switch'):
+def simulate_rig(params: OscillatorParams, duration: float, delay: float, forces: Series,
+                 belts: Series, rate: float = 1000.0,
+                 method: str = 'switch') -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The plant's true (t, x, v) at `rate`; the inputs reach it `delay` s after their stamps."""
     t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
     points = [t[1:]] + [times + delay for times, _ in (forces, belts)]
@@ -30,7 +38,7 @@ def simulate_rig(params, duration, delay, forces, belts, rate=1000.0, method='sw
     sample = set(t[1:].tolist())
     previous = 0.0
 
-    def held(series, when):  # against the shifted stamps: exact at a breakpoint
+    def held(series: Series, when: float) -> float:  # exact at a shifted breakpoint
         times, values = series
         index = np.searchsorted(times + delay, when, side='right') - 1
         return float(values[index]) if index >= 0 else 0.0
@@ -45,9 +53,12 @@ def simulate_rig(params, duration, delay, forces, belts, rate=1000.0, method='sw
     return t, np.array(xs), np.array(vs)
 
 
-def write_bag(path, t, x, v, forces, belts, joint='mass', joints=None,
-              state_topic='/joint_states', command_topic='/force_command',
-              base_topic='/base_velocity', noise=(0.0, 0.0), seed=0, origin_ns=1_000_000_000):
+def write_bag(path: str, t: np.ndarray, x: np.ndarray, v: np.ndarray, forces: Series,
+              belts: Series, joint: str = 'mass', joints: Optional[list[str]] = None,
+              state_topic: str = '/joint_states', command_topic: Optional[str] = '/force_command',
+              base_topic: Optional[str] = '/base_velocity',
+              noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
+              origin_ns: int = 1_000_000_000) -> None:
     """A rosbag2-layout MCAP: JointState (several joints), Float64 inputs at their stamps."""
     rng = np.random.default_rng(seed + 1)
     joints = joints or [joint]
@@ -59,7 +70,7 @@ def write_bag(path, t, x, v, forces, belts, joint='mass', joints=None,
                                        message_definition('sensor_msgs/msg/JointState'))
         number = writer.register_msgdef('std_msgs/msg/Float64',
                                         message_definition('std_msgs/msg/Float64'))
-        messages = []
+        messages: list = []
         for k, when in enumerate(t):
             ns = origin_ns + round(when * 1e9)
             position = [0.1 * i for i in range(len(joints))]
