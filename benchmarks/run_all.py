@@ -1,10 +1,13 @@
-"""Run every benchmark and print one table of figures (not run by CI).
+"""Run every benchmark, print one table of figures and write it, dated, into the docs.
 
-Environment knobs: BENCH_WINDOW, BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs),
-BENCH_SWEEP_POINTS (sweep).
+`make bench` (not run by CI) writes docs/benchmarks/results.md with the date and the machine;
+`run_all.py NAME ...` runs some and only prints. Environment knobs: BENCH_WINDOW,
+BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs), BENCH_SWEEP_POINTS (sweep).
 """
+import datetime
 import importlib
 import os
+import platform
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -14,14 +17,49 @@ BENCHMARKS = ('bench_dynamics', 'bench_logs', 'bench_node', 'bench_sweep', 'benc
               'bench_fuzz', 'bench_identify')
 
 
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'docs', 'benchmarks',
+                       'results.md')
+
+
+def machine() -> str:
+    """The machine the figures come from: OS, processor, cores, Python."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open('/proc/cpuinfo') as f:
+            model = next((line.split(':', 1)[1].strip() for line in f
+                          if line.startswith('model name')), model)
+    except OSError:
+        pass
+    return (f'{platform.system()} {platform.release()}, {model}, {os.cpu_count()} cores, '
+            f'Python {platform.python_version()}')
+
+
+def table(started: datetime.datetime) -> str:
+    """The results page: when, where, and every row beside its target."""
+    lines = ['# Benchmark results', '',
+             f'Written by `make bench` (benchmarks/run_all.py), started '
+             f'{started:%Y-%m-%d %H:%M} UTC and taking '
+             f'{(datetime.datetime.now(datetime.timezone.utc) - started).total_seconds() / 60:.0f}'
+             f' min, on {machine()}. Every figure is printed beside its peer of the same run;',
+             'this page is rewritten by the next run (do not edit it by hand).', '',
+             '| benchmark | metric | value | target |', '|---|---|---|---|']
+    lines += [f'| {bench} | {metric} | {value} | {target} |'
+              for bench, metric, value, target in common.ROWS]
+    return '\n'.join(lines) + '\n'
+
+
 def main() -> int:
+    started = datetime.datetime.now(datetime.timezone.utc)
     only = sys.argv[1:] or BENCHMARKS
     for name in only:
         print(f'== {name}', flush=True)
         importlib.import_module(name).main()
-    print('\n| benchmark | metric | value | target |\n|---|---|---|---|')
-    for bench, metric, value, target in common.ROWS:
-        print(f'| {bench} | {metric} | {value} | {target} |')
+    page = table(started)
+    print('\n' + page)
+    if not sys.argv[1:]:
+        with open(RESULTS, 'w') as f:
+            f.write(page)
+        print(f'written to {os.path.relpath(RESULTS)}')
     return 0
 
 

@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter as RosParameter
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64
 
+from ..wire import cdr
 from . import msgdefs
 
 #: Shortest interval between two time broadcasts [s] (the app needs no more than its frame rate).
@@ -210,14 +211,17 @@ class FoxgloveBridge:
         topic, encoding = found
         try:
             if encoding == 'json':
-                msg = Float64(data=float(json.loads(data)['data']))
+                value = float(json.loads(data)['data'])
             else:
-                msg = deserialize_message(data, Float64)
-        except Exception as error:  # untrusted bytes: rclpy raises RMWError, json ValueError
+                decoded = cdr.float64_value(bytes(data))
+                if decoded is None:
+                    raise cdr.CdrError(f'{len(data)} bytes of no plain CDR Float64')
+                value = decoded
+        except Exception as error:  # untrusted bytes: json ValueError, KeyError, CdrError
             self._status(f'{topic}: not a std_msgs/Float64 in {encoding} '
                          f'({str(error).splitlines()[0]})', 'Warning')
             return
-        self._inputs[topic](msg)
+        self._inputs[topic](Float64(data=value))
 
     def on_get_parameters(self, client: Any, param_names: list[str],  # noqa: D102
                           request_id: Any = None) -> list[Any]:
