@@ -3,6 +3,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.abspath('..'))
+sys.path.insert(0, os.path.abspath('_ext'))
 from friction_osc_ros import __version__  # noqa: E402
 
 project = 'friction_osc_ros'
@@ -16,9 +17,10 @@ extensions = [
     'sphinx.ext.viewcode',
     'numpydoc',
     'myst_parser',
+    'interface_tables',
 ]
 source_suffix = {'.rst': 'restructuredtext', '.md': 'markdown'}
-exclude_patterns = ['_build', 'figures/*.npz']
+exclude_patterns = ['_build', 'figures/*.npz', '_generated']
 myst_heading_anchors = 3
 myst_enable_extensions = ['dollarmath']
 # numpydoc renders the sections; members are listed by autodoc, not by numpydoc's autosummary.

@@ -8,19 +8,40 @@ Starts sim_node (realtime; its joint_states and joint_commands remapped to /plan
 joint_state_broadcaster owns /joint_states and the params file's `friction_oscillator:` key
 still applies), ros2_control_node with the URDF's JointStateTopicSystem and
 config/ros2_control/controllers.yaml, robot_state_publisher, and the spawners of
-joint_state_broadcaster and the chosen controller.
+joint_state_broadcaster and the chosen controller. Without ros2_control, robot_state_publisher
+or the topic hardware interface the launch ends before any process starts, naming the packages
+to install (a launch that fails later leaves the started plant running: ros2/launch #747).
 """
 import os
 
-from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+#: The packages the launch needs, and the Debian packages that bring them.
+REQUIRED = {'controller_manager': 'ros-jazzy-ros2-control',
+            'robot_state_publisher': 'ros-jazzy-robot-state-publisher',
+            'joint_state_topic_hardware_interface': 'ros-jazzy-topic-based-hardware-interfaces'}
+
+
+def _missing() -> list[str]:
+    missing = []
+    for package, debian in REQUIRED.items():
+        try:
+            get_package_share_directory(package)
+        except PackageNotFoundError:
+            missing.append(f'{package} ({debian})')
+    return missing
+
 
 def generate_launch_description() -> LaunchDescription:
-    """The launch description (`ros2 launch` calls this)."""
+    """The launch description (`ros2 launch` calls this); refused if a package is missing."""
+    missing = _missing()
+    if missing:
+        raise RuntimeError('ros2_control.launch.py needs ' + ', '.join(missing)
+                           + ': install them (apt install ...) and source the workspace again')
     share = get_package_share_directory('friction_osc_ros')
     with open(os.path.join(share, 'urdf', 'friction_oscillator.urdf'), encoding='utf-8') as f:
         robot_description = f.read()
@@ -32,7 +53,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('params_file',
                               default_value=os.path.join(share, 'config', 'default.yaml'),
                               description='sim_node parameters'),
-        DeclareLaunchArgument('record', default_value='false'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='record an MCAP log (bags/friction_oscillator_*.mcap)'),
         Node(package='friction_osc_ros', executable='sim_node',
              parameters=[params_file, {'record': LaunchConfiguration('record'),
                                        'joint_name': 'mass'}],

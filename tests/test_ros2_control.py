@@ -90,7 +90,9 @@ def test_the_urdf_names_the_plant_joint_and_the_topic_interface():
     j = control.find('joint')
     assert j.get('name') == 'mass'
     assert [c.get('name') for c in j.findall('command_interface')] == ['effort']
-    assert [s.get('name') for s in j.findall('state_interface')] == ['position', 'velocity']
+    # read() sets <joint>/effort from every JointState with an effort (ours: the friction)
+    assert [s.get('name') for s in j.findall('state_interface')] == ['position', 'velocity',
+                                                                      'effort']
 
 
 def test_the_controllers_yaml_loads_as_ros_parameters():
@@ -123,3 +125,19 @@ def test_launch_files_load(name, tmp_path):
     from launch.launch_description_sources import PythonLaunchDescriptionSource
     description = PythonLaunchDescriptionSource(path).get_launch_description(None)
     assert description.entities
+
+
+@pytest.mark.parametrize('name', sorted(n for n in os.listdir(os.path.join(REPO, 'launch'))
+                                         if n.endswith('.launch.py')))
+def test_every_launch_argument_has_a_description(name):
+    """(read with ast: `launch` itself is not installed here)"""
+    import ast
+    path = os.path.join(REPO, 'launch', name)
+    tree = ast.parse(open(path).read(), path)
+    declared = [node for node in ast.walk(tree) if isinstance(node, ast.Call)
+                and getattr(node.func, 'id', '') == 'DeclareLaunchArgument']
+    assert declared
+    for call in declared:
+        keywords = {k.arg: k.value for k in call.keywords}
+        text = keywords.get('description')
+        assert text is not None, f'{name}: {ast.unparse(call.args[0])} has no description'

@@ -3,9 +3,15 @@
      driven through ros-controls' topic-based hardware interface. sim_node (remapped by
      launch/ros2_control.launch.py) publishes /plant/joint_states and takes the joint's effort
      from /plant/joint_commands.
-     trigger_joint_command_threshold -1: the interface compares position commands with position
-     states before it publishes; an effort-only joint has no position command, so without it no
-     command would be sent while |x| <= 1e-5 m. -->
+     State interfaces: position, velocity and effort. The interface's read() sets <joint>/effort
+     from every JointState that carries an effort, and the plant's joint_states carry the
+     friction force there: without the effort state interface ros2_control throws ("state
+     interface not found") and marks the component failed.
+     trigger_joint_command_threshold -1: write() publishes the commands only when they differ
+     from the states by more than this; 1.1.0 compares every command interface with its state,
+     effort too (here the commanded force with the measured friction, which may be equal, e.g.
+     a stuck mass holding the force), earlier versions position only (an effort-only joint has
+     none): -1 publishes every cycle. -->
 <robot name="friction_oscillator">
   <link name="world"/>
   <link name="belt">
@@ -46,6 +52,7 @@
       <command_interface name="effort"/>
       <state_interface name="position"/>
       <state_interface name="velocity"/>
+      <state_interface name="effort"/>
     </joint>
   </ros2_control>
 </robot>
