@@ -144,3 +144,26 @@ def test_run_scenario_takes_a_command_list_and_the_log_keeps_the_seed(short, tmp
                                              'damping:=0.8'], seed=9, log_path=str(path))
     assert result.exit_code == 0 and result.seed == 9, result.message
     assert read_metadata(str(path))['seed'] == '9'
+
+
+def _answering(values: str) -> str:
+    """A controller that answers each state with the Python expression `values` (a list)."""
+    return ('import math, rclpy; from std_msgs.msg import Float64; '
+            'from sensor_msgs.msg import JointState; rclpy.init(); '
+            "n = rclpy.create_node('hostile'); p = n.create_publisher(Float64, 'force_command', "
+            '10); '
+            "n.create_subscription(JointState, 'joint_states', lambda m: [p.publish(Float64("
+            f'data=v)) for v in {values}], 10); '
+            'rclpy.spin(n)')
+
+
+@pytest.mark.parametrize(('values', 'expected'), [
+    ('[math.nan]', 'rejected (non-finite)'), ('[1e9]', 'rejected (out of range)'),
+    ('[0.0, 0.0]', 'more than once')])
+def test_a_controller_that_answers_nan_too_much_or_twice_never_passes(short, tmp_path, values,
+                                                                     expected):
+    """The plant would hold the last force and the verdicts would judge an open loop."""
+    result = run_ros_scenario(short, f'{sys.executable} -c "{_answering(values)}"',
+                              log_path=str(tmp_path / 'run.mcap'), verbose=False)
+    assert result.exit_code == 3 and expected in result.message, result.message
+    assert all(a.passed is None for a in result.assessments)

@@ -1,7 +1,7 @@
 """Physical parameters of the oscillator (SI) and the paper's non-dimensional groups."""
 from dataclasses import asdict, dataclass, fields, replace
 import math
-from typing import Any
+from typing import Any, Optional
 
 from .laws import FRICTION_LAWS, LawTraits, traits
 
@@ -157,6 +157,30 @@ class OscillatorParams:
     def as_dict(self) -> dict[str, Any]:
         """Return the fields as a plain dict (for logs and YAML)."""
         return asdict(self)
+
+
+#: The published state must resolve the fastest oscillation of the model: at most this phase
+#: [rad] of the natural, the drive or the bristle frequency per step (two steps per period).
+MAX_PHASE_PER_STEP = math.pi
+
+
+def step_resolution_violation(p: OscillatorParams, step: float, what: str) -> Optional[str]:
+    """Why steps of `step` [s] cannot resolve the model's fastest oscillation, or None.
+
+    `what` names the step in the message (sim_node's `step_size`, a scenario's).
+    """
+    frequencies = [(p.omega, 'natural frequency sqrt(stiffness/mass)'),
+                   (p.drive_frequency, 'drive_frequency')]
+    if p.law_traits.bristles:
+        frequencies.append((math.sqrt(p.bristle_stiffness / p.mass),
+                            'bristle frequency sqrt(bristle_stiffness/mass)'))
+    for frequency, name in frequencies:
+        if frequency * step > MAX_PHASE_PER_STEP:
+            return (f'the {name} {frequency:.6g} rad/s has a period of '
+                    f'{2 * math.pi / frequency:.3g} s, shorter than two steps: {what} cannot '
+                    'resolve it (lower stiffness or drive_frequency, raise mass, or take '
+                    'smaller steps)')
+    return None
 
 
 #: The field names of OscillatorParams, in order.

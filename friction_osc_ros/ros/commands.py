@@ -9,7 +9,7 @@ of the parameter commands it as a message would; the plant publishes it every st
 """
 import math
 import threading
-from typing import Any, Callable, Optional
+from typing import Any, Callable, NamedTuple, Optional, Union
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -24,6 +24,17 @@ from .outputs import PlantOutputs, qos_of
 from .pacing import CommandQueue
 from .parameters import Settings
 from .waitset import LoopThreadGroup, SubscriptionWaiter, WaitingCommandQueue
+
+
+class Rejected(NamedTuple):
+    """A command that carried no usable force: why (one line) and what kind of fault."""
+
+    reason: str
+    kind: str  # 'non-finite', 'out of range', 'undecodable', 'malformed'
+
+
+#: What answers a state in wait_for_command: an accepted force [N], or a rejected command.
+Answer = Union[float, Rejected]
 
 
 class CommandIntake:
@@ -77,8 +88,8 @@ class CommandIntake:
         self._sub_joints = node.create_subscription(
             messages.JointState, JOINT_COMMANDS.name, self.on_joint_commands,
             qos_of(JOINT_COMMANDS), event_callbacks=events, callback_group=group)
-        #: wait_for_command: the answers to the states, in order (None: a rejected command).
-        self.answers: CommandQueue[Optional[float]] = CommandQueue()
+        #: wait_for_command: the answers to the states, in order.
+        self.answers: CommandQueue[Answer] = CommandQueue()
         if self.waiter is not None:
             self.waiter.add(self._sub_force)
             self.waiter.add(self._sub_joints)
@@ -91,7 +102,7 @@ class CommandIntake:
         s = self._settings()
         answer = self.answers.pop() if s.wait_for_command else None
         with self._lock:
-            if answer is not None:
+            if isinstance(answer, float):  # (a rejected one keeps the force)
                 self._force, self._force_time = answer, self._now()
             force = self._force
             if s.command_timeout > 0 and self._now() - self._force_time > s.command_timeout:
@@ -124,7 +135,7 @@ class CommandIntake:
         """A belt speed command [m/s]."""
         self._outputs.record(BASE_VELOCITY, msg, self._stamp())
         value = msg.data
-        if self._accept(BASE_VELOCITY, value, self._settings().max_base_velocity):
+        if self._check(BASE_VELOCITY, value, self._settings().max_base_velocity) is None:
             self.command_belt(value)
 
     def on_force(self, msg: Float64) -> None:
@@ -144,8 +155,9 @@ class CommandIntake:
             try:  # another encapsulation rclpy may know
                 value = deserialize_message(data, Float64).data
             except Exception as error:  # rclpy raises its RMWError
-                self._reject(FORCE_COMMAND, f'rejected a force_command of {len(data)} bytes '
-                                            f'that is not a std_msgs/Float64 ({error})')
+                self._reject(FORCE_COMMAND, Rejected(
+                    f'a force_command of {len(data)} bytes that is not a std_msgs/Float64 '
+                    f'({error})', 'undecodable'))
                 return
         if not cdr.is_little_endian(data):
             data = cdr.float64(value)
@@ -171,37 +183,43 @@ class CommandIntake:
         elif len(msg.effort) <= i:
             reason = 'has no effort for the joint'
         if reason is not None:
-            self._reject(JOINT_COMMANDS, f'rejected joint_commands for {name!r}: it {reason}')
+            self._reject(JOINT_COMMANDS, Rejected(f'joint_commands for {name!r}: it {reason}',
+                                                  'malformed'))
             return
         self._force_command(JOINT_COMMANDS, msg.effort[i])
 
     def _force_command(self, topic: Topic, value: float) -> None:
         """A force from either topic: limits, counting, the lockstep handshake."""
-        accepted = self._accept(topic, value, self._settings().max_force)
+        rejected = self._check(topic, value, self._settings().max_force)
         if self._settings().wait_for_command:
             # Each command answers one state, in order (a rejected one keeps the force).
-            self.answers.put(float(value) if accepted else None)
-        elif accepted:
+            self.answers.put(float(value) if rejected is None else rejected)
+        elif rejected is None:
             with self._lock:
                 self._force, self._force_time = float(value), self._now()
 
-    def _accept(self, topic: Topic, value: float, limit: float) -> bool:
+    def _check(self, topic: Topic, value: float, limit: float) -> Optional[Rejected]:
+        """None for a finite value within +-limit; else the rejection (counted, warned)."""
         if math.isfinite(value) and abs(value) <= limit:
-            return True
-        self._health.stats['rejected_commands'] += 1
-        self._health.warn(topic.name, f'rejected {topic.name} command {value!r}: must be '
-                                      f'finite and within +-{limit:g}')
-        return False
+            return None
+        rejected = Rejected(f'{topic.name} command {value!r}: must be finite and within '
+                            f'+-{limit:g}', 'out of range' if math.isfinite(value)
+                            else 'non-finite')
+        self._count(topic, rejected)
+        return rejected
 
-    def _reject(self, topic: Topic, text: str) -> None:
+    def _count(self, topic: Topic, rejected: Rejected) -> None:
+        self._health.stats['rejected_commands'] += 1
+        self._health.warn(topic.name, f'rejected {rejected.reason}')
+
+    def _reject(self, topic: Topic, rejected: Rejected) -> None:
         """Count and warn of a command that carries no usable force.
 
         In wait_for_command it still answers the state (the force is kept).
         """
-        self._health.stats['rejected_commands'] += 1
-        self._health.warn(topic.name, text)
+        self._count(topic, rejected)
         if self._settings().wait_for_command:
-            self.answers.put(None)
+            self.answers.put(rejected)
 
     def _on_message_lost(self, info: Any) -> None:
         self._health.stats['lost_commands'] += info.total_count_change

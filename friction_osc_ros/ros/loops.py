@@ -13,7 +13,7 @@ from typing import Any, Callable, Optional
 from ..dynamics import Event
 from ..scenario import Scenario, ScenarioPlant
 from ..wire.topics import FORCE_COMMAND, JOINT_STATES
-from .commands import CommandIntake
+from .commands import CommandIntake, Rejected
 from .health import Health
 from .outputs import PlantOutputs
 from .pacing import RealtimePacer, RequestQueue
@@ -154,7 +154,7 @@ class ScenarioLoop(PlantLoop):
         if not self._controller_connected():
             return
         every, dt, command, steps = sc.steps_per_command, sc.step_size, 0.0, sc.steps
-        answers = self.commands.answers
+        answers, waiter = self.commands.answers, self.commands.waiter
         events: list[Event] = []
         started = time.monotonic()
         for k in range(steps + 1):
@@ -165,11 +165,12 @@ class ScenarioLoop(PlantLoop):
             t = k * dt
             core.grid.index = k
             ns = core.grid.stamp_ns(k)
-            measured = plant.measure(t)
-            core.publish_state(events, measured=measured)
+            measured = plant.measure(t)  # (every step: the sensors' streams advance alike)
+            sampled = measured if k % every == 0 else None  # the controller samples its period
+            core.publish_state(events, measured=sampled)
             if k == steps:
                 break
-            if k % every == 0 and measured is not None:
+            if sampled is not None:
                 timeout = self.settings.current.command_wait_timeout
                 if not answers.wait(timeout, lambda: not self.running()):
                     if self.running():
@@ -177,6 +178,19 @@ class ScenarioLoop(PlantLoop):
                                       f't = {t:.6g} s within {timeout:g} s of wall time')
                     return
                 answer = answers.pop()
+                if isinstance(answer, Rejected):  # a verdict on an open loop would be false
+                    self.fatal = (f"the controller's answer to the state at t = {t:.6g} s was "
+                                  f'rejected ({answer.kind}): {answer.reason}; the run stops '
+                                  f'at the first rejected command (1 rejected, '
+                                  f'{answer.kind})')
+                    return
+                if waiter is not None:
+                    waiter.poll()  # take what else arrived: an honest controller sent nothing
+                if answers.pending():  # a second answer to this state came before the next
+                    self.fatal = (f'the controller answered the state at t = {t:.6g} s more '
+                                  'than once: each state takes exactly one force_command (or '
+                                  'joint_commands) message')
+                    return
                 if answer is not None:
                     command = answer
             applied = plant.actuator.apply(t, dt, command)

@@ -9,7 +9,7 @@ from typing import Any, Optional
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from ..dynamics import dissipativity_violation, OscillatorParams
-from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
+from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, step_resolution_violation, UNITS
 from ..scenario import Scenario
 
 
@@ -204,9 +204,6 @@ SPECS: tuple[ParamSpec, ...] = tuple(ParamSpec(f.name, f.default, **f.metadata['
                                      for f in fields(Settings))
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
 PHYSICS_FIELDS = FIELD_NAMES
-#: The published state must resolve the fastest oscillation of the model: at most this phase
-#: [rad] of the natural or the drive frequency per step (Nyquist: two steps per period).
-MAX_PHASE_PER_STEP = math.pi
 
 
 def settings(values: dict[str, Any]) -> Settings:
@@ -280,18 +277,7 @@ def check(values: dict[str, Any]) -> Optional[str]:
         step = values['real_time_factor'] / values['rate']
         what = (f"a step of real_time_factor / rate = {step:g} s "
                 f"(`rate` {values['rate']:g} Hz)")
-    frequencies = [(p.omega, 'natural frequency sqrt(stiffness/mass)'),
-                   (p.drive_frequency, 'drive_frequency')]
-    if p.law_traits.bristles:
-        frequencies.append((math.sqrt(p.bristle_stiffness / p.mass),
-                            'bristle frequency sqrt(bristle_stiffness/mass)'))
-    for frequency, name in frequencies:
-        if frequency * step > MAX_PHASE_PER_STEP:
-            return (f'the {name} {frequency:.6g} rad/s has a period of '
-                    f'{2 * math.pi / frequency:.3g} s, shorter than two steps: {what} cannot '
-                    'resolve it (lower stiffness or drive_frequency, raise mass, or take '
-                    'smaller steps)')
-    return None
+    return step_resolution_violation(p, step, what)
 
 
 def physics(values: dict[str, Any]) -> OscillatorParams:

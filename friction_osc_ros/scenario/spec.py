@@ -7,12 +7,14 @@ wrong type or a bad value is a `ScenarioError` naming the key and the file.
 from dataclasses import dataclass, field, fields
 import math
 import os
+import reprlib
+import stat
 from typing import Any, Optional
 
 import yaml
 
 from ..dynamics import OscillatorParams
-from ..dynamics.params import FIELD_NAMES
+from ..dynamics.params import FIELD_NAMES, step_resolution_violation
 from ..presets import (
     FIG10,
     FIG78,
@@ -190,12 +192,65 @@ def load_realism(path: str) -> Realism:
     return parser.realism(data)
 
 
-def _read_yaml(path: str) -> Any:
+#: The largest scenario or realism file read [bytes] (a scenario is a page of YAML).
+MAX_FILE_SIZE = 1 << 20
+#: The deepest nesting of mappings and lists a scenario may have.
+MAX_DEPTH = 32
+#: What the signals of one run may take [bytes] (11 float64 columns on the step grid).
+MAX_SIGNAL_BYTES = 2 << 30
+SIGNAL_BYTES_PER_STEP = 11 * 8
+_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # libyaml's, where PyYAML has it
+_SHOW = reprlib.Repr(maxstring=60, maxother=60, maxlist=4, maxdict=4, maxlevel=2)
+
+
+def _show(value: Any) -> str:
+    """A repr of a value from a file, bounded (hostile files: huge or deep values)."""
+    return _SHOW.repr(value)
+
+
+def regular_file(path: str, what: str) -> None:
+    """Refuse what is no regular file, naming `what` (a FIFO or a device would block)."""
     try:
-        with open(path, encoding='utf-8') as f:
-            return yaml.safe_load(f)
+        info = os.stat(path)
+    except OSError as error:
+        raise ScenarioError(f'{what}: {error.strerror}') from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ScenarioError(f'{what}: not a regular file')
+
+
+def _read_yaml(path: str) -> Any:
+    """The YAML document of `path`.
+
+    Refused: aliases (an alias bomb expands exponentially), deep nesting, files over
+    MAX_FILE_SIZE, text that is not UTF-8.
+    """
+    regular_file(path, path)
+    try:
+        with open(path, 'rb') as f:
+            raw = f.read(MAX_FILE_SIZE + 1)
     except OSError as error:
         raise ScenarioError(f'{path}: {error.strerror}') from None
+    if len(raw) > MAX_FILE_SIZE:
+        raise ScenarioError(f'{path}: larger than {MAX_FILE_SIZE >> 20} MiB (a scenario is a '
+                            'page of YAML)')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f'{path}: not UTF-8 text (byte {error.start})') from None
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=_LOADER):
+            if isinstance(event, yaml.AliasEvent):
+                raise ScenarioError(f'{path}: line {event.start_mark.line + 1}: YAML aliases '
+                                    '(*name) are not accepted in a scenario')
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    raise ScenarioError(f'{path}: line {event.start_mark.line + 1}: nested '
+                                        f'deeper than {MAX_DEPTH} levels')
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
+        return yaml.load(text, Loader=_LOADER)
     except yaml.YAMLError as error:
         raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
 
@@ -210,7 +265,10 @@ class _Parser:
 
     def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
         if not isinstance(value, dict):
-            raise self.fail(key, f'must be a mapping, got {value!r}')
+            raise self.fail(key, f'must be a mapping, got {_show(value)}')
+        odd = [k for k in value if not isinstance(k, str)]
+        if odd:
+            raise self.fail(key or '(top level)', f'has a key that is not a name: {_show(odd[0])}')
         unknown = sorted(set(value) - set(allowed))
         if unknown:
             raise self.fail(f'{key}.{unknown[0]}' if key else unknown[0],
@@ -221,10 +279,10 @@ class _Parser:
                strict_low: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value):
-            raise self.fail(key, f'must be a finite number, got {value!r}')
+            raise self.fail(key, f'must be a finite number, got {_show(value)}')
         if value < low or value > high or (strict_low and value == low):
             bound = f'> {low:g}' if strict_low else f'in [{low:g}, {high:g}]'
-            raise self.fail(key, f'must be {bound}, got {value!r}')
+            raise self.fail(key, f'must be {bound}, got {_show(value)}')
         return float(value)
 
     def scenario(self, data: Any) -> Scenario:
@@ -239,9 +297,21 @@ class _Parser:
         period = self.number(controller.get('period', step), 'controller.period', step, duration)
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
-                            f'got {period!r}')
+                            f'got {_show(period)}')
         params, extras = plant
+        steps = duration / step
+        if steps * SIGNAL_BYTES_PER_STEP > MAX_SIGNAL_BYTES:
+            raise self.fail('duration', f"/ step_size = {steps:.3g} steps: the run's signals "
+                            f'would take {steps * SIGNAL_BYTES_PER_STEP / 2**30:.3g} GiB (at most '
+                            f'{MAX_SIGNAL_BYTES / 2**30:g} GiB: shorten the run or take larger '
+                            'steps)')
+        self.resolved(params, step, 'plant.params')
+        for text in ('name', 'description'):
+            if text in data and not isinstance(data[text], (str, int, float)):
+                raise self.fail(text, f'must be text, got {_show(data[text])}')
         inputs = self.inputs(data.get('inputs', {}), params)
+        for at, updates in inputs['parameter_changes']:
+            self.resolved(params.replace(**updates), step, f'inputs.parameters (at {at:g} s)')
         realism = self.realism(data)
         assessments = data['assessments']
         if not isinstance(assessments, list) or not assessments:
@@ -255,6 +325,12 @@ class _Parser:
                               for i, a in enumerate(assessments)),
             description=str(data.get('description', '')), **extras, **inputs)
 
+    def resolved(self, params: OscillatorParams, step: float, key: str) -> None:
+        """Refuse a plant the step cannot resolve (the check sim_node makes)."""
+        reason = step_resolution_violation(params, step, f'step_size ({step:g} s)')
+        if reason is not None:
+            raise self.fail(key, reason)
+
     def realism(self, data: dict) -> Realism:
         """The `sensors`, `actuator` and `seed` keys of a scenario or a realism file."""
         sensors = self.mapping(data.get('sensors', {}), 'sensors', ('position', 'velocity'))
@@ -266,7 +342,7 @@ class _Parser:
 
     def seed(self, seed: Any) -> int:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise self.fail('seed', f'must be a non-negative integer, got {seed!r}')
+            raise self.fail('seed', f'must be a non-negative integer, got {_show(seed)}')
         return seed
 
     def plant(self, value: Any) -> tuple[OscillatorParams, dict]:
@@ -275,7 +351,7 @@ class _Parser:
         if 'preset' in value:
             if value['preset'] not in PRESETS:
                 raise self.fail('plant.preset', f'must be one of {sorted(PRESETS)}, got '
-                                f'{value["preset"]!r}')
+                                f'{_show(value["preset"])}')
             params = PRESETS[value['preset']]
         overrides = self.mapping(value.get('params', {}), 'plant.params',
                                  FIELD_NAMES + PLANT_EXTRAS)
@@ -289,12 +365,12 @@ class _Parser:
                 extras[key] = self.number(extras[key], f'plant.params.{key}')
         if extras.get('engine', 'switch') not in ('switch', 'event'):
             raise self.fail('plant.params.engine', f"must be 'switch' or 'event', got "
-                            f"{extras['engine']!r}")
+                            f"{_show(extras['engine'])}")
         return params, extras
 
     def profile(self, value: Any, key: str, initial: float) -> Profile:
         if not isinstance(value, list):
-            raise self.fail(key, f'must be a list of segments, got {value!r}')
+            raise self.fail(key, f'must be a list of segments, got {_show(value)}')
         segments: list[Segment] = []
         for i, item in enumerate(value):
             k = f'{key}[{i}]'
@@ -357,11 +433,17 @@ class _Parser:
         value = self.mapping(value, 'inputs.from_log', ('path', 'topics'))
         if 'path' not in value:
             raise self.fail('inputs.from_log.path', 'is required')
+        if not isinstance(value['path'], str):
+            raise self.fail('inputs.from_log.path', f'must be a path, got {_show(value["path"])}')
         path = os.path.join(self.base, value['path'])
+        try:
+            regular_file(path, path)
+        except ScenarioError as error:
+            raise self.fail('inputs.from_log.path', str(error)) from None
         topics = value.get('topics', ['base_velocity'])
         if not isinstance(topics, list) or not set(topics) <= {'base_velocity'}:
             raise self.fail('inputs.from_log.topics', f"must be a list of 'base_velocity' "
-                            f'(the recorded belt speed), got {topics!r}')
+                            f'(the recorded belt speed), got {_show(topics)}')
         segments: list[Segment] = []
         try:
             origin = int(read_metadata(path).get('time_origin_ns', 0))
@@ -402,7 +484,7 @@ class _Parser:
         kind = value['kind']
         if kind not in ASSESSMENT_KEYS:
             raise self.fail(f'{key}.kind', f'must be one of {sorted(ASSESSMENT_KEYS)}, '
-                            f'got {kind!r}')
+                            f'got {_show(kind)}')
         keys = ASSESSMENT_KEYS[kind]
         value = self.mapping(value, key, ('kind', 'name') + keys)
         options = {}
@@ -412,7 +494,7 @@ class _Parser:
             if name == 'signal':
                 if value[name] not in SIGNALS:
                     raise self.fail(f'{key}.signal', f'must be one of {SIGNALS}, got '
-                                    f'{value[name]!r}')
+                                    f'{_show(value[name])}')
                 options[name] = value[name]
             else:
                 options[name] = self.number(value[name], f'{key}.{name}')

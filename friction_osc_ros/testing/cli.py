@@ -14,12 +14,14 @@ kept).
 import argparse
 import ast
 import importlib
+import math
+import os
 import re
 import sys
 import time
 from typing import Optional
 
-from ..scenario import BAD_SCENARIO, Scenario, ScenarioError, ScenarioResult
+from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
 from .junit import junit_xml
 from .run import run_scenario
 
@@ -41,14 +43,43 @@ def python_controller(spec: str):
         target = getattr(importlib.import_module(module_name), name)
     except (ImportError, AttributeError) as error:
         raise UsageError(f'--controller {spec!r}: {error}') from None
-    if call is None:
-        return target
-    try:
-        values = ast.literal_eval(f'({args},)') if args.strip() else ()
-    except (ValueError, SyntaxError):
-        raise UsageError(f'--controller {spec!r}: the arguments must be Python literals'
-                         ) from None
-    return target(*values)
+    if call is not None:
+        try:
+            values = ast.literal_eval(f'({args},)') if args.strip() else ()
+        except (ValueError, SyntaxError):
+            raise UsageError(f'--controller {spec!r}: the arguments must be Python literals'
+                             ) from None
+        if not callable(target):
+            raise UsageError(f'--controller {spec!r}: {module_name}.{name} is not callable')
+        try:
+            target = target(*values)
+        except Exception as error:  # the user's factory: any error is a bad command line
+            raise UsageError(f'--controller {spec!r}: {error.__class__.__name__}: {error}'
+                             ) from None
+    if not callable(target):
+        what = 'returned' if call is not None else 'is'
+        raise UsageError(f'--controller {spec!r}: {module_name}.{name} {what} '
+                         f'{type(target).__name__} {target!r:.60}, not a callable '
+                         '(t, x, v) -> force')
+    return target
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """Refuse, before the run, what would fail after it: a bad guard, an unwritable output."""
+    timeout = args.wall_timeout
+    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+        raise UsageError(f'--wall-timeout {timeout!r}: must be a positive number of seconds')
+    for flag, path in (('--junit', args.junit), ('--report', args.report), ('--log', args.log)):
+        if path is None:
+            continue
+        folder = os.path.dirname(os.path.abspath(path))
+        if os.path.isdir(path):
+            raise UsageError(f'{flag} {path!r}: is a folder')
+        if not os.path.isdir(folder):
+            raise UsageError(f'{flag} {path!r}: the folder {folder!r} does not exist')
+        if not os.access(folder, os.W_OK) or (os.path.exists(path)
+                                              and not os.access(path, os.W_OK)):
+            raise UsageError(f'{flag} {path!r}: not writable')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,8 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "'none' (default)")
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID of a ROS controller run '
                         '(default: a random one, isolated)')
-    parser.add_argument('--wall-timeout', type=float, help='wall-clock guard of a ROS '
-                        'controller run [s] (default: 60 + 5 x the duration)')
+    parser.add_argument('--wall-timeout', type=float, help='wall-clock guard of the run [s], '
+                        'positive (default: 60 + 5 x the duration)')
     parser.add_argument('--seed', type=int, help="override the scenario's seed")
     parser.add_argument('--junit', help='write a JUnit XML file')
     parser.add_argument('--report', help='write a self-contained HTML report')
@@ -88,6 +119,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     ros = args.controller != 'none' and not args.controller.startswith('python:')
     try:
+        check_arguments(args)
         scenario = Scenario.load(args.scenario)
         controller = None if args.controller == 'none' or ros else python_controller(
             args.controller)
@@ -108,15 +140,19 @@ def main(argv: Optional[list[str]] = None) -> int:
             return BAD_SCENARIO
     else:
         result = run_scenario(scenario, controller=controller, seed=args.seed,
-                              log_path=args.log)
+                              log_path=args.log, guard=args.wall_timeout)
     wall = time.perf_counter() - start
     print_result(result, wall)
-    if args.junit:
-        with open(args.junit, 'w', encoding='utf-8') as f:
-            f.write(junit_xml(result))
-    if args.report:
-        from .report import write_report
-        write_report(result, args.report)
+    try:
+        if args.junit:
+            with open(args.junit, 'w', encoding='utf-8') as f:
+                f.write(junit_xml(result))
+        if args.report:
+            from .report import write_report
+            write_report(result, args.report)
+    except OSError as error:  # checked before the run; a disk can still fill up
+        print(f'friction_osc_test: writing the results failed: {error}', file=sys.stderr)
+        return INCOMPLETE
     return result.exit_code
 
 

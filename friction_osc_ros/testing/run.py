@@ -82,17 +82,19 @@ def run_scenario(scenario: Scenario,
     for k in range(n + 1):
         t = k * dt
         engine = plant.engine
-        sample = plant.measure(t)
-        if sample is not None:
+        sample = plant.measure(t)  # (every step: the sensors' streams advance alike)
+        sampled = sample is not None and k % every == 0  # the controller samples its period
+        if sampled:
             measured = list(sample)
-        asked = control is not None and k % every == 0 and k < n and sample is not None
-        record.delivered.append(sample is not None)
+        asked = control is not None and sampled and k < n
+        record.delivered.append(sampled)
         record.asked.append(asked)
         if asked and control is not None:
             try:
                 command = float(control(t, measured[0], measured[1]))
             except Exception as error:  # the controller under test failed: the run stops
-                text, code = f'controller raised {error.__class__.__name__}: {error}', INCOMPLETE
+                text, code = (f'controller raised {error.__class__.__name__} at t = {t:.6g} s: '
+                              f'{error}', INCOMPLETE)
                 break
             if not math.isfinite(command):
                 text, code = (f'controller returned a non-finite force {command!r} at '
@@ -108,8 +110,9 @@ def run_scenario(scenario: Scenario,
         rows['stick'][k] = engine.stick
         if k == n:
             break
-        if k % 1000 == 0 and time.monotonic() > deadline:
-            text, code = f'the wall-clock guard of {guard:g} s ran out', INCOMPLETE
+        if time.monotonic() > deadline:  # every step: one slow step must not outlast it
+            text, code = (f'the wall-clock guard of {guard:g} s ran out at t = {t:.6g} s '
+                          'simulated', INCOMPLETE)
             break
         events, failure = plant.advance(t, (k + 1) * dt, applied)
         record.events += events

@@ -1,0 +1,123 @@
+"""Hostile scenario files and command lines: one line, exit 2, before anything runs; nothing
+hangs, nothing allocates without bound, no verdict on a run that did not happen."""
+import math
+import os
+
+from conftest import REPO
+import pytest
+import yaml
+
+from friction_osc_ros.scenario import Scenario, ScenarioError
+from friction_osc_ros.testing import cli, run_scenario
+
+SCENARIO = os.path.join(REPO, 'config', 'scenarios', 'belt_speed_steps.yaml')
+BASE = {'plant': {'preset': 'moving_base_coulomb'}, 'duration': 1.0,
+        'assessments': [{'kind': 'max_abs', 'signal': 'x', 'limit': 5.0}]}
+
+
+def _write(tmp_path, data, name='s.yaml'):
+    path = tmp_path / name
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    return str(path)
+
+
+def _main(capsys, *argv):
+    code = cli.main(list(argv))
+    return code, capsys.readouterr().err.strip()
+
+
+@pytest.mark.parametrize('spec', ['python:math:nan', 'python:math:sqrt(2.0)',
+                                  'python:math:pi()', 'python:os:getcwd(1, 2, 3)'])
+def test_a_python_controller_that_is_no_callable_is_a_bad_command_line(capsys, spec):
+    code, err = _main(capsys, SCENARIO, '--controller', spec)
+    assert code == 2 and err.count('\n') == 0 and spec in err, err
+
+
+@pytest.mark.parametrize('value', ['-5', '0', 'nan', 'inf', '-inf'])
+def test_the_wall_timeout_must_be_a_positive_number(capsys, value):
+    code, err = _main(capsys, SCENARIO, f'--wall-timeout={value}')
+    assert code == 2 and '--wall-timeout' in err and err.count('\n') == 0
+
+
+def test_outputs_that_cannot_be_written_are_refused_before_the_run(capsys, tmp_path):
+    for flag, path in (('--junit', tmp_path / 'missing' / 'r.xml'), ('--report', tmp_path),
+                       ('--log', tmp_path / 'no' / 'run.mcap')):
+        code, err = _main(capsys, SCENARIO, flag, str(path))
+        assert code == 2 and flag in err, err
+    locked = tmp_path / 'locked'
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if not os.access(str(locked), os.W_OK):  # (root writes anywhere)
+            code, err = _main(capsys, SCENARIO, '--junit', str(locked / 'r.xml'))
+            assert code == 2 and 'not writable' in err
+    finally:
+        locked.chmod(0o700)
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize('where', ['description', 'duration', 'name'])
+def test_an_alias_bomb_is_refused_at_once(tmp_path, where):
+    lines = ['a0: &a0 [x, x, x, x, x, x, x, x, x]']
+    lines += [f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']' for i in range(1, 9)]
+    body = yaml.safe_dump({k: v for k, v in BASE.items() if k != where})
+    text = '\n'.join(f'x{line}' for line in lines) + '\n' + body + f'{where}: *a8\n'
+    with pytest.raises(ScenarioError, match='aliases'):
+        Scenario.load(_write(tmp_path, text))
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize(('content', 'message'), [
+    (b'name: \xff\xfe\n', 'UTF-8'),
+    (b'description: ' + b'[' * 50_000 + b']' * 50_000 + b'\n', 'nest'),
+    (b'1: 2\nfoo: 3\n', 'not a name'),
+    (b'description: "' + b'x' * (2 << 20) + b'"\n', 'MiB'),
+])
+def test_malformed_files_give_one_line(tmp_path, content, message):
+    path = tmp_path / 's.yaml'
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError, match=message) as error:
+        Scenario.load(str(path))
+    assert '\n' not in str(error.value) and len(str(error.value)) < 400
+
+
+@pytest.mark.timeout(20)
+def test_a_fifo_is_no_scenario_and_no_log(tmp_path):
+    fifo = tmp_path / 'pipe'
+    os.mkfifo(fifo)
+    with pytest.raises(ScenarioError, match='regular file'):
+        Scenario.load(str(fifo))
+    data = dict(BASE, inputs={'from_log': {'path': 'pipe'}})
+    with pytest.raises(ScenarioError, match='from_log.path.*regular file'):
+        Scenario.load(_write(tmp_path, data))
+
+
+def test_a_run_too_long_to_hold_is_refused_with_its_size(tmp_path):
+    with pytest.raises(ScenarioError, match=r'duration.*GiB'):
+        Scenario.load(_write(tmp_path, dict(BASE, duration=1.0e6)))
+    with pytest.raises(ScenarioError, match=r'GiB'):
+        Scenario.load(_write(tmp_path, dict(BASE, duration=1.0e4, step_size=1e-6)))
+    assert Scenario.load(_write(tmp_path, dict(BASE, duration=1.0e4))).steps == 10_000_000
+
+
+def test_a_plant_the_steps_cannot_resolve_is_refused_as_sim_node_refuses_it(tmp_path):
+    stiff = dict(BASE, plant={'preset': 'moving_base_coulomb',
+                              'params': {'stiffness': 1e9, 'mass': 1e-6}})
+    with pytest.raises(ScenarioError, match=r'plant.params.*natural frequency'):
+        Scenario.load(_write(tmp_path, stiff))
+    later = dict(BASE, inputs={'parameters': [{'at': 0.5, 'set': {'stiffness': 1e9}}]})
+    with pytest.raises(ScenarioError, match=r'inputs.parameters \(at 0.5 s\)'):
+        Scenario.load(_write(tmp_path, later))
+
+
+def test_the_in_process_guard_holds_on_every_step(tmp_path):
+    scenario = Scenario.load(_write(tmp_path, dict(BASE, duration=10.0)))
+    result = run_scenario(scenario, controller=lambda t, x, v: 0.0, guard=1e-3)
+    assert result.exit_code == 3 and 'guard' in result.message and 't = ' in result.message
+    assert all(a.passed is None for a in result.assessments)  # no verdict on a partial run
+
+
+def test_a_non_finite_command_in_process_ends_as_3_with_the_time():
+    scenario = Scenario.load(SCENARIO)
+    result = run_scenario(scenario, controller=lambda t, x, v: math.nan if t > 0.5 else 0.0)
+    assert result.exit_code == 3 and 'non-finite' in result.message and '0.501' in result.message
