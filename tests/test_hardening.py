@@ -156,6 +156,16 @@ def test_a_signal_during_start_up_exits_quietly(delay):
     assert proc.returncode == 0, out
 
 
+def test_a_misspelt_parameter_in_a_params_file_is_refused(tmp_path):
+    params = tmp_path / 'p.yaml'
+    params.write_text('friction_oscillator:\n  ros__parameters:\n    mu_kinetik: 0.5\n')
+    result = subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.sim_node',
+                             '--ros-args', '--params-file', str(params)], capture_output=True,
+                            text=True, timeout=30, cwd=REPO)
+    out = (result.stdout + result.stderr).strip()
+    assert result.returncode == 1 and 'did you mean `mu_kinetic`' in out, out
+
+
 @pytest.mark.parametrize('args, needle', [
     (['-p', 'time_mode:=lokstep'], '`time_mode`'),
     (['-p', 'engine:=rk4'], '`engine`'),
@@ -165,6 +175,8 @@ def test_a_signal_during_start_up_exits_quietly(delay):
     (['-p', 'stiffness:=1e9'], 'period'),
     (['-p', 'base_velocity:=50.0'], '`base_velocity`'),
     (['-p', 'wait_for_command:=true'], '`wait_for_command` needs `time_mode` lockstep'),
+    (['-p', 'masss:=2.0'], '`masss` is not a sim_node parameter (did you mean `mass`?)'),
+    (['-p', 'mass:=2.0', '-p', 'stifness:=2.0'], 'did you mean `stiffness`'),
     (['--params-file', '/nonexistent.yaml'], 'nonexistent'),
     (['--params-file', os.path.join(REPO, 'README.md')], 'README'),
 ])

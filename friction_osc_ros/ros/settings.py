@@ -4,6 +4,7 @@ Start-up reads every parameter (a scenario's plant replaces the physics), refuse
 the reason naming the field, and later changes are validated together before rclpy applies them;
 the loop takes a validated change between two steps (`take`), never half of one.
 """
+import difflib
 import threading
 from typing import Any, Optional
 
@@ -17,6 +18,25 @@ from .parameters import Settings
 
 class StartupError(Exception):
     """A bad start-up configuration: one line naming the parameter and the reason."""
+
+
+def unknown_overrides(node: Node) -> Optional[str]:
+    """Why the parameters given to the node are wrong, or None.
+
+    A name given on the command line or in a params file that the node does not declare
+    (rclpy would silently ignore it), with the closest declared name.
+    """
+    # rclpy keeps the overrides for this node (-p, --params-file, for its name or /**) here.
+    given = getattr(node, '_parameter_overrides', {})
+    unknown = sorted(name for name in given if not node.has_parameter(name))
+    if not unknown:
+        return None
+    declared = [spec.name for spec in parameters.SPECS]
+    close = difflib.get_close_matches(unknown[0], declared, n=1)
+    hint = f' (did you mean `{close[0]}`?)' if close else ''
+    more = f' and {len(unknown) - 1} more' if len(unknown) > 1 else ''
+    return (f'parameter `{unknown[0]}`{more} is not a sim_node parameter{hint}: it would be '
+            'ignored; see docs/ros_interface.md for the declared ones')
 
 
 class SettingsIntake:
@@ -34,6 +54,9 @@ class SettingsIntake:
         self._node = node
         for spec in parameters.SPECS:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        reason = unknown_overrides(node)
+        if reason is not None:
+            raise StartupError(reason)
         values = self._read()
         self.scenario: Optional[Scenario] = None
         if values['scenario']:
