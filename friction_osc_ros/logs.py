@@ -36,11 +36,13 @@ from .wire.cdr import (
 )
 from .wire.mcap import (
     channel_offsets,
+    check_offsets,
     chunk_records,
     DATA_AT,
     LENGTH_AT,
     LOG_TIME_AT,
     MESSAGE_FIELDS,
+    unique_chunks,
     walk_messages,
 )
 from .wire.topics import role
@@ -233,6 +235,15 @@ def _iter_scan(f, path: str, wanted: Optional[Callable[[str], bool]], warnings: 
                         f'({error.__class__.__name__}: {error}); the rest is skipped')
 
 
+def _chunks(path: str, summary: Any, warnings: list[str]) -> list[Any]:
+    """The chunks to read, each once (a summary listing one twice is said in `warnings`)."""
+    chunks, repeated = unique_chunks(summary)
+    if repeated:
+        warnings.append(f'{path}: the summary lists {repeated} chunk(s) more than once (an '
+                        'inconsistent summary): each chunk is read once')
+    return chunks
+
+
 def _damaged(path: str, index: Any, error: Exception) -> str:
     return (f'{path}: chunk at byte {index.chunk_start_offset} (messages '
             f'{index.message_start_time * 1e-9:.9g}-{index.message_end_time * 1e-9:.9g} s '
@@ -251,7 +262,7 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
     key = ((lambda c: (c.message_start_time, c.chunk_start_offset)) if log_time_order
            else (lambda c: c.chunk_start_offset))
     pending: list = []  # log-time order: messages not yet due (a heap)
-    for index in sorted(summary.chunk_indexes, key=key):
+    for index in sorted(_chunks(path, summary, warnings), key=key):
         if log_time_order:
             while pending and pending[0][0] < index.message_start_time:
                 yield heapq.heappop(pending)[2]
@@ -579,10 +590,12 @@ def _load_indexed(f, path: str, summary: Any, columns: _Columns, warnings: list[
     wanted = {cid: (c.topic, summary.schemas[c.schema_id].name
                     if c.schema_id in summary.schemas else '')
               for cid, c in summary.channels.items() if role(c.topic) in roles}
-    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+    for index in _chunks(path, summary, warnings):
         try:
             records = chunk_records(f, index, decompressor)
             offsets = channel_offsets(f, index, wanted)
+            if offsets is not None:
+                check_offsets(records, offsets)
         except Exception as error:  # zstd, lz4, struct, truncation: skip this chunk only
             warnings.append(_damaged(path, index, error))
             continue

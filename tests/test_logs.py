@@ -125,3 +125,73 @@ def test_bulk_decoding_gives_the_arrays_of_the_per_message_path(tmp_path, monkey
         for name in ('t', 'x', 'v', 'friction', 'stick'):
             np.testing.assert_array_equal(getattr(bulk, name), getattr(scanned, name))
         assert len(bulk.t) == 399 and bulk.warnings == []
+
+
+def _tampered_log(tamper) -> bytes:
+    """A finished log whose chunk indexes `tamper(list)` edits before the summary is written."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+    from mcapfixtures import joint_state_cdr, JOINT_STATE_DEF
+    out = io.BytesIO()
+    writer = Writer(out, chunk_size=2048, compression=CompressionType.ZSTD)
+    writer.start(profile='ros2', library='tests')
+    schema = writer.register_schema('sensor_msgs/msg/JointState', 'ros2msg',
+                                    JOINT_STATE_DEF.encode())
+    joint = writer.register_channel('/joint_states', 'cdr', schema)
+    for k in range(1, 301):
+        writer.add_message(joint, k * 1_000_000, joint_state_cdr(
+            k * 1_000_000, ['mass'], [k], [2.0 * k], [3.0 * k]), k * 1_000_000)
+    tamper(writer._Writer__chunk_indices)
+    writer.finish()
+    return out.getvalue()
+
+
+def test_a_chunk_the_summary_lists_twice_is_read_once(tmp_path):
+    path = tmp_path / 'twice.mcap'
+    path.write_bytes(_tampered_log(lambda chunks: chunks.append(chunks[0])))
+    log = load_log(str(path))
+    assert len(log.t) == 300 and len(set(log.t)) == 300
+    assert any('more than once' in w for w in log.warnings)
+
+
+def test_message_indexes_that_point_at_the_wrong_chunk_skip_it_with_a_warning(tmp_path):
+    from dataclasses import replace
+
+    def swap(chunks):  # the first chunk's index names the second chunk's message indexes
+        chunks[0] = replace(chunks[0], message_index_offsets=chunks[1].message_index_offsets)
+
+    path = tmp_path / 'wrong.mcap'
+    path.write_bytes(_tampered_log(swap))
+    log = load_log(str(path))  # no IndexError
+    assert 0 < len(log.t) < 300 and any('damaged' in w for w in log.warnings)
+
+
+def test_a_decompression_bomb_is_refused_without_decompressing_it():
+    """A chunk that claims 64 MiB from a few kB of zstd is refused before it is decompressed;
+    an ordinary chunk (compressed 3-20x) still reads."""
+    import io
+    from types import SimpleNamespace
+
+    from mcap.data_stream import RecordBuilder
+    from mcap.exceptions import McapError
+    from mcap.records import Chunk
+    import zstandard
+
+    from friction_osc_ros.wire.mcap import chunk_records
+
+    def chunk_file(records: bytes, claimed: int) -> tuple[io.BytesIO, SimpleNamespace]:
+        builder = RecordBuilder()
+        Chunk(compression='zstd', data=zstandard.ZstdCompressor().compress(records),
+              message_start_time=0, message_end_time=0, uncompressed_crc=0,
+              uncompressed_size=claimed).write(builder)
+        data = builder.end()
+        return io.BytesIO(data), SimpleNamespace(chunk_start_offset=0, chunk_length=len(data))
+
+    zeros = bytes(64 << 20)
+    f, index = chunk_file(zeros, len(zeros))
+    with pytest.raises(McapError, match='bomb'):
+        chunk_records(f, index, zstandard.ZstdDecompressor())
+    ordinary = bytes(range(256)) * 4096  # 1 MiB that zstd compresses well, but not absurdly
+    f, index = chunk_file(ordinary, len(ordinary))
+    assert chunk_records(f, index, zstandard.ZstdDecompressor()) == ordinary

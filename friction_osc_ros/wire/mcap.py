@@ -28,6 +28,11 @@ _MESSAGE_HEAD = struct.Struct('<' + MESSAGE_RECORD.format[3:])  # after the pref
 #: uncompressed size, uncompressed CRC.
 _CHUNK_HEAD = struct.Struct('<BQQQQI')
 _UINT32 = struct.Struct('<I')
+#: The most a chunk may claim to decompress to, against its compressed size: far above what
+#: robotics messages compress by (zstd gives 3-20x on ours), far below a zstd bomb (64 MiB of
+#: zeros in a few hundred kB); plus a floor for small chunks.
+MAX_COMPRESSION_RATIO = 200
+MIN_CHUNK_ALLOWANCE = 1 << 20
 #: A message index record's head: opcode, length, channel id, length of its entries.
 _MESSAGE_INDEX_HEAD = struct.Struct('<BQHI')
 MESSAGE_INDEX_ENTRY = np.dtype([('log_time', '<u8'), ('offset', '<u8')])
@@ -47,6 +52,9 @@ def chunk_records(f: BinaryIO, index: Any, decompressor: Any) -> bytes:
     compression = raw[o + 4:o + 4 + n].decode()
     o += 4 + n + 8  # records length (u64) follows
     body = raw[o:]
+    if compression and size > MAX_COMPRESSION_RATIO * len(body) + MIN_CHUNK_ALLOWANCE:
+        raise McapError(f'chunk claims {size} bytes from {len(body)} compressed (more than '
+                        f'{MAX_COMPRESSION_RATIO}x: refused, a decompression bomb)')
     if compression == 'zstd':
         records = decompressor.decompress(body, max_output_size=size)
     elif compression == 'lz4':
@@ -103,3 +111,32 @@ def channel_offsets(f: BinaryIO, index: Any, wanted: dict
         entries = np.frombuffer(f.read(length), dtype=MESSAGE_INDEX_ENTRY)
         out[channel_id] = np.sort(entries['offset'].astype(np.int64))
     return out
+
+
+def check_offsets(records: bytes, offsets: dict[int, np.ndarray]) -> None:
+    """Raise unless every message-index offset is a message of its channel in the chunk.
+
+    A summary that points at the wrong chunk must not crash the reader.
+    """
+    buf = np.frombuffer(records, dtype=np.uint8)
+    for channel_id, where in offsets.items():
+        if not len(where):
+            continue
+        if where[0] < 0 or where[-1] + DATA_AT > len(records):
+            raise McapError(f'message index of channel {channel_id} points outside its chunk')
+        ids = buf[where[:, None] + np.arange(RECORD_PREFIX.size, RECORD_PREFIX.size + 2)]
+        if (buf[where] != Opcode.MESSAGE).any() or (
+                ids.copy().view('<u2').ravel() != channel_id).any():
+            raise McapError(f'message index of channel {channel_id} does not match its chunk')
+
+
+def unique_chunks(summary: Any) -> tuple[list[Any], int]:
+    """The summary's chunk indexes, one per chunk offset, in file order; and how many more.
+
+    An inconsistent summary must not make messages read twice.
+    """
+    seen: dict[int, Any] = {}
+    for index in summary.chunk_indexes:
+        seen.setdefault(index.chunk_start_offset, index)
+    chunks = sorted(seen.values(), key=lambda c: c.chunk_start_offset)
+    return chunks, len(summary.chunk_indexes) - len(chunks)
