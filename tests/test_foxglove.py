@@ -13,6 +13,7 @@ import struct
 import subprocess
 import sys
 import time
+from typing import Optional
 
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -115,6 +116,9 @@ async def _session(port: int, probe) -> None:
         paths += [panel['topicToRender'] for panel in layout['configById'].values()
                   if 'topicToRender' in panel]
         assert len(paths) >= 6
+        for key, panel in layout['configById'].items():  # the key every panel reads
+            assert 'foxglovePanelTitle' in panel and 'title' not in panel, key
+        assert layout['configById']['Plot!phase']['isSynced'] is False  # its own x axis
         for path in paths:
             topic, _, field = path.partition('.')
             assert topic in c.channels, path
@@ -150,6 +154,16 @@ async def _session(port: int, probe) -> None:
         # Call ~/reset (a std_srvs/Trigger in CDR).
         service = c.services['/friction_oscillator/reset']
         assert service['type'] == 'std_srvs/srv/Trigger'
+        # Every advertised schema parses as ros2msg (an empty request is an empty message,
+        # not a '---' the app fails to parse), Trigger's response has its two fields.
+        for advertised in c.services.values():
+            for part in ('request', 'response'):
+                text = (advertised.get(part) or {}).get('schema',
+                                                        advertised.get(f'{part}Schema', ''))
+                assert _ros2msg_fields(text) is not None, (advertised['name'], part, text)
+        response = service.get('response') or {}
+        assert _ros2msg_fields(response.get('schema', service.get('responseSchema', ''))) == [
+            ('bool', 'success'), ('string', 'message')]
         encoding = b'cdr'
         request = serialize_message(Trigger.Request())
         await ws.send(struct.pack('<BIII', 0x02, service['id'], 42, len(encoding)) + encoding
@@ -196,6 +210,18 @@ def test_the_plant_speaks_the_foxglove_websocket_protocol(launch, probe):
     asyncio.run(_session(port, probe))
     assert node.proc.poll() is None
     assert 'Callback failed' not in node.log_path.read_text()  # every listener call handled
+
+    async def old_client() -> Optional[str]:
+        """A client that offers only the old name (Foxglove Studio <= 1.87, older Lichtblick)."""
+        try:
+            async with websockets.connect(f'ws://127.0.0.1:{port}',
+                                          subprotocols=['foxglove.websocket.v1']) as ws:
+                return ws.subprotocol
+        except websockets.exceptions.InvalidStatus as error:
+            return f'HTTP {error.response.status_code}'
+
+    # foxglove-sdk serves foxglove.sdk.v1 only (docs/ros_interface.md: which apps connect)
+    assert asyncio.run(old_client()) == 'HTTP 400'
 
 
 def test_a_missing_sdk_is_one_line(launch, tmp_path):
@@ -299,3 +325,19 @@ def test_replay_playback_controls(rclpy_context, tmp_path):
     finally:
         node.shutdown()
         node.destroy_node()
+
+
+def _ros2msg_fields(text: str):
+    """(type, name) of each field of a ros2msg definition; None if a line is no field."""
+    import re
+    fields = []
+    for line in text.splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        match = re.fullmatch(r'([A-Za-z][\w/]*(?:\[[^\]]*\])?(?:<=\d+)?)\s+([a-z][\w]*)'
+                             r'(\s*=?\s*.*)?', line)
+        if match is None:
+            return None
+        fields.append((match.group(1), match.group(2)))
+    return fields

@@ -10,6 +10,7 @@ foxglove-sdk, an optional dependency (`pip install foxglove-sdk`).
 """
 import json
 import os
+import re
 import threading
 import time
 from typing import Any, Callable, Optional, Protocol
@@ -41,8 +42,19 @@ def _service_text(type_name: str) -> tuple[str, str]:
     from ament_index_python.packages import get_package_share_directory
     path = os.path.join(get_package_share_directory(package), 'srv', f'{name}.srv')
     with open(path, encoding='utf-8') as f:
-        request, _, response = f.read().partition('\n---')
-    return request.strip() + '\n', response.strip() + '\n'
+        parts = _SEPARATOR.split(f.read(), maxsplit=1)  # a line of ---, the first may be it
+    request, response = (parts + [''])[:2]
+    return _definition(request), _definition(response)
+
+
+#: The line between a .srv's request and response.
+_SEPARATOR = re.compile(r'^---[ \t]*$', re.MULTILINE)
+
+
+def _definition(text: str) -> str:
+    """A ros2msg definition as the app parses it ('' for an empty request, as Trigger's)."""
+    text = text.strip()
+    return text + '\n' if text else ''
 
 
 class Playback(Protocol):
