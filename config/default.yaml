@@ -40,3 +40,4 @@ friction_oscillator:
     seed: -1
     foxglove_port: 0  # 0 = off; e.g. 8765 to watch the plant in the Foxglove app
     foxglove_address: '127.0.0.1'
+    strict: false  # true: refuse a non-dissipative LuGre bristle_damping (default: run, warn)

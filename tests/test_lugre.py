@@ -196,8 +196,20 @@ def test_the_node_runs_records_and_guards_the_lugre_law(launch, probe, tmp_path)
     bristle = []
     probe.create_subscription(Float64, '/bristle_deflection', lambda m: bristle.append(m.data),
                               10)
+    # Table I as published breaks the dissipativity bound: run with a warning, refused only
+    # when strict.
+    assert plant.set_parameter('strict', True).successful
     refused = plant.set_parameter('bristle_damping', math.sqrt(1e5))
     assert not refused.successful and 'bristle_damping' in refused.reason, refused.reason
+    assert 'strict' in refused.reason
+    assert plant.set_parameter('strict', False).successful
+    assert plant.set_parameter('bristle_damping', math.sqrt(1e5)).successful
+    loop = 'friction_oscillator: loop'
+    assert plant.wait(lambda: 'sigma_2 F_C / (F_S - F_C)' in (
+        plant.diagnostic(loop, 'model_warning') or ''), 10.0)
+    assert 'inject' in plant.diagnostic(loop, 'model_warning')
+    assert plant.set_parameter('bristle_damping', MOVING_BASE_LUGRE.bristle_damping).successful
+    assert plant.wait(lambda: plant.diagnostic(loop, 'model_warning') == '', 10.0)
     assert plant.set_parameter('viscous_damping', 0.5).successful  # the bound is now 1.0
     plant.spin_for(8.0)
     assert node.stop() == 0, node.output()

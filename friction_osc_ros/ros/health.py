@@ -10,9 +10,10 @@ from typing import Any, Optional
 from ..analysis.cycles import CycleTracker
 from ..dynamics import HybridEngine
 from ..wire.topics import CLOCK, DIAGNOSTICS
-from . import messages
+from . import messages, parameters
 from .outputs import PlantOutputs
 from .pacing import RecentCounter
+from .parameters import Settings
 
 #: Throttle period of repeated warnings [s].
 WARN_PERIOD = 2.0
@@ -43,6 +44,8 @@ class Health:
         self.lagging = RecentCounter()
         self.wait_timeouts = RecentCounter()
         self._last_warning: dict[str, float] = {}
+        #: What is wrong with the accepted model (`parameters.model_warning`), or None.
+        self.model_warning: Optional[str] = None
         self._recording_error_reported = False
         self._window = (time.monotonic(), 0, 0.0)
         self._next = time.monotonic() + DIAGNOSTICS_PERIOD
@@ -53,6 +56,13 @@ class Health:
         if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
             self._last_warning[key] = now
             self._logger.warning(text)
+
+    def check_model(self, s: Settings) -> None:
+        """Note (and log once per change) what is wrong with the model `s` accepts."""
+        warning = parameters.model_warning(s)
+        if warning and warning != self.model_warning:
+            self._logger.warning(warning)
+        self.model_warning = warning
 
     def due(self) -> bool:
         """True when the next diagnostics are due (and counts them as published)."""
@@ -79,6 +89,8 @@ class Health:
             (self.wait_timeouts, 'command wait time-outs')) if counter.recent()]
         if recent:
             return messages.WARN, ', '.join(recent) + ' in the last 5 s'
+        if self.model_warning:
+            return messages.WARN, self.model_warning
         return messages.OK, 'paused' if paused else 'running'
 
     def publish(self, outputs: PlantOutputs, engine: HybridEngine, tracker: CycleTracker,
@@ -94,7 +106,8 @@ class Health:
                 'paused': float(paused), 'halted': halted or '', **self.stats,
                 'overruns': self.overruns.total, 'engine_errors': self.engine_errors.total,
                 'lagging_steps': self.lagging.total,
-                'command_wait_timeouts': self.wait_timeouts.total}
+                'command_wait_timeouts': self.wait_timeouts.total,
+                'model_warning': self.model_warning or ''}
         recorder = outputs.recorder
         if recorder is not None:
             loop['record_dropped'] = recorder.dropped

@@ -198,6 +198,9 @@ class Settings:
         '127.0.0.1',
         "Address the Foxglove WebSocket server listens on ('0.0.0.0': every interface)",
         read_only=True)
+    strict: bool = _param(
+        False, 'Refuse a model that breaks its own assumptions (a LuGre bristle_damping above '
+        'the dissipativity bound) instead of running it with a warning')
 
 
 SPECS: tuple[ParamSpec, ...] = tuple(ParamSpec(f.name, f.default, **f.metadata['spec'])
@@ -263,8 +266,8 @@ def check(values: dict[str, Any]) -> Optional[str]:
     except ValueError as error:
         return str(error)
     reason = dissipativity_violation(p)
-    if reason is not None:
-        return reason
+    if reason is not None and values['strict']:
+        return f'{reason} (`strict` is true)'
     if abs(values['base_velocity']) > values['max_base_velocity']:
         return (f"`base_velocity` ({values['base_velocity']!r} m/s) exceeds "
                 f"`max_base_velocity` ({values['max_base_velocity']!r} m/s)")
@@ -278,6 +281,23 @@ def check(values: dict[str, Any]) -> Optional[str]:
         what = (f"a step of real_time_factor / rate = {step:g} s "
                 f"(`rate` {values['rate']:g} Hz)")
     return step_resolution_violation(p, step, what)
+
+
+def model_warning(s: Settings) -> Optional[str]:
+    """What is wrong with an accepted model (`strict` false), with what it may do, or None.
+
+    A LuGre sigma_1 above the dissipativity bound: the friction can inject power up to
+    (sigma_1 (F_S - F_C) / F_C - sigma_2) v_rel^2 (docs/model.md section 9).
+    """
+    p = physics(settings_values(s))
+    reason = dissipativity_violation(p)
+    if reason is None:
+        return None
+    f_c, f_s = p.mu_kinetic * p.normal_force, p.mu_static * p.normal_force
+    gain = p.bristle_damping * (f_s - f_c) / f_c - p.viscous_damping
+    speed = max(abs(p.base_velocity), p.stribeck_velocity)
+    return (f'{reason}: it may inject up to {gain:.3g} N s/m x v_rel^2 of power '
+            f'({gain * speed ** 2:.3g} W at {speed:g} m/s); set strict:=true to refuse it')
 
 
 def physics(values: dict[str, Any]) -> OscillatorParams:

@@ -64,6 +64,7 @@ class SteppingCore:
         self._step_inputs = (s.base_velocity, 0.0)
         self._step_events: list[Event] = []
         self._new_realism()
+        health.check_model(s)
 
     @property
     def engine(self) -> HybridEngine:
@@ -222,6 +223,7 @@ class SteppingCore:
         if pending is None:
             return
         old = self._settings.swap(pending)
+        self._health.check_model(pending)
         if old.base_velocity != pending.base_velocity:
             self._commands.command_belt(pending.base_velocity)
         if any(getattr(old, n) != getattr(pending, n) for n in parameters.PHYSICS_FIELDS):

@@ -83,11 +83,11 @@ def run_scenario(scenario: Scenario,
         t = k * dt
         engine = plant.engine
         sample = plant.measure(t)  # (every step: the sensors' streams advance alike)
-        sampled = sample is not None and k % every == 0  # the controller samples its period
-        if sampled:
-            measured = list(sample)
-        asked = control is not None and sampled and k < n
-        record.delivered.append(sampled)
+        sampled = sample if k % every == 0 else None  # the controller samples its period
+        if sampled is not None:
+            measured = list(sampled)
+        asked = control is not None and sampled is not None and k < n
+        record.delivered.append(sampled is not None)
         record.asked.append(asked)
         if asked and control is not None:
             try:
