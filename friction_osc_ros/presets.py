@@ -20,7 +20,8 @@ MOVING_BASE_STRIBECK = OscillatorParams(mass=1.0, stiffness=2.0, normal_force=1.
                                         viscous_damping=0.4, base_velocity=0.1)
 #: LuGre friction on the same experiment: Table I (sigma_0 = 1e5 N/m) with the largest bristle
 #: damping that keeps it dissipative, sigma_1 = sigma_2 F_C / (F_S - F_C) = 0.8 N s/m (Table I's
-#: sqrt(1e5) N s/m is not: `lugre.dissipativity_violation`, and the node refuses it).
+#: sqrt(1e5) N s/m is not: `lugre.dissipativity_violation`; the node warns, or refuses it when
+#: `strict`).
 MOVING_BASE_LUGRE = MOVING_BASE_STRIBECK.replace(friction_law='lugre', bristle_stiffness=1e5,
                                                  bristle_damping=0.8)
 #: Figs. 7-8: forced response with a fixed base (section 4.2).
