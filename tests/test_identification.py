@@ -167,3 +167,51 @@ def test_replay_feeds_the_recorded_inputs_to_the_lockstep_plant(launch, probe, t
     held = values[np.searchsorted(times - times[0], sent_t, side='right') - 1]
     assert len(sent) > 2500  # one command per 1 ms state over the 3 s bag
     np.testing.assert_array_equal(sent, held)
+
+
+@pytest.mark.parametrize(('mangle', 'message'), [
+    (lambda t, x, v: (t, np.full_like(x, 1e300), v), 'beyond'),
+    (lambda t, x, v: (np.repeat(t[::2], 2)[:len(t)], x, v), 'repeat a stamp'),
+    (lambda t, x, v: (t, np.zeros_like(x), np.zeros_like(v)), 'does not move'),
+])
+def test_records_that_cannot_be_identified_from_give_one_line_and_exit_2(tmp_path, capsys,
+                                                                        mangle, message):
+    from friction_osc_ros.identification import cli
+    forces, belts = excitation(5.0, 1)
+    t, x, v = simulate_rig(RIG, 5.0, 0.0, forces, belts)
+    path = str(tmp_path / 'bad.mcap')
+    write_bag(path, *mangle(t, x, v), forces, belts)
+    code = cli.main([path, '-o', str(tmp_path / 'fitted.yaml')])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and message in err and err.count('\n') == 0, err
+
+
+def test_the_fit_says_when_its_figures_say_it_does_not_know():
+    from types import SimpleNamespace
+
+    from friction_osc_ros.identification.fit import _quality_warnings
+    stick = np.array([True, False] * 3 + [False] * 10)  # three breakaways
+    feats = SimpleNamespace(stick=stick)
+    notes = _quality_warnings(0.01, 0.5, feats, ('mu_static', 'mass'))
+    assert any('validation error' in n and '50x' in n for n in notes)
+    assert any('mu_static rests on 3 breakaway' in n for n in notes)
+    assert not _quality_warnings(0.01, 0.02, SimpleNamespace(stick=np.array([False] * 9)),
+                                 ('mu_static',))
+    assert _quality_warnings(math.nan, math.nan, feats, ('mass',))
+
+
+def test_our_own_scenario_logs_give_their_belt_speed(tmp_path):
+    """A log without /base_velocity commands but with base_velocity/state (the belt speed in
+    effect, every step): the default input takes it."""
+    import os
+
+    from conftest import REPO
+
+    from friction_osc_ros.scenario import Scenario
+    from friction_osc_ros.testing import controllers, run_scenario
+    scenario = Scenario.load(os.path.join(REPO, 'config', 'scenarios', 'belt_speed_steps.yaml'))
+    path = str(tmp_path / 'run.mcap')
+    run_scenario(scenario, controller=controllers.damping(0.8), log_path=path)
+    rec = read_recording(path)
+    assert rec.topics['base_velocity'] == '/base_velocity/state'
+    assert rec.base_velocity is not None and len(set(rec.base_velocity.value)) > 1

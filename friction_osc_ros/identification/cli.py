@@ -4,8 +4,10 @@ import math
 import sys
 from typing import Optional
 
+import numpy as np
+
 from ..dynamics.params import FIELD_NAMES
-from .data import IdentificationError
+from .data import DEFAULT_BASE_VELOCITY_TOPIC, IdentificationError
 from .fit import identify, LAW_PARAMETERS
 
 
@@ -38,9 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--command-topic', default='/force_command',
                         help="force input [N]: TOPIC (Float64, or a JointState's effort) or "
                         "TOPIC:FIELD (e.g. /cmd:wrench.force.x); '' = none")
-    parser.add_argument('--base-velocity-topic', default='/base_velocity',
+    parser.add_argument('--base-velocity-topic', default=DEFAULT_BASE_VELOCITY_TOPIC,
                         help="belt speed input [m/s], as --command-topic; '' = none (the "
-                        'base_velocity parameter)')
+                        'base_velocity parameter); by default a log that carries the belt '
+                        'speed in effect (base_velocity/state) gives that')
     parser.add_argument('--from', dest='start', type=float, help='window start [s]')
     parser.add_argument('--to', dest='end', type=float, help='window end [s]')
     parser.add_argument('--fix', type=_fixed, default={},
@@ -68,6 +71,10 @@ def main(argv: Optional[list[str]] = None) -> int:
                        validation_fraction=args.validation, max_delay=args.max_delay)
     except IdentificationError as error:
         print(f'friction_osc_identify: {error}', file=sys.stderr)
+        return 2
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:  # a degenerate fit
+        print(f'friction_osc_identify: the data do not determine a fit ({error.__class__.__name__}'
+              f': {str(error).splitlines()[0] if str(error) else "degenerate"})', file=sys.stderr)
         return 2
     try:
         with open(args.output, 'w') as f:

@@ -17,8 +17,15 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
 from ..logs import iter_messages, LogError, params_from_metadata, read_metadata
+from ..wire.topics import BELT_SPEED
+from ..wire.topics import role as topic_role
 
 _FIELD = re.compile(r'^([A-Za-z_]\w*)(?:\[(\d+)\])?$')
+#: The belt-speed input taken when none is named (the plant's command topic); a log that
+#: carries the belt speed in effect (`base_velocity/state`) gives that instead.
+DEFAULT_BASE_VELOCITY_TOPIC = '/base_velocity'
+#: Larger positions [m] or speeds [m/s] than this are no rig's (a unit or a decoding error).
+MAX_STATE = 1e6
 
 
 class IdentificationError(Exception):
@@ -177,7 +184,7 @@ def _joint_field(msg: Any, joint: Optional[str], name: str) -> float:
 def read_recording(path: str, joint: Optional[str] = None,
                    state_topic: str = '/joint_states',
                    command_topic: Optional[str] = '/force_command',
-                   base_velocity_topic: Optional[str] = '/base_velocity',
+                   base_velocity_topic: Optional[str] = DEFAULT_BASE_VELOCITY_TOPIC,
                    start: Optional[float] = None, end: Optional[float] = None) -> Recording:
     """Read one joint's states and the inputs of a bag.
 
@@ -213,17 +220,22 @@ def read_recording(path: str, joint: Optional[str] = None,
                                   'not a sensor_msgs/msg/JointState')
     inputs: dict[str, tuple[str, list, str]] = {}
     notes: list[str] = []
-    for role, spec in (('force', command_topic), ('base_velocity', base_velocity_topic)):
+    belt = [name for name in available if topic_role(name) is BELT_SPEED]
+    if base_velocity_topic == DEFAULT_BASE_VELOCITY_TOPIC and belt:
+        # Our own logs carry the belt speed in effect every step (the commands on
+        # /base_velocity may be absent, or rejected ones)
+        base_velocity_topic = belt[0]
+    for kind, spec in (('force', command_topic), ('base_velocity', base_velocity_topic)):
         if spec is None:
             continue
         topic, steps = _split(spec)
         if topic not in available:
-            notes.append(f'no {topic} in the bag: {role} input taken as '
-                         + ('0' if role == 'force' else 'the constant base_velocity parameter'))
+            notes.append(f'no {topic} in the bag: {kind} input taken as '
+                         + ('0' if kind == 'force' else 'the constant base_velocity parameter'))
             continue
-        inputs[role] = (topic, steps, spec)
+        inputs[kind] = (topic, steps, spec)
     warnings: list[str] = list(notes)
-    roles = {state_topic: 'state', **{topic: role for role, (topic, _, _) in inputs.items()}}
+    roles = {state_topic: 'state', **{topic: kind for kind, (topic, _, _) in inputs.items()}}
     states: list[tuple[int, float, float]] = []
     series: dict[str, list[tuple[int, float]]] = {role: [] for role in inputs}
     names_seen: set[str] = set()
@@ -252,6 +264,15 @@ def read_recording(path: str, joint: Optional[str] = None,
                                   f'(joints: {seen})')
     state = np.array(states, dtype=float)
     state = state[np.argsort(state[:, 0], kind='stable')]
+    repeated = np.flatnonzero(np.diff(state[:, 0]) == 0)
+    if len(repeated):
+        raise IdentificationError(
+            f'{path}: {len(repeated)} state(s) of joint {joint!r} repeat a stamp (first at '
+            f'{(state[repeated[0], 0] - state[0, 0]) * 1e-9:.6g} s): one state per stamp')
+    finite = state[np.isfinite(state[:, 1])]
+    if len(finite) and (np.abs(finite[:, 1:]) > MAX_STATE).any():
+        raise IdentificationError(f'{path}: states of joint {joint!r} beyond {MAX_STATE:g} '
+                                  '(m, m/s): no rig moves so; a unit or a decoding error')
     origin = state[0, 0]
     t = (state[:, 0] - origin) * 1e-9
     keep = np.isfinite(state[:, 1])
@@ -263,6 +284,9 @@ def read_recording(path: str, joint: Optional[str] = None,
         raise IdentificationError(f'{path}: {int(keep.sum())} usable states of joint {joint!r} '
                                   'in the window: too few to identify from')
     velocity = state[keep, 2]
+    if np.ptp(state[keep, 1]) == 0 and not (np.isfinite(velocity).all() and np.ptp(velocity)):
+        raise IdentificationError(f'{path}: joint {joint!r} does not move in the window: '
+                                  'nothing to identify from')
     v = velocity if np.isfinite(velocity).all() else None
     if v is None:
         warnings.append(f'{state_topic}: no velocity for {joint!r}: fitting positions only')

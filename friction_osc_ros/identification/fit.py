@@ -31,7 +31,14 @@ from ..dynamics import (
 from ..dynamics.laws import SlipCurve, stribeck_curve
 from ..dynamics.lugre import dissipativity_bound
 from ..dynamics.params import FIELD_NAMES
-from .data import IdentificationError, read_recording, recorded_params, Recording, Series
+from .data import (
+    DEFAULT_BASE_VELOCITY_TOPIC,
+    IdentificationError,
+    read_recording,
+    recorded_params,
+    Recording,
+    Series,
+)
 
 #: The parameters fitted for each law (normal_force stays fixed: only mu Fn is identifiable).
 LAW_PARAMETERS = {
@@ -426,7 +433,7 @@ def _initial_guess(rec: Recording, base: OscillatorParams, feats: _Features, nam
 def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
              state_topic: str = '/joint_states',
              command_topic: Optional[str] = '/force_command',
-             base_velocity_topic: Optional[str] = '/base_velocity',
+             base_velocity_topic: Optional[str] = DEFAULT_BASE_VELOCITY_TOPIC,
              start: Optional[float] = None, end: Optional[float] = None,
              fix: Optional[dict[str, float]] = None, initial: Optional[OscillatorParams] = None,
              method: str = 'switch', validation_fraction: float = 0.25,
@@ -558,6 +565,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     validation = _validation(problem, feats, p, delay, step) if stop < n - 1 else None
     nrmse_validation = math.nan if validation is None else _nrmse(validation[1],
                                                                   rec.x[stop:])
+    notes.extend(_quality_warnings(nrmse_fit, nrmse_validation, feats, names))
     curves = {'t': rec.t, 'x': rec.x, 'fit_t': fit_curves[0], 'fit_x': fit_curves[1]}
     if validation is not None:
         curves.update(validation_t=validation[0], validation_x=validation[1])
@@ -593,6 +601,31 @@ def _nrmse(simulated: np.ndarray, measured: np.ndarray) -> float:
     spread = float(np.std(measured))
     return float(np.sqrt(np.mean((simulated - measured) ** 2)) / spread) if spread > 0 \
         else math.nan
+
+
+#: Validation error above this multiple of the fit error: the model does not generalise.
+VALIDATION_RATIO = 3.0
+#: Fewer breakaways than this leave mu_static resting on a handful of events.
+MIN_BREAKAWAYS = 5
+
+
+def _quality_warnings(nrmse_fit: float, nrmse_validation: float, feats: '_Features',
+                      names: tuple[str, ...]) -> list[str]:
+    """What the fit's own figures say it does not know."""
+    notes = []
+    if not math.isfinite(nrmse_fit):
+        notes.append('the fit error is not finite: the fitted model did not follow the record')
+    if math.isfinite(nrmse_validation) and nrmse_validation > VALIDATION_RATIO * max(
+            nrmse_fit, 1e-12):
+        notes.append(f'the validation error (NRMSE {nrmse_validation:.3g}) is '
+                     f'{nrmse_validation / max(nrmse_fit, 1e-12):.3g}x the fit error '
+                     f'({nrmse_fit:.3g}): the model does not predict the held-out data '
+                     '(a wrong law, inputs the log does not carry, or a closed loop)')
+    breakaways = int(np.count_nonzero(feats.stick[:-1] & ~feats.stick[1:]))
+    if 'mu_static' in names and 0 < breakaways < MIN_BREAKAWAYS:
+        notes.append(f'mu_static rests on {breakaways} breakaway(s): its standard error '
+                     'understates what so few events can tell')
+    return notes
 
 
 def _shooting_curves(problem: _Problem, z: np.ndarray, p: OscillatorParams,
