@@ -79,7 +79,7 @@ def exp(value: Any) -> Any:
 def stribeck_curve(speed: Any, kinetic: Any, excess: Any, velocity: Any, exponent: Any) -> Any:
     """g = kinetic + excess exp(-(speed / velocity)^exponent) (LuGre 1995, eq. 3).
 
-    The Stribeck curve at the relative speed |v_rel| = `speed` >= 0, with kinetic = F_C and
+    The Stribeck curve at the relative speed abs(v_rel) = `speed` >= 0, with kinetic = F_C and
     excess = F_S - F_C in any one unit (N, or N over k or sigma_0), velocity = v_s in the
     speed's unit (m/s, or non-dimensional).
     """
