@@ -13,7 +13,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))
+         + ['config/scenario.schema.json']),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         ('share/' + PACKAGE + '/config/ros2_control',
@@ -34,7 +35,7 @@ setup(
         # The Foxglove WebSocket server of sim_node (`foxglove_port`).
         'foxglove': ['foxglove-sdk'],
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
-                 'urdf-parser-py', 'foxglove-sdk', 'websockets',
+                 'urdf-parser-py', 'foxglove-sdk', 'websockets', 'jsonschema',
                  'colcon-common-extensions'],
         # `make docs`: the Sphinx site (numpydoc API reference, Markdown pages).
         'docs': ['sphinx', 'numpydoc', 'myst-parser', 'pydata-sphinx-theme'],

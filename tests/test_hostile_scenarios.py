@@ -121,3 +121,20 @@ def test_a_non_finite_command_in_process_ends_as_3_with_the_time():
     scenario = Scenario.load(SCENARIO)
     result = run_scenario(scenario, controller=lambda t, x, v: math.nan if t > 0.5 else 0.0)
     assert result.exit_code == 3 and 'non-finite' in result.message and '0.501' in result.message
+
+
+def test_a_controller_from_a_file_with_keyword_arguments(tmp_path, capsys):
+    path = tmp_path / 'mine.py'
+    path.write_text('def make(gain, *, offset=0.0):\n'
+                    '    return lambda t, x, v: -gain * v + offset\n')
+    assert cli.python_controller(f'python:{path}:make(0.5, offset=0.25)')(0.0, 0.0, 2.0) == -0.75
+    code, err = _main(capsys, SCENARIO, '--controller', f'python:{path}:make(gain=open)')
+    assert code == 2 and 'literals' in err
+    code, err = _main(capsys, SCENARIO, '--controller', f'python:{tmp_path}/none.py:make()')
+    assert code == 2 and 'no file' in err
+
+
+def test_the_command_wait_timeout_is_checked_on_the_command_line(capsys):
+    for value in ('0', '-1', 'nan', '61'):
+        code, err = _main(capsys, SCENARIO, f'--command-wait-timeout={value}')
+        assert code == 2 and '--command-wait-timeout' in err

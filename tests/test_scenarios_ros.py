@@ -167,3 +167,88 @@ def test_a_controller_that_answers_nan_too_much_or_twice_never_passes(short, tmp
                               log_path=str(tmp_path / 'run.mcap'), verbose=False)
     assert result.exit_code == 3 and expected in result.message, result.message
     assert all(a.passed is None for a in result.assessments)
+
+
+def test_the_reference_reaches_a_ros_controller_and_both_logs(tmp_path):
+    """`reference` (JointState: position, velocity) every step before the state, recorded by
+    sim_node and by the in-process log alike."""
+    from friction_osc_ros.logs import read_series
+    data = dict(SHORT, inputs=dict(SHORT['inputs'], reference_position=[
+        {'at': 0.0, 'value': 0.0}, {'at': 1.0, 'value': 0.25}]))
+    path = tmp_path / 'ref.yaml'
+    path.write_text(yaml.safe_dump(data))
+    scenario = Scenario.load(str(path))
+    ros_log, local_log = str(tmp_path / 'ros' / 'run.mcap'), str(tmp_path / 'local.mcap')
+    ros = run_ros_scenario(scenario, 'demo_controller --ros-args -p damping:=0.8',
+                           log_path=ros_log, verbose=False)
+    local = run_scenario(scenario, controller=controllers.damping(0.8), log_path=local_log)
+    assert ros.exit_code == local.exit_code == 0, ros.message
+    ros_channels, _, _ = _log_layout(ros_log)
+    local_channels, _, _ = _log_layout(local_log)
+    ros_channels.pop('/diagnostics')
+    assert ros_channels == local_channels and '/reference' in ros_channels
+    for path_ in (ros_log, local_log):
+        _, values = read_series(path_, '/reference')
+        np.testing.assert_array_equal(values, local.signals['reference'])
+    np.testing.assert_array_equal(ros.signals['error'], local.signals['error'])
+
+
+def test_a_crash_says_when_how_and_where_its_output_is(short, tmp_path):
+    crashing = ('import rclpy; from sensor_msgs.msg import JointState; '
+                'from std_msgs.msg import Float64; rclpy.init(); '
+                "n = rclpy.create_node('crashing'); p = n.create_publisher(Float64, "
+                "'force_command', 10); k = [0]\n"
+                'def answer(m):\n'
+                '    k[0] += 1\n'
+                '    if k[0] > 300: raise RuntimeError(\\"boom at the 300th state\\")\n'
+                '    p.publish(Float64(data=0.0))\n'
+                "n.create_subscription(JointState, 'joint_states', answer, 10); rclpy.spin(n)")
+    script = tmp_path / 'crashing.py'
+    script.write_text(crashing.replace('\\"', '"'))
+    result = run_ros_scenario(short, f'{sys.executable} {script}',
+                              log_path=str(tmp_path / 'run' / 'run.mcap'), verbose=False)
+    assert result.exit_code == 3, result.message
+    assert 'exited with code 1 at t = 0.3' in result.message, result.message
+    assert 'RuntimeError: boom at the 300th state' in result.message
+    assert str(tmp_path / 'run' / 'controller.log') in result.message
+    assert 'exit 3' in repr(result) and 'signals' not in repr(result)  # the summary, no arrays
+
+
+def test_the_scenario_sets_how_long_the_plant_waits_for_an_answer(short, tmp_path):
+    import time
+    data = dict(SHORT, controller={'period': 0.001, 'command_wait_timeout': 0.5})
+    path = tmp_path / 'wait.yaml'
+    path.write_text(yaml.safe_dump(data))
+    started = time.monotonic()
+    silent = run_ros_scenario(Scenario.load(str(path)), f'{sys.executable} -c "{SILENT}"',
+                              log_path=str(tmp_path / 'run.mcap'), verbose=False)
+    assert silent.exit_code == 3 and 'within 0.5 s' in silent.message, silent.message
+    assert time.monotonic() - started < 60.0  # (not the default 1 s x retries: one wait)
+
+
+def test_the_fixture_runs_a_dict_against_a_ros_controller(pytester):
+    pytester.makepyfile(test_user="""
+import os
+
+def test_damping_holds(friction_plant, tmp_path):
+    scenario = {'plant': {'preset': 'moving_base_coulomb'}, 'duration': 1.0,
+                'assessments': [{'kind': 'max_abs', 'signal': 'x', 'limit': 5.0}]}
+    result = friction_plant.run(scenario, controller='demo_controller')
+    assert result.passed, friction_plant.summary(result)
+    assert os.path.isfile(tmp_path / 'run1' / 'run.mcap')
+    assert os.path.isfile(tmp_path / 'run1' / 'report.html')
+    assert str(tmp_path / 'run1' / 'run.mcap') in result.summary()
+""")
+    outcome = pytester.runpytest_subprocess('-q', '-p', 'no:cacheprovider')
+    outcome.assert_outcomes(passed=1)
+
+
+def test_concurrent_runs_never_share_a_free_domain():
+    from friction_osc_ros.testing.ros_run import DOMAINS, free_domain
+    held = [free_domain() for _ in range(5)]
+    try:
+        domains = [d for d, _ in held]
+        assert len(set(domains)) == 5 and all(d in DOMAINS for d in domains)
+    finally:
+        for _, lock in held:
+            lock.close()

@@ -2,7 +2,8 @@
 
 At `builder-inited` it writes docs/_generated/topics.md (from `wire.topics.TOPICS`) and
 docs/_generated/parameters.md (from `ros.parameters.SPECS`), which docs/ros_interface.md
-includes: the docs cannot drift from what the node declares.
+includes, and docs/_generated/scenario_reference.md (from the scenario parser's tables,
+`scenario.schema`), which docs/testing.md includes: the docs cannot drift from the code.
 """
 import os
 from typing import Any
@@ -51,7 +52,9 @@ def parameters_table() -> str:
 def _write(app: Any) -> None:
     folder = os.path.join(app.srcdir, '_generated')
     os.makedirs(folder, exist_ok=True)
-    for name, text in (('topics.md', topics_table()), ('parameters.md', parameters_table())):
+    from friction_osc_ros.scenario.schema import reference_markdown
+    for name, text in (('topics.md', topics_table()), ('parameters.md', parameters_table()),
+                       ('scenario_reference.md', reference_markdown())):
         path = os.path.join(folder, name)
         old = open(path).read() if os.path.exists(path) else None
         if old != text:  # unchanged files keep their time: no needless rebuild

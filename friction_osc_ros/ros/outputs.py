@@ -4,6 +4,7 @@ Every publication is serialised once (or arrives as the CDR bytes of `wire.cdr`)
 bytes go to DDS, to the log and to Foxglove. What the node publishes is `wire.topics`.
 """
 import datetime
+import math
 import os
 from typing import Any, Optional, Union
 
@@ -24,6 +25,7 @@ from ..wire.topics import (
     FRICTION,
     GROUND_TRUTH,
     JOINT_STATES,
+    REFERENCE,
     STICK,
     Topic,
 )
@@ -124,16 +126,20 @@ class PlantOutputs:
             self.recorder.write(self.names[topic], msg, stamp_ns)
 
     def state(self, ns: int, engine: HybridEngine, events: list[Event],
-              measured: Optional[bytes], belt_speed: float, record: bool = True) -> None:
+              measured: Optional[bytes], belt_speed: float, record: bool = True,
+              reference: Optional[tuple[float, float]] = None) -> None:
         """The per-step publications, stamped `ns`.
 
-        /clock, events, the exact and the measured state, friction, stick, the belt speed in
-        effect and (LuGre) the bristle deflection; `measured` is the joint_states message (None:
-        the sensors delivered no sample).
+        /clock, the reference (a scenario's), events, the exact and the measured state,
+        friction, stick, the belt speed in effect and (LuGre) the bristle deflection.
+        `measured` is the joint_states message (None: the sensors delivered no sample).
         """
         name, friction = self.joint_name, engine.friction
         if CLOCK in self.publishers:
             self.publish(CLOCK, cdr.clock(ns), ns, record)
+        if reference is not None and REFERENCE in self.publishers:  # before the state
+            self.publish(REFERENCE, cdr.joint_state(ns, name, reference[0], reference[1],
+                                                    math.nan), ns, record)
         for event in events:
             event_ns = self.origin_ns + round(event.t * 1e9)
             self.publish(EVENTS, cdr.joint_state(event_ns, event.kind, event.x, event.v,

@@ -227,6 +227,8 @@ def defaults() -> dict[str, Any]:
 def scenario_values(values: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
     """`values` with what a scenario sets: its plant, lockstep, one command per period."""
     sc = scenario
+    if sc.command_wait_timeout is not None:
+        values = dict(values, command_wait_timeout=sc.command_wait_timeout)
     return dict(values, **sc.params.as_dict(), initial_position=sc.initial_position,
                 initial_velocity=sc.initial_velocity, engine=sc.engine,
                 step_size=sc.step_size, time_mode='lockstep', wait_for_command=True,

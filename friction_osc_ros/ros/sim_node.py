@@ -51,7 +51,8 @@ class FrictionOscillatorNode(Node):
         realism = self._load_realism(s.realism) if s.realism and scenario is None else None
         physics = parameters.physics(parameters.settings_values(s))
         active = topics.active(lockstep=lockstep, bristles=physics.law_traits.bristles,
-                               actuator=realism is not None or scenario is not None)
+                               actuator=realism is not None or scenario is not None,
+                               reference=scenario is not None and scenario.has_reference)
         self._running = True
         self._health = health = Health(self.get_logger(), self.get_fully_qualified_name(),
                                        lambda: self.count_publishers('/clock'))

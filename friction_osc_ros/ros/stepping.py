@@ -142,9 +142,10 @@ class SteppingCore:
             data = None if sample is None else self.joint_state(ns, *sample)
             self._last_measured = data if data is not None else self._last_measured
         self.state_sent = data is not None
-        belt = (self.plant.belt_speed(engine.t) if self.plant is not None
-                else self._commands.belt_speed)
-        self._outputs.state(ns, engine, events, data, belt, record)
+        plant = self.plant
+        belt = plant.belt_speed(engine.t) if plant is not None else self._commands.belt_speed
+        reference = plant.reference(engine.t) if plant is not None else None
+        self._outputs.state(ns, engine, events, data, belt, record, reference)
 
     # ----------------------------------------------------------------- steps
     def step_lockstep(self, budget: int) -> bool:

@@ -4,7 +4,7 @@ The scenario plant is the one that sim_node's scenario mode and the in-process r
 
 No ROS: the runners that start and record the plant are `friction_osc_ros.testing`.
 """
-from .plant import RunRecord, ScenarioPlant
+from .plant import reference_at, reference_signals, RunRecord, ScenarioPlant
 from .spec import (
     Assessment,
     default_guard,
@@ -29,5 +29,5 @@ from .verdicts import (
 
 __all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'default_guard', 'evaluate',
            'FAILED', 'INCOMPLETE', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
-           'Realism', 'RunRecord', 'Scenario', 'ScenarioError', 'ScenarioPlant',
-           'ScenarioResult', 'Segment', 'transitions']
+           'reference_at', 'reference_signals', 'Realism', 'RunRecord', 'Scenario',
+           'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'Segment', 'transitions']

@@ -6,11 +6,32 @@ engine's state, the sensors measure the true state, the actuator shapes the comm
 disturbance force acts on the mass beside it.
 """
 from dataclasses import dataclass, field
+import math
 from typing import Optional
+
+import numpy as np
 
 from ..dynamics import continue_engine, Event, make_engine, Status
 from ..realism import Actuator, StateSensors
 from .spec import Scenario
+
+
+def reference_at(scenario: Scenario, t: float) -> tuple[float, float]:
+    """(reference position [m], reference velocity [m/s]) at `t`; NaN where none is given."""
+    position, velocity = scenario.reference_position, scenario.reference_velocity
+    return (math.nan if position is None else position.value_at(t),
+            math.nan if velocity is None else velocity.value_at(t))
+
+
+def reference_signals(scenario: Scenario, t: np.ndarray, x: np.ndarray,
+                      v: np.ndarray) -> dict[str, np.ndarray]:
+    """The reference signals of a run on its grid; NaN where none is given.
+
+    reference, reference_velocity, error (reference - x), velocity_error (reference_velocity - v).
+    """
+    pairs = np.array([reference_at(scenario, float(time)) for time in t]).reshape(-1, 2)
+    return {'reference': pairs[:, 0], 'reference_velocity': pairs[:, 1],
+            'error': pairs[:, 0] - x, 'velocity_error': pairs[:, 1] - v}
 
 
 @dataclass
@@ -58,6 +79,10 @@ class ScenarioPlant:
         in-process alike (`realism.StateSensors`).
         """
         return self.sensors.measure(t, self.engine.x, self.engine.v)
+
+    def reference(self, t: float) -> tuple[float, float]:
+        """The controller's reference at `t`: (position [m], velocity [m/s]); NaN: none."""
+        return reference_at(self.s, t)
 
     def belt_speed(self, t: float) -> float:
         """The belt speed v0 [m/s] in effect from `t` on (the base_velocity input)."""

@@ -4,13 +4,15 @@ A scenario names the plant, a timeline of inputs in simulated time, the sensor a
 realism, the controller's period and the assessments. Every key is checked: an unknown key, a
 wrong type or a bad value is a `ScenarioError` naming the key and the file.
 """
+import copy
 from dataclasses import dataclass, field, fields
 import math
 import os
 import reprlib
 import stat
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
+import numpy as np
 import yaml
 
 from ..dynamics import OscillatorParams
@@ -25,6 +27,7 @@ from ..presets import (
 )
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
 from ..wire.cdr import float64_value
+from .metrics import Step
 
 #: Plant presets by name (the config/*.yaml files of the same names).
 PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
@@ -35,18 +38,80 @@ PRESETS = {'moving_base_coulomb': MOVING_BASE_COULOMB,
            'forced_moving_base_fig9_11': FIG10.replace(drive_frequency=1.25)}
 #: sim_node parameters a scenario's `plant.params` may set besides the model's fields.
 PLANT_EXTRAS = ('initial_position', 'initial_velocity', 'engine')
+#: The signals of a run on its step grid (what an assessment's `signal` may name).
 SIGNALS = ('x', 'v', 'friction', 'force_command', 'force_applied', 'x_measured', 'v_measured',
-           'stick', 'base_velocity')
-#: Keys of each assessment kind (besides `kind` and an optional `name`).
-ASSESSMENT_KEYS = {
-    'no_stick_after': ('t',),
-    'stick_fraction': ('after', 'below'),
-    'settles': ('signal', 'target', 'tolerance', 'by', 'hold'),
-    'max_abs': ('signal', 'limit'),
-    'rms_error': ('signal', 'reference', 'after', 'below'),
-    'limit_cycle_amplitude': ('signal', 'after', 'below'),
-    'stick_duration': ('after', 'tolerance'),
+           'stick', 'base_velocity', 'reference', 'reference_velocity', 'error',
+           'velocity_error')
+
+
+@dataclass(frozen=True)
+class AssessmentKind:
+    """One kind of assessment: its keys, what its value is and how it passes.
+
+    The docs and the JSON schema are generated from these.
+    """
+
+    keys: tuple[str, ...]
+    value: str
+    passes: str
+    optional: tuple[tuple[str, Any], ...] = ()
+    choices: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+
+_BELOW = 'passes when the value is below `below` (strictly); NaN (an empty window) never passes'
+#: Every assessment kind (besides `kind`, each takes an optional `name`).
+ASSESSMENTS: dict[str, AssessmentKind] = {
+    'no_stick_after': AssessmentKind(('t',), 'time stuck after `t` [s]',
+                                     'passes when it is 0'),
+    'stick_fraction': AssessmentKind(('after', 'below'), 'fraction of the steps after `after` '
+                                     'that stick [1] (eq. 12-13 give the closed form)', _BELOW),
+    'settles': AssessmentKind(('signal', 'target', 'tolerance', 'by', 'hold'),
+                              'the first time from which |signal - target| <= tolerance holds '
+                              'for `hold` s [s] (inf: never)', 'passes when it is <= `by`'),
+    'max_abs': AssessmentKind(('signal', 'limit'), 'max |signal| over the run',
+                              'passes when it is <= `limit`'),
+    'rms_error': AssessmentKind(('signal', 'reference', 'after', 'below'),
+                                'rms(signal - reference) after `after` (a constant reference)',
+                                _BELOW),
+    'limit_cycle_amplitude': AssessmentKind(
+        ('signal', 'after', 'below'), 'half the peak-to-peak of the signal after `after`; '
+        'with a reference, the largest |signal - reference| there (a mass stuck off target '
+        'fails)', _BELOW),
+    'stick_duration': AssessmentKind(('after', 'tolerance'), 'mean stick duration after '
+                                     '`after` [s], against eq. 12',
+                                     'passes when |value - eq. 12| <= `tolerance`'),
+    'overshoot': AssessmentKind(('signal', 'below'), "the worst overshoot over the reference's "
+                                'steps [% of the step]', _BELOW),
+    'rise_time': AssessmentKind(('signal', 'below'), 'the worst 10-90 % rise time over the '
+                                "reference's steps [s] (inf: never)", _BELOW),
+    'settling_time': AssessmentKind(('signal', 'tolerance', 'below'), 'the worst settling time '
+                                    "into +-tolerance of each step's final value [s] (inf: "
+                                    "not settled at the window's end)", _BELOW),
+    'steady_state_error': AssessmentKind(('signal', 'after', 'below'), 'mean |reference - '
+                                         'signal| after `after`', _BELOW),
+    'tracking_error': AssessmentKind(('signal', 'after', 'below'), 'rms (or max) of reference '
+                                     '- signal after `after`', _BELOW,
+                                     optional=(('measure', 'rms'),),
+                                     choices=(('measure', ('rms', 'max')),)),
+    'iae': AssessmentKind(('signal', 'after', 'below'), 'integral of |reference - signal| dt '
+                          'from `after` on', _BELOW),
+    'ise': AssessmentKind(('signal', 'after', 'below'), 'integral of (reference - signal)^2 dt '
+                          'from `after` on', _BELOW),
+    'itae': AssessmentKind(('signal', 'after', 'below'), 'integral of (t - after) |reference - '
+                           'signal| dt from `after` on', _BELOW),
+    'control_effort': AssessmentKind(('after', 'below'), 'the applied force from `after` on: '
+                                     'energy, the integral of u^2 dt [N^2 s], or its total '
+                                     'variation, sum |du| [N]', _BELOW,
+                                     optional=(('measure', 'energy'),),
+                                     choices=(('measure', ('energy', 'total_variation')),)),
+    'stick_count': AssessmentKind(('after', 'below'), 'stick phases that begin in (after, '
+                                  'before] [1]', _BELOW, optional=(('before', math.inf),)),
+    'stick_time': AssessmentKind(('after', 'below'), 'time stuck in [after, before] [s]',
+                                 _BELOW, optional=(('before', math.inf),)),
 }
+#: The kinds that compare a signal with the scenario's reference (they need one).
+REFERENCE_KINDS = ('overshoot', 'rise_time', 'settling_time', 'steady_state_error',
+                   'tracking_error', 'iae', 'ise', 'itae')
 _TOP = ('name', 'description', 'plant', 'duration', 'step_size', 'controller', 'inputs',
         'sensors', 'actuator', 'seed', 'assessments')
 
@@ -87,11 +152,64 @@ class Profile:
             value = _evaluate(segment, value, min(t, nxt))
         return value
 
+    def steps(self, end: float) -> list[Step]:
+        """The jumps of the profile, each judged until the next one or `end` [s].
+
+        Its `value`/`step` segments that change the value.
+        """
+        jumps = []
+        for segment in self.segments:
+            if segment.value is None:
+                continue
+            before = self.value_at(segment.at - 1e-9) if segment.at > 0 else self.initial
+            if math.isfinite(before) and before != segment.value:
+                jumps.append((segment.at, before, segment.value))
+        ends = [at for at, _, _ in jumps[1:]] + [end]
+        return [Step(at, r0, r1, until) for (at, r0, r1), until in zip(jumps, ends, strict=True)]
+
     def breakpoints(self) -> list[float]:
         """The times [s] at which the profile changes its law (applied exactly there)."""
         points = [s.at for s in self.segments]
         points += [s.at + s.over for s in self.segments if s.ramp_to is not None and s.over > 0]
         return sorted(points)
+
+
+@dataclass(frozen=True)
+class Table:
+    """An input sampled in a table (a CSV trajectory).
+
+    Linear between its rows, held before the first and after the last.
+    """
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def value_at(self, t: float) -> float:
+        """The input at time `t` [s]."""
+        return float(np.interp(t, self.times, self.values))
+
+    def breakpoints(self) -> list[float]:
+        """None: a table is sampled on the grid, not split at its rows."""
+        return []
+
+    def steps(self, end: float) -> list['Step']:
+        """None: a table has no steps."""
+        return []
+
+
+#: An input over simulated time: a profile of segments or a table.
+Input = Union[Profile, Table]
+
+
+def _header_lines(path: str) -> int:
+    """1 if the CSV's first line is a header (not numbers), else 0."""
+    with open(path, encoding='utf-8') as f:
+        first = f.readline()
+    try:
+        [float(cell) for cell in first.split(',')]
+        return 0
+    except ValueError:
+        return 1
 
 
 def _evaluate(segment: Segment, start: float, t: float) -> float:
@@ -130,12 +248,39 @@ class Scenario:
     controller_period: float = 0.001
     base_velocity: Profile = field(default_factory=Profile)
     disturbance_force: Profile = field(default_factory=Profile)
+    #: The controller's reference [m], [m/s] (None: the scenario gives none).
+    reference_position: Optional['Input'] = None
+    reference_velocity: Optional['Input'] = None
     parameter_changes: tuple[tuple[float, dict], ...] = ()
     sensors: dict[str, SensorSpec] = field(default_factory=dict)
     actuator: ActuatorSpec = field(default_factory=ActuatorSpec)
     seed: int = 0
     assessments: tuple[Assessment, ...] = ()
     description: str = ''
+    #: Wall time [s] a ROS run's plant waits for each answer (None: sim_node's default).
+    command_wait_timeout: Optional[float] = None
+    #: The parsed file (what `portable_source` writes out again).
+    source: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def portable_source(self) -> dict:
+        """The scenario's data with its file references made absolute.
+
+        To be written elsewhere: the ROS runner hands a dict's scenario to sim_node as a file.
+        """
+        data = copy.deepcopy(self.source)
+        base = os.path.dirname(os.path.abspath(self.path))
+        inputs = data.get('inputs') or {}
+        for key, name in (('from_log', 'path'), ('reference_position', 'file'),
+                          ('reference_velocity', 'file')):
+            item = inputs.get(key)
+            if isinstance(item, dict) and isinstance(item.get(name), str):
+                item[name] = os.path.join(base, item[name])
+        return data
+
+    @property
+    def has_reference(self) -> bool:
+        """True if the scenario gives the controller a reference."""
+        return self.reference_position is not None or self.reference_velocity is not None
 
     @property
     def steps(self) -> int:
@@ -293,7 +438,12 @@ class _Parser:
         plant = self.plant(data['plant'])
         duration = self.number(data['duration'], 'duration', 0.0, 1e6, strict_low=True)
         step = self.number(data.get('step_size', 0.001), 'step_size', 1e-6, 1.0)
-        controller = self.mapping(data.get('controller', {}), 'controller', ('period',))
+        controller = self.mapping(data.get('controller', {}), 'controller',
+                                  ('period', 'command_wait_timeout'))
+        wait = controller.get('command_wait_timeout')
+        if wait is not None:
+            wait = self.number(wait, 'controller.command_wait_timeout', 0.0, 60.0,
+                               strict_low=True)
         period = self.number(controller.get('period', step), 'controller.period', step, duration)
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
@@ -321,9 +471,11 @@ class _Parser:
                 os.path.basename(self.path))[0])), params=params, duration=duration,
             step_size=step, controller_period=period, seed=realism.seed,
             sensors=realism.sensors, actuator=realism.actuator,
-            assessments=tuple(self.assessment(a, f'assessments[{i}]')
-                              for i, a in enumerate(assessments)),
-            description=str(data.get('description', '')), **extras, **inputs)
+            assessments=tuple(self.assessment(
+                a, f'assessments[{i}]', 'reference_position' in inputs
+                or 'reference_velocity' in inputs) for i, a in enumerate(assessments)),
+            description=str(data.get('description', '')), command_wait_timeout=wait,
+            source=data, **extras, **inputs)
 
     def resolved(self, params: OscillatorParams, step: float, key: str) -> None:
         """Refuse a plant the step cannot resolve (the check sim_node makes)."""
@@ -402,7 +554,8 @@ class _Parser:
 
     def inputs(self, value: Any, params: OscillatorParams) -> dict:
         value = self.mapping(value, 'inputs', ('base_velocity', 'disturbance_force',
-                                               'parameters', 'from_log'))
+                                               'parameters', 'from_log', 'reference_position',
+                                               'reference_velocity'))
         out: dict[str, Any] = {}
         if 'base_velocity' in value:
             out['base_velocity'] = self.profile(value['base_velocity'], 'inputs.base_velocity',
@@ -426,7 +579,45 @@ class _Parser:
         out['parameter_changes'] = tuple(sorted(changes, key=lambda c: c[0]))
         if 'from_log' in value:
             out.update(self.from_log(value['from_log'], out['base_velocity']))
+        for name in ('reference_position', 'reference_velocity'):
+            if name not in value:
+                continue
+            item = value[name]
+            if isinstance(item, dict):
+                positions, velocities = self.trajectory(item, f'inputs.{name}')
+                out[name] = positions if name == 'reference_position' else velocities
+                if name == 'reference_position' and velocities is not None \
+                        and 'reference_velocity' not in value:
+                    out['reference_velocity'] = velocities
+                if out[name] is None:
+                    raise self.fail(f'inputs.{name}.file', 'has no velocity column')
+            else:
+                out[name] = self.profile(item, f'inputs.{name}', math.nan)
         return out
+
+    def trajectory(self, value: Any, key: str) -> tuple['Table', Optional['Table']]:
+        """A CSV trajectory `{file: traj.csv}`: rows t [s], position [m][, velocity [m/s]]."""
+        value = self.mapping(value, key, ('file',))
+        if not isinstance(value.get('file'), str):
+            raise self.fail(f'{key}.file', 'is required: a CSV file of t, position[, velocity]')
+        path = os.path.join(self.base, value['file'])
+        try:
+            regular_file(path, path)
+            if os.path.getsize(path) > 64 * MAX_FILE_SIZE:
+                raise ScenarioError(f'{path}: larger than {64 * MAX_FILE_SIZE >> 20} MiB')
+            rows = np.loadtxt(path, delimiter=',', ndmin=2, comments='#',
+                              skiprows=_header_lines(path))
+        except (ScenarioError, ValueError, OSError, UnicodeDecodeError) as error:
+            raise self.fail(f'{key}.file', str(error).splitlines()[0]) from None
+        if rows.shape[1] not in (2, 3) or len(rows) < 1:
+            raise self.fail(f'{key}.file', f'needs columns t, position[, velocity], got '
+                            f'{rows.shape[1]} column(s)')
+        if not np.isfinite(rows).all():
+            raise self.fail(f'{key}.file', 'has values that are not finite')
+        if (np.diff(rows[:, 0]) <= 0).any() or rows[0, 0] < 0:
+            raise self.fail(f'{key}.file', 'times must start at >= 0 and increase')
+        velocity = Table(rows[:, 0], rows[:, 2]) if rows.shape[1] == 3 else None
+        return Table(rows[:, 0], rows[:, 1]), velocity
 
     def from_log(self, value: Any, base: Profile) -> dict:
         from ..logs import iter_messages, LogError, read_metadata
@@ -478,26 +669,41 @@ class _Parser:
         spec = self.spec(SensorSpec, rest, key)
         return SensorSpec(noise=noise, delay=spec.delay, dropout=spec.dropout)
 
-    def assessment(self, value: Any, key: str) -> Assessment:
+    def assessment(self, value: Any, key: str, has_reference: bool = False) -> Assessment:
         if not isinstance(value, dict) or 'kind' not in value:
             raise self.fail(key, 'must be a mapping with a `kind`')
         kind = value['kind']
-        if kind not in ASSESSMENT_KEYS:
-            raise self.fail(f'{key}.kind', f'must be one of {sorted(ASSESSMENT_KEYS)}, '
+        if not isinstance(kind, str) or kind not in ASSESSMENTS:
+            raise self.fail(f'{key}.kind', f'must be one of {sorted(ASSESSMENTS)}, '
                             f'got {_show(kind)}')
-        keys = ASSESSMENT_KEYS[kind]
-        value = self.mapping(value, key, ('kind', 'name') + keys)
-        options = {}
-        for name in keys:
+        spec = ASSESSMENTS[kind]
+        optional = dict(spec.optional)
+        choices = dict(spec.choices)
+        keys = spec.keys
+        value = self.mapping(value, key, ('kind', 'name') + keys + tuple(optional))
+        if kind in REFERENCE_KINDS and not has_reference:
+            raise self.fail(f'{key}.kind', f'{kind} compares with the reference: the scenario '
+                            'needs inputs.reference_position (or reference_velocity)')
+        options: dict[str, Any] = {}
+        for name in keys + tuple(optional):
             if name not in value:
+                if name in optional:
+                    options[name] = optional[name]
+                    continue
                 raise self.fail(f'{key}.{name}', f'is required by {kind}')
             if name == 'signal':
                 if value[name] not in SIGNALS:
                     raise self.fail(f'{key}.signal', f'must be one of {SIGNALS}, got '
                                     f'{_show(value[name])}')
                 options[name] = value[name]
+            elif name in choices:
+                if value[name] not in choices[name]:
+                    raise self.fail(f'{key}.{name}', f'must be one of {choices[name]}, got '
+                                    f'{_show(value[name])}')
+                options[name] = value[name]
             else:
-                options[name] = self.number(value[name], f'{key}.{name}')
+                low = 0.0 if name in ('tolerance', 'below', 'limit', 'hold') else -math.inf
+                options[name] = self.number(value[name], f'{key}.{name}', low)
         label = value.get('name') or kind + ''.join(
             f' {k}={options[k]}' for k in keys if k in ('signal', 't', 'after', 'by'))
         return Assessment(kind, str(label), options)

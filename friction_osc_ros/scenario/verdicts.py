@@ -4,12 +4,13 @@ Pure (no ROS): the in-process and the ROS runner both use them.
 """
 from dataclasses import dataclass, field
 import math
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from ..dynamics import closed_form, Event, Trajectory
-from .spec import Assessment, Scenario
+from . import metrics
+from .spec import Assessment, REFERENCE_KINDS, Scenario
 
 #: Exit codes of a run (and of `friction_osc_test`).
 PASSED, FAILED, BAD_SCENARIO, INCOMPLETE = 0, 1, 2, 3
@@ -34,7 +35,7 @@ class AssessmentResult:
     window: tuple[float, float] = (0.0, math.inf)
 
 
-@dataclass
+@dataclass(repr=False)
 class ScenarioResult:
     """The outcome of a run: verdicts, the recorded motion and every signal on the step grid."""
 
@@ -52,6 +53,22 @@ class ScenarioResult:
     def passed(self) -> bool:
         """True if the run completed and every assessment passed."""
         return self.exit_code == PASSED
+
+    def summary(self) -> str:
+        """The verdicts, one line each, then what ended the run and where its log is."""
+        word = {True: 'PASS', False: 'FAIL', None: 'ERROR'}
+        lines = [f'{self.scenario.name}: exit {self.exit_code} ({len(self.assessments)} '
+                 'assessments)']
+        lines += [f'  {word[a.passed]} {a.name}: value {a.value:.6g}, limit {a.limit:.6g} - '
+                  f'{a.message}' for a in self.assessments]
+        if self.message:
+            lines.append(f'  {self.message}')
+        if self.log_path:
+            lines.append(f'  log: {self.log_path}')
+        return '\n'.join(lines)
+
+    def __repr__(self) -> str:  # pytest shows it on a failed `assert result.passed`
+        return f'<ScenarioResult {self.summary()}>'
 
 
 def transitions(signals: dict[str, np.ndarray]) -> list[Event]:
@@ -116,7 +133,28 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
         return result(error <= o['tolerance'], mean, o['tolerance'], o['tolerance'] - error,
                       f'mean stick duration {mean:.6g} s over {len(durations)} phases, eq. 12: '
                       f'{cf[0]:.6g} s', (o['after'], t[-1]), cf[0])
+    end = float(t[-1]) if len(t) else 0.0
+    if a.kind in ('stick_count', 'stick_time'):
+        before = min(o['before'], end)
+        value = (metrics.stick_count(t, signals['stick'], o['after'], before)
+                 if a.kind == 'stick_count' else
+                 metrics.stick_time(t, signals['stick'], o['after'], before, scenario.step_size))
+        what = 'stick phases begun' if a.kind == 'stick_count' else 's stuck'
+        return result(value < o['below'], value, o['below'], o['below'] - value,
+                      f'{value:.6g} {what} in [{o["after"]:g}, {before:.6g}] s',
+                      (o['after'], before))
+    if a.kind == 'control_effort':
+        u = signals['force_applied'].astype(float)
+        value = (metrics.energy(t, u, o['after']) if o['measure'] == 'energy'
+                 else metrics.total_variation(t, u, o['after']))
+        unit = 'N^2 s' if o['measure'] == 'energy' else 'N'
+        return result(value < o['below'], value, o['below'], o['below'] - value,
+                      f'{o["measure"]} of the applied force = {value:.6g} {unit} after '
+                      f'{o["after"]:g} s', (o['after'], end))
     x = signals[o['signal']].astype(float)
+    if a.kind in REFERENCE_KINDS:
+        return _against_reference(a, t, x, _reference_of(o['signal'], signals, scenario),
+                                  scenario, result)
     if a.kind == 'max_abs':
         peak = float(np.nanmax(np.abs(x))) if np.isfinite(x).any() else math.nan
         return result(peak <= o['limit'], peak, o['limit'], o['limit'] - peak,
@@ -129,10 +167,16 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
                       f'{o["after"]:g} s', (o['after'], t[-1]))
     if a.kind == 'limit_cycle_amplitude':
         m = (t > o['after']) & np.isfinite(x)
-        amplitude = float((x[m].max() - x[m].min()) / 2) if m.any() else math.nan
+        reference = _reference_of(o['signal'], signals, scenario)
+        if reference is not None and m.any() and np.isfinite(reference[m]).all():
+            # about the reference: a mass stuck off target has no cycle, but is not on target
+            amplitude = float(np.max(np.abs(x[m] - reference[m])))
+            what = f'largest |{o["signal"]} - reference|'
+        else:
+            amplitude = float((x[m].max() - x[m].min()) / 2) if m.any() else math.nan
+            what = f'half peak-to-peak of {o["signal"]}'
         return result(amplitude < o['below'], amplitude, o['below'], o['below'] - amplitude,
-                      f'half peak-to-peak of {o["signal"]} = {amplitude:.6g} after '
-                      f'{o["after"]:g} s', (o['after'], t[-1]))
+                      f'{what} = {amplitude:.6g} after {o["after"]:g} s', (o['after'], t[-1]))
     # settles: the first time from which the signal stays within tolerance for `hold` seconds
     inside = np.concatenate(([False], np.abs(x - o['target']) <= o['tolerance'], [False]))
     edges = np.flatnonzero(inside[1:] != inside[:-1])  # starts and ends of the runs inside
@@ -144,3 +188,69 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
             else f'{within} for {o["hold"]:g} s: never')
     return result(settled <= o['by'], settled, o['by'], o['by'] - settled, text,
                   (0.0, o['by'] + o['hold']))
+
+
+def _reference_of(signal: str, signals: dict[str, np.ndarray],
+                  scenario: Scenario) -> Optional[np.ndarray]:
+    """The reference a signal is judged against (None: the scenario gives it none)."""
+    if signal in ('x', 'x_measured') and scenario.reference_position is not None:
+        return signals['reference']
+    if signal in ('v', 'v_measured') and scenario.reference_velocity is not None:
+        return signals['reference_velocity']
+    if signal in ('error', 'velocity_error'):
+        return np.zeros(len(signals['t']))
+    return None
+
+
+def _worst(values: list[float]) -> int:
+    """The index of the worst value: NaN first (not judged), then the largest (inf too)."""
+    for i, value in enumerate(values):
+        if math.isnan(value):
+            return i
+    return max(range(len(values)), key=lambda i: values[i])
+
+
+def _against_reference(a: Assessment, t: np.ndarray, y: np.ndarray,
+                       reference: Optional[np.ndarray], scenario: Scenario,
+                       result: Callable[..., AssessmentResult]) -> AssessmentResult:
+    """The assessments that compare a signal with the reference (steps, errors, integrals)."""
+    o = a.options
+    end = float(t[-1]) if len(t) else 0.0
+    if reference is None:
+        return AssessmentResult(a.name, a.kind, None, math.nan, o['below'], math.nan,
+                                f'not evaluated: {o["signal"]} has no reference in the '
+                                'scenario')
+    if a.kind in ('overshoot', 'rise_time', 'settling_time'):
+        source: Any = (scenario.reference_velocity if o['signal'] in ('v', 'v_measured')
+                       else scenario.reference_position)
+        steps = source.steps(end) if source is not None else []
+        if not steps:
+            return AssessmentResult(a.name, a.kind, None, math.nan, o['below'], math.nan,
+                                    'not evaluated: the reference has no step')
+        if a.kind == 'overshoot':
+            values, unit = [metrics.overshoot(t, y, s) for s in steps], '%'
+        elif a.kind == 'rise_time':
+            values, unit = [metrics.rise_time(t, y, s) for s in steps], 's'
+        else:
+            values = [metrics.settling_time(t, y, s, o['tolerance']) for s in steps]
+            unit = 's'
+        worst = _worst(values)
+        value, step = values[worst], steps[worst]
+        return result(value < o['below'], value, o['below'], o['below'] - value,
+                      f'{a.kind.replace("_", " ")} {value:.6g} {unit} of the step '
+                      f'{step.r0:g} -> {step.r1:g} at t = {step.at:g} s (the worst of '
+                      f'{len(steps)})', (step.at, step.until))
+    e = reference - y
+    if a.kind == 'steady_state_error':
+        value, what = metrics.mean_abs(t, e, o['after']), 'mean |error|'
+    elif a.kind == 'tracking_error':
+        value = (metrics.rms(t, e, o['after']) if o['measure'] == 'rms'
+                 else metrics.max_abs(t, e, o['after']))
+        what = f'{o["measure"]} error'
+    else:
+        value = {'iae': metrics.iae, 'ise': metrics.ise, 'itae': metrics.itae}[a.kind](
+            t, e, o['after'])
+        what = a.kind.upper()
+    return result(value < o['below'], value, o['below'], o['below'] - value,
+                  f'{what} of {o["signal"]} = {value:.6g} after {o["after"]:g} s',
+                  (o['after'], end))

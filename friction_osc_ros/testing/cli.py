@@ -14,18 +14,21 @@ kept).
 import argparse
 import ast
 import importlib
+import importlib.util
 import math
 import os
 import re
 import sys
 import time
-from typing import Optional
+from typing import Any, Optional
 
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
 from .junit import junit_xml
 from .run import run_scenario
 
-_PYTHON = re.compile(r'^python:([A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$', re.DOTALL)
+#: python:MODULE:NAME, python:MODULE:FACTORY(ARGS) or python:path/to/file.py:FACTORY(ARGS).
+_PYTHON = re.compile(r'^python:(.+?\.py|[A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$',
+                     re.DOTALL)
 
 
 class UsageError(ValueError):
@@ -40,19 +43,15 @@ def python_controller(spec: str):
                          'python:MODULE:FACTORY(ARGS)')
     module_name, name, call, args = match.groups()
     try:
-        target = getattr(importlib.import_module(module_name), name)
-    except (ImportError, AttributeError) as error:
+        target = getattr(_module(module_name), name)
+    except (ImportError, AttributeError, OSError, SyntaxError) as error:
         raise UsageError(f'--controller {spec!r}: {error}') from None
     if call is not None:
-        try:
-            values = ast.literal_eval(f'({args},)') if args.strip() else ()
-        except (ValueError, SyntaxError):
-            raise UsageError(f'--controller {spec!r}: the arguments must be Python literals'
-                             ) from None
+        values, keywords = _arguments(spec, args)
         if not callable(target):
             raise UsageError(f'--controller {spec!r}: {module_name}.{name} is not callable')
         try:
-            target = target(*values)
+            target = target(*values, **keywords)
         except Exception as error:  # the user's factory: any error is a bad command line
             raise UsageError(f'--controller {spec!r}: {error.__class__.__name__}: {error}'
                              ) from None
@@ -66,9 +65,12 @@ def python_controller(spec: str):
 
 def check_arguments(args: argparse.Namespace) -> None:
     """Refuse, before the run, what would fail after it: a bad guard, an unwritable output."""
-    timeout = args.wall_timeout
-    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
-        raise UsageError(f'--wall-timeout {timeout!r}: must be a positive number of seconds')
+    for flag, timeout in (('--wall-timeout', args.wall_timeout),
+                          ('--command-wait-timeout', args.command_wait_timeout)):
+        if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+            raise UsageError(f'{flag} {timeout!r}: must be a positive number of seconds')
+    if args.command_wait_timeout is not None and args.command_wait_timeout > 60.0:
+        raise UsageError(f'--command-wait-timeout {args.command_wait_timeout!r}: at most 60 s')
     for flag, path in (('--junit', args.junit), ('--report', args.report), ('--log', args.log)):
         if path is None:
             continue
@@ -80,6 +82,34 @@ def check_arguments(args: argparse.Namespace) -> None:
         if not os.access(folder, os.W_OK) or (os.path.exists(path)
                                               and not os.access(path, os.W_OK)):
             raise UsageError(f'{flag} {path!r}: not writable')
+
+
+def _module(name: str) -> Any:
+    """An importable module by name, or a Python file by its path."""
+    if not name.endswith('.py'):
+        return importlib.import_module(name)
+    path = os.path.abspath(name)
+    if not os.path.isfile(path):
+        raise ImportError(f'no file {name}')
+    spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0],
+                                                  path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f'{name} is not a Python module')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _arguments(spec: str, text: str) -> tuple[list[Any], dict[str, Any]]:
+    """The positional and keyword arguments of `FACTORY(...)`: Python literals only."""
+    try:
+        call = ast.parse(f'f({text})', mode='eval').body
+        assert isinstance(call, ast.Call)
+        return ([ast.literal_eval(a) for a in call.args],
+                {k.arg: ast.literal_eval(k.value) for k in call.keywords if k.arg})
+    except (ValueError, SyntaxError, AssertionError, TypeError):
+        raise UsageError(f'--controller {spec!r}: the arguments must be Python literals '
+                         '(numbers, strings, lists), positional or name=value') from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -95,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wall-timeout', type=float, help='wall-clock guard of the run [s], '
                         'positive (default: 60 + 5 x the duration)')
     parser.add_argument('--seed', type=int, help="override the scenario's seed")
+    parser.add_argument('--command-wait-timeout', type=float,
+                        help='wall time [s] a ROS run waits for each answer (default: the '
+                        "scenario's controller.command_wait_timeout, else sim_node's)")
     parser.add_argument('--junit', help='write a JUnit XML file')
     parser.add_argument('--report', help='write a self-contained HTML report')
     parser.add_argument('--log', help='write the run as an MCAP log')
@@ -110,7 +143,8 @@ def print_result(result: ScenarioResult, wall: float) -> None:
               f'{a.margin:.6g}{expected} - {a.message}')
     status = {0: 'passed', 1: 'failed', 3: 'incomplete'}[result.exit_code]
     tail = f': {result.message}' if result.message else ''
-    print(f'{result.scenario.name}: {status} (seed {result.seed}, '
+    simulated = float(result.signals['t'][-1]) if len(result.signals['t']) else 0.0
+    print(f'{result.scenario.name}: {status} (seed {result.seed}, {simulated:g} of '
           f'{result.scenario.duration:g} s simulated in {wall:.2f} s){tail}')
 
 
@@ -134,7 +168,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         try:
             result = run_ros_scenario(scenario, args.controller, seed=args.seed,
                                       log_path=args.log, domain=args.domain,
-                                      guard=args.wall_timeout)
+                                      guard=args.wall_timeout,
+                                      command_wait_timeout=args.command_wait_timeout)
         except ValueError as error:
             print(f'friction_osc_test: {error}', file=sys.stderr)
             return BAD_SCENARIO

@@ -9,43 +9,55 @@ import os
 from typing import Any, Callable, Optional, Union
 
 import pytest
+import yaml
 
 from ..scenario import Scenario, ScenarioResult
 from .run import run_scenario
 
 
 class FrictionPlant:
-    """Runs scenarios against a Python callable or a ROS 2 controller command."""
+    """Runs scenarios against a Python callable or a ROS 2 controller command.
+
+    Every run keeps its log (`run<N>/run.mcap`) and its HTML report (`run<N>/report.html`)
+    under the test's `tmp_path`; the result's repr and `summary` name them.
+    """
 
     def __init__(self, log_dir: str) -> None:
         self.log_dir = log_dir
         self.runs = 0
 
     def run(self, scenario: Union[str, dict, Scenario],
-            controller: Union[None, str, Callable[[float, float, float], float]] = None,
-            seed: Optional[int] = None, **options: Any) -> ScenarioResult:
-        """Run `scenario` (a path, a parsed dict or a Scenario); every run keeps its log."""
+            controller: Union[None, str, list, Callable[..., float]] = None,
+            seed: Optional[int] = None, report: bool = True, **options: Any) -> ScenarioResult:
+        """Run `scenario` (a path, a parsed dict or a Scenario) against `controller`.
+
+        A dict is written as `run<N>/scenario.yaml` first, so that a ROS run's plant reads
+        it; `options` go to `run_scenario` (guard, command_wait_timeout).
+        """
+        self.runs += 1
+        folder = os.path.join(self.log_dir, f'run{self.runs}')
+        os.makedirs(folder, exist_ok=True)
         if isinstance(scenario, str):
             scenario = Scenario.load(scenario)
         elif isinstance(scenario, dict):
-            scenario = Scenario.from_dict(scenario, os.path.join(self.log_dir, 'scenario.yaml'))
-        self.runs += 1
-        log_path = os.path.join(self.log_dir, f'run{self.runs}', 'run.mcap')
-        if isinstance(controller, str):
-            from .ros_run import run_ros_scenario
-            return run_ros_scenario(scenario, controller, seed=seed, log_path=log_path,
-                                    verbose=False, **options)
-        return run_scenario(scenario, controller=controller, seed=seed, **options)
+            path = os.path.join(folder, 'scenario.yaml')
+            with open(path, 'w', encoding='utf-8') as f:
+                yaml.safe_dump(scenario, f, sort_keys=False)
+            scenario = Scenario.load(path)
+        result = run_scenario(scenario, controller=controller, seed=seed,
+                              log_path=os.path.join(folder, 'run.mcap'), **options)
+        if report:
+            from .report import write_report
+            write_report(result, os.path.join(folder, 'report.html'))
+        return result
 
     @staticmethod
     def summary(result: ScenarioResult) -> str:
-        """One line per assessment (for assertion messages)."""
-        lines = [f'{a.name}: {a.passed} value {a.value:.6g} limit {a.limit:.6g} ({a.message})'
-                 for a in result.assessments]
-        return '\n'.join(lines + ([result.message] if result.message else []))
+        """One line per assessment, what ended the run, the log (for assertion messages)."""
+        return result.summary()
 
 
 @pytest.fixture
 def friction_plant(tmp_path: Any) -> FrictionPlant:
-    """A `FrictionPlant` whose logs go to the test's temporary directory."""
+    """A `FrictionPlant` whose logs and reports go to the test's temporary directory."""
     return FrictionPlant(str(tmp_path))

@@ -37,7 +37,7 @@ def write_log(result: ScenarioResult, path: str, record: RunRecord) -> None:
     settings = settings_of(result, path)
     recorder = McapRecorder(path, plant_metadata(settings, origin_ns=0, node=IN_PROCESS,
                                                   scenario=s))
-    active = topics.active(lockstep=True, actuator=True,
+    active = topics.active(lockstep=True, actuator=True, reference=s.has_reference,
                            bristles=s.params.law_traits.bristles, node=False)
     names = {t: t.resolved() for t in active}
     for t in active:
@@ -54,6 +54,10 @@ def write_log(result: ScenarioResult, path: str, record: RunRecord) -> None:
         ns = round(sig['t'][k] * 1e9)
         friction = float(sig['friction'][k])
         write(topics.CLOCK, cdr.clock(ns), ns)
+        if topics.REFERENCE in names:  # before the state, as sim_node publishes it
+            write(topics.REFERENCE, cdr.joint_state(ns, joint, float(sig['reference'][k]),
+                                                    float(sig['reference_velocity'][k]),
+                                                    math.nan), ns)
         while event is not None and event.t <= sig['t'][k] + 1e-12:
             event_ns = round(event.t * 1e9)
             write(topics.EVENTS, cdr.joint_state(event_ns, event.kind, event.x, event.v,

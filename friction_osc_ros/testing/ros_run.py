@@ -5,17 +5,20 @@ and records everything; the controller is any command (any language) started wit
 `use_sim_time`, in its own process group. The verdicts come from the recorded log, so they are
 the same assessments as `run_scenario`'s.
 """
+import fcntl
 import math
 import os
 import random
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
 import time
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
+import yaml
 
 from ..dynamics import Trajectory
 from ..logs import load_log, LogError, read_series
@@ -26,6 +29,7 @@ from ..scenario import (
     INCOMPLETE,
     not_evaluated,
     PASSED,
+    reference_signals,
     Scenario,
     ScenarioResult,
     transitions,
@@ -60,6 +64,7 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
         times, values = read_series(path, topic.resolved())
         signals[name] = held(times, values)
     signals['base_velocity'] = truth.belt_speed()
+    signals.update(reference_signals(scenario, t, truth.x, truth.v))
     signals['bristle'] = truth.bristle if truth.bristle is not None else np.full(len(t), np.nan)
     log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, transitions(signals),
                      scenario.params, truth.metadata, truth.warnings, truth.bristle,
@@ -69,15 +74,87 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
 
 def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = None,
                      log_path: Optional[str] = None, domain: Optional[int] = None,
-                     guard: Optional[float] = None, verbose: bool = True) -> ScenarioResult:
+                     guard: Optional[float] = None, verbose: bool = True,
+                     command_wait_timeout: Optional[float] = None) -> ScenarioResult:
     """Run `scenario` against the ROS 2 controller started by `command` (a shell-like string).
+
+    The ROS domain is `domain`, else ROS_DOMAIN_ID from the environment, else a free one in
+    0-101 held for the run. `command_wait_timeout` [s of wall time] overrides the scenario's.
 
     Returns a `ScenarioResult` whose `exit_code` is 0/1 (verdicts), or 3 when the controller
     crashed or did not answer, the plant failed, or the wall-clock `guard` [s] ran out; the
     partial log is kept at `log_path` (a temporary file if None).
     """
     guard = default_guard(scenario) if guard is None else guard
-    domain = random.Random().randrange(120, 230) if domain is None else domain
+    lock = None
+    if domain is None and os.environ.get('ROS_DOMAIN_ID', '').strip():
+        domain = int(os.environ['ROS_DOMAIN_ID'])  # the user's choice
+    elif domain is None:
+        domain, lock = free_domain()
+    try:
+        return _run(scenario, command, seed, log_path, domain, guard, verbose,
+                    command_wait_timeout)
+    finally:
+        if lock is not None:
+            lock.close()
+
+
+#: The ROS domains a run may pick (ROS documents 0-101 as safe on Linux), and where it marks
+#: the one it holds.
+DOMAINS = range(0, 102)
+_LOCKS = os.path.join(tempfile.gettempdir(), 'friction_osc_ros_domains')
+
+
+def free_domain() -> tuple[int, Any]:
+    """A ROS domain no other run of this machine holds, and its lock (close it to release).
+
+    Two concurrent runs never share one.
+    """
+    os.makedirs(_LOCKS, exist_ok=True)
+    for domain in random.Random().sample(list(DOMAINS), len(DOMAINS)):
+        lock = open(os.path.join(_LOCKS, f'{domain}.lock'), 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        return domain, lock
+    raise ValueError(f'every ROS domain in {DOMAINS.start}-{DOMAINS.stop - 1} is held by '
+                     'another run: set ROS_DOMAIN_ID')
+
+
+def _tail(path: str, lines: int = 12) -> str:
+    """The last `lines` lines of a text file ('' if it cannot be read)."""
+    try:
+        with open(path, errors='replace') as f:
+            return ''.join(f.readlines()[-lines:]).rstrip()
+    except OSError:
+        return ''
+
+
+def _exit_text(code: int) -> str:
+    """'code 1', or 'signal SIGSEGV' for a process a signal ended."""
+    if code < 0:
+        try:
+            return f'signal {signal.Signals(-code).name}'
+        except ValueError:
+            return f'signal {-code}'
+    return f'code {code}'
+
+
+def _portable(scenario: Scenario, folder: str) -> str:
+    """The path of the scenario's file, written to `folder` if it has none (a dict)."""
+    if os.path.isfile(scenario.path):
+        return os.path.abspath(scenario.path)
+    path = os.path.join(folder, 'scenario.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(scenario.portable_source(), f, sort_keys=False)
+    return path
+
+
+def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Optional[str],
+         domain: int, guard: float, verbose: bool,
+         command_wait_timeout: Optional[float]) -> ScenarioResult:
     if log_path is None:
         log_path = os.path.join(tempfile.mkdtemp(prefix='friction_osc_test_'), 'run.mcap')
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -85,16 +162,19 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
     if verbose:
         print(f'friction_osc_test: ROS_DOMAIN_ID {domain}, wall-clock guard {guard:g} s, '
               f'log {log_path}', flush=True)
+    logs_dir = os.path.dirname(os.path.abspath(log_path))
+    os.makedirs(logs_dir, exist_ok=True)
     plant_cmd = [sys.executable, '-m', 'friction_osc_ros.ros.sim_node', '--ros-args',
-                 '-p', f'scenario:={os.path.abspath(scenario.path)}', '-p', 'record:=true',
+                 '-p', f'scenario:={_portable(scenario, logs_dir)}', '-p', 'record:=true',
                  '-p', f'record_path:={log_path}', '-p', 'clock_check_timeout:=0.0']
     if seed is not None:
         plant_cmd += ['-p', f'seed:={seed}']
+    if command_wait_timeout is not None:
+        plant_cmd += ['-p', f'command_wait_timeout:={command_wait_timeout!r}']
     controller_cmd = shlex.split(command) + ['--ros-args', '-p', 'use_sim_time:=true']
-    logs_dir = os.path.dirname(os.path.abspath(log_path))
-    os.makedirs(logs_dir, exist_ok=True)
+    controller_log = os.path.join(logs_dir, 'controller.log')
     plant_out = open(os.path.join(logs_dir, 'plant.log'), 'w')
-    controller_out = open(os.path.join(logs_dir, 'controller.log'), 'w')
+    controller_out = open(controller_log, 'w')
     message = ''
     start = time.monotonic()
     plant = subprocess.Popen(plant_cmd, env=env, stdout=plant_out, stderr=subprocess.STDOUT,
@@ -110,7 +190,7 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
     try:
         while plant.poll() is None:
             if controller.poll() is not None:
-                message = f'the controller exited with code {controller.returncode}'
+                message = f'the controller exited with {_exit_text(controller.returncode)}'
                 break
             if time.monotonic() - start > guard:
                 message = f'the wall-clock guard of {guard:g} s ran out'
@@ -133,14 +213,21 @@ def run_ros_scenario(scenario: Scenario, command: str, seed: Optional[int] = Non
         empty = np.empty(0)
         signals = {name: empty for name in ('t', 'x', 'v', 'friction', 'force_command',
                                             'force_applied', 'x_measured', 'v_measured',
-                                            'base_velocity', 'bristle')}
+                                            'base_velocity', 'bristle', 'reference',
+                                            'reference_velocity', 'error', 'velocity_error')}
         signals['stick'] = np.empty(0, dtype=bool)
         log = Trajectory(empty, empty, empty, empty, signals['stick'], [], scenario.params)
         message = message or f'no usable log: {error}'
+    simulated = float(signals['t'][-1]) if len(signals['t']) else 0.0
+    if message.startswith('the controller exited'):
+        tail = _tail(controller_log)
+        message += (f' at t = {simulated:.6g} s simulated (of {scenario.duration:g} s); its '
+                    f'log: {controller_log}' + (f'; its last output:\n{tail}' if tail else ''))
     complete = not message and len(signals['t']) and math.isclose(
         float(signals['t'][-1]), scenario.duration, abs_tol=scenario.step_size / 2)
     if not message and not complete:
-        message = 'the run ended before the scenario did'
+        message = (f'the run ended before the scenario did, at t = {simulated:.6g} s of '
+                   f'{scenario.duration:g} s')
     if complete:
         results = [evaluate(a, signals, log, scenario) for a in scenario.assessments]
         code = PASSED if all(r.passed for r in results) else FAILED

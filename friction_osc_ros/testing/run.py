@@ -4,10 +4,11 @@ A Python callable runs in this process, a ROS command against sim_node (`ros_run
 the same plant (`scenario.plant`) and judge with the same verdicts (`scenario.verdicts`). The
 same scenario, seed and controller give identical arrays.
 """
+import inspect
 import math
 import shlex
 import time
-from typing import Callable, Optional, Sequence, Union
+from typing import Callable, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from ..scenario import (
     INCOMPLETE,
     not_evaluated,
     PASSED,
+    reference_signals,
     RunRecord,
     Scenario,
     ScenarioPlant,
@@ -27,13 +29,36 @@ from ..scenario import (
 )
 from .ros_run import run_ros_scenario
 
-Controller = Callable[[float, float, float], float]
+Controller = Callable[..., float]
+
+
+class Observation(NamedTuple):
+    """What a controller with a fourth parameter sees besides (t, x, v)."""
+
+    reference_position: float  # [m], NaN if the scenario gives none
+    reference_velocity: float  # [m/s], NaN if the scenario gives none
+    base_velocity: float  # [m/s], the belt speed in effect
+
+
+def _with_observation(controller: Controller) -> Callable[[float, float, float, Observation],
+                                                           float]:
+    """`controller` as a four-argument callable: (t, x, v) ones are called without `obs`."""
+    try:
+        parameters = inspect.signature(controller).parameters.values()
+    except (TypeError, ValueError):  # a builtin without a signature: the three-argument form
+        return lambda t, x, v, obs: controller(t, x, v)
+    positional = [p for p in parameters if p.kind in (p.POSITIONAL_ONLY,
+                                                      p.POSITIONAL_OR_KEYWORD)]
+    if len(positional) >= 4 or any(p.kind is p.VAR_POSITIONAL for p in parameters):
+        return controller
+    return lambda t, x, v, obs: controller(t, x, v)
 
 
 def run_scenario(scenario: Scenario,
                  controller: Union[None, Controller, Sequence[str], str] = None,
                  seed: Optional[int] = None, log_path: Optional[str] = None,
-                 guard: Optional[float] = None) -> ScenarioResult:
+                 guard: Optional[float] = None,
+                 command_wait_timeout: Optional[float] = None) -> ScenarioResult:
     """Run `scenario` against a controller: a Python callable in-process, or a ROS 2 command.
 
     Parameters
@@ -41,13 +66,17 @@ def run_scenario(scenario: Scenario,
     scenario : Scenario
         The test.
     controller : callable, list of str or str, optional
-        A callable `(t, x_measured, v_measured) -> force [N]`, called every controller period
-        at which a measurement is delivered, its command held until the next call; or the
+        A callable `(t, x_measured, v_measured) -> force [N]`, or `(t, x, v, obs)` where `obs`
+        (an `Observation`) has the reference and the belt speed, called every controller
+        period at which a measurement is delivered, its command held until the next call; or the
         command (argv list, or one string) of a ROS 2 controller node, run over DDS against
         sim_node in scenario mode (`testing.ros_run`); None: no control (zero command).
     guard : float, optional
         Wall-clock guard [s] (default: 60 s + 5 s per simulated second): a run that takes
         longer ends as incomplete (3).
+    command_wait_timeout : float, optional
+        A ROS run: wall time [s] the plant waits for each answer (default: the scenario's
+        `controller.command_wait_timeout`, else sim_node's).
     seed : int, optional
         Overrides the scenario's seed.
     log_path : str, optional
@@ -63,8 +92,8 @@ def run_scenario(scenario: Scenario,
     if isinstance(controller, (str, list, tuple)):
         line = controller if isinstance(controller, str) else shlex.join(controller)
         return run_ros_scenario(scenario, line, seed=seed, log_path=log_path, guard=guard,
-                                verbose=False)
-    control = controller if callable(controller) else None
+                                verbose=False, command_wait_timeout=command_wait_timeout)
+    control = _with_observation(controller) if callable(controller) else None
     guard = default_guard(scenario) if guard is None else guard
     deadline = time.monotonic() + guard
     seed = scenario.seed if seed is None else seed
@@ -91,7 +120,9 @@ def run_scenario(scenario: Scenario,
         record.asked.append(asked)
         if asked and control is not None:
             try:
-                command = float(control(t, measured[0], measured[1]))
+                reference = plant.reference(t)
+                command = float(control(t, measured[0], measured[1], Observation(
+                    reference[0], reference[1], plant.belt_speed(t))))
             except Exception as error:  # the controller under test failed: the run stops
                 text, code = (f'controller raised {error.__class__.__name__} at t = {t:.6g} s: '
                               f'{error}', INCOMPLETE)
@@ -122,6 +153,7 @@ def run_scenario(scenario: Scenario,
     completed = code == PASSED
     end = k + 1 if completed else k
     signals = {name: values[:end] for name, values in rows.items()}
+    signals.update(reference_signals(scenario, signals['t'], signals['x'], signals['v']))
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], transitions(signals), scenario.params)
     results = [evaluate(a, signals, log, scenario) if completed else not_evaluated(a, text)

@@ -25,6 +25,7 @@ class When(enum.StrEnum):
     LOCKSTEP = 'lockstep'  # time_mode lockstep (the plant's /clock)
     ACTUATOR = 'actuator'  # with realism or a scenario (the actuator model's command and force)
     BRISTLES = 'bristles'  # with a law that has bristles (LuGre)
+    REFERENCE = 'reference'  # a scenario with a reference
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,10 @@ ACTUATOR_COMMAND = Topic(
 ACTUATOR_FORCE = Topic(
     'actuator/force', 'geometry_msgs/msg/WrenchStamped', Direction.OUT, 'force.x N',
     'every step: the force the actuator model applies', when=When.ACTUATOR)
+REFERENCE = Topic(
+    'reference', 'sensor_msgs/msg/JointState', Direction.OUT, 'position m, velocity m/s',
+    "every step, before the state: the scenario's reference (name [joint_name]; NaN where "
+    'the scenario gives none)', when=When.REFERENCE)
 BELT_SPEED = Topic('base_velocity/state', 'std_msgs/msg/Float64', Direction.OUT, 'm/s',
                    'every step: the belt speed v0 in effect (the one owner: the base_velocity '
                    'topic and parameter command it)')
@@ -89,17 +94,18 @@ JOINT_COMMANDS = Topic('joint_commands', 'sensor_msgs/msg/JointState', Direction
                        'hardware interface): the effort of joint_name is the force command')
 
 #: Every topic, in the order the node creates them (publications, then subscriptions).
-TOPICS: tuple[Topic, ...] = (JOINT_STATES, GROUND_TRUTH, FRICTION, STICK, EVENTS, BELT_SPEED,
+TOPICS: tuple[Topic, ...] = (REFERENCE, JOINT_STATES, GROUND_TRUTH, FRICTION, STICK, EVENTS,
+                             BELT_SPEED,
                              ACTUATOR_COMMAND, ACTUATOR_FORCE, BRISTLE_DEFLECTION, CLOCK,
                              DIAGNOSTICS, BASE_VELOCITY, FORCE_COMMAND, JOINT_COMMANDS)
 COMMANDS = tuple(t for t in TOPICS if t.direction is Direction.IN)
 
 
-def active(*, lockstep: bool, actuator: bool, bristles: bool,
+def active(*, lockstep: bool, actuator: bool, bristles: bool, reference: bool = False,
            node: bool = True) -> tuple[Topic, ...]:
     """The topics a plant with these features has (`node`: False for an in-process log)."""
     present = {When.ALWAYS: True, When.LOCKSTEP: lockstep, When.ACTUATOR: actuator,
-               When.BRISTLES: bristles}
+               When.BRISTLES: bristles, When.REFERENCE: reference}
     return tuple(t for t in TOPICS if present[t.when] and (node or not t.node_only))
 
 
