@@ -1,5 +1,6 @@
 """Controller-test runs of a 60 s scenario at 1 kHz: the plant alone, a Python callable
-in-process, and a Python ROS 2 controller over DDS (demo_controller), timed the same way."""
+in-process, and Python ROS 2 controllers over DDS - demo_controller (EventsExecutor, raw CDR)
+and a textbook rclpy controller (message objects, rclpy.spin) - timed the same way."""
 import os
 import re
 import statistics
@@ -31,6 +32,20 @@ def main() -> None:
     row('scenario', 'Python callable controller, in-process [s wall]', f'{callable_:.2f}')
     row('scenario', 'Python callable controller [x real time]', f'{60.0 / callable_:.0f}',
         '>= 50x')
+    textbook = f'{sys.executable} ' + os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                   'textbook_controller.py')
+    for name, command in (('textbook rclpy controller (rclpy.spin, message objects)',
+                           textbook),):
+        walls = []
+        for k in range(3):
+            log = os.path.join(directory, f'textbook{k}', 'run.mcap')
+            result = run_ros_scenario(s, command, verbose=False, log_path=log)
+            if result.exit_code != 0:
+                raise RuntimeError(f'the textbook run did not complete: {result.message}')
+            walls.append(result.wall_time)
+        wall = statistics.median(walls)
+        row('scenario', f'{name}, 60 s [s wall] (median of 3)', f'{wall:.1f}')
+        row('scenario', f'{name} [x real time]', f'{60.0 / wall:.2f}')
     runs = iter(range(3))
     loop_walls: list[float] = []
 

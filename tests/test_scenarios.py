@@ -253,9 +253,13 @@ def test_the_report_opens_in_a_headless_browser_with_its_figures(tmp_path):
     dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
                           '--virtual-time-budget=5000', '--dump-dom', path.as_uri()],
                          capture_output=True, text=True, timeout=120)
-    assert 'data-figures="2"' in dom.stdout, dom.stderr[-2000:]
+    figures = text.count('<img ')
+    assert figures >= 2 + len(result.assessments)  # a zoomed panel per assessment, and more
+    assert f'data-figures="{figures}"' in dom.stdout, dom.stderr[-2000:]
     assert 'disturbance_rejection: PASSED' in dom.stdout
     assert dom.stdout.count('<tr class="pass">') == 3
+    assert 'pid.&lt;locals&gt;.control (in-process)' in dom.stdout  # the controller named
+    assert 'x real time' in dom.stdout and 'exit code 0' in dom.stdout
 
 
 def test_parameter_changes_apply_at_their_time(tmp_path):
@@ -290,3 +294,50 @@ def test_recorded_belt_speed_is_replayed_from_a_log(tmp_path):
     assert s.base_velocity.value_at(1.0) == 0.2 and s.base_velocity.value_at(2.0) == 0.6
     with pytest.raises(ScenarioError, match='inputs.from_log.path'):
         scenario(tmp_path, inputs={'from_log': {'path': 'missing.mcap'}})
+
+
+@pytest.mark.skipif(_chromium() is None, reason='Debian chromium is not installed')
+def test_the_report_zooms_each_panel_on_its_window_and_compare_overlays_two_runs(tmp_path):
+    import re
+
+    from friction_osc_ros.testing import cli
+    from friction_osc_ros.testing.report import write_report
+    data = {'name': 'steps', 'plant': {'preset': 'moving_base_coulomb',
+                                       'params': {'base_velocity': 0.0}}, 'duration': 4.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 1.0, 'value': 0.2}]},
+            'assessments': [
+                {'kind': 'settling_time', 'signal': 'x', 'tolerance': 0.02, 'below': 2.0},
+                {'kind': 'steady_state_error', 'signal': 'x', 'after': 3.0, 'below': 0.01},
+                {'kind': 'max_abs', 'signal': 'x', 'limit': 1.0}]}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    s = Scenario.load(str(tmp_path / 's.yaml'))
+
+    state = {'i': 0.0}
+
+    def pi(t, x, v, obs):
+        state['i'] += (obs.reference_position - x) * 0.001
+        return 40.0 * (obs.reference_position - x) + 30.0 * state['i'] - 12.0 * v
+
+    good = run_scenario(s, controller=pi, log_path=str(tmp_path / 'good' / 'run.mcap'))
+    bad = run_scenario(s, controller=lambda t, x, v: 0.0,
+                       log_path=str(tmp_path / 'bad' / 'run.mcap'))
+    assert good.exit_code == 0 and bad.exit_code == 1
+    path = tmp_path / 'bad.html'
+    write_report(bad, str(path))
+    text = path.read_text()
+    windows = re.findall(r'data-xlim="([\d.e+-]+) ([\d.e+-]+)" data-window="([\d.e+-]+) '
+                         r'([\d.e+-]+)"', text)
+    assert len(windows) == 3
+    for lo, hi, start, end in windows:  # each panel's axes span its assessment's window
+        assert float(lo) == pytest.approx(float(start)) and float(hi) == pytest.approx(float(end))
+    assert ('1', '4') in [(f'{float(a):g}', f'{float(b):g}') for a, b, _, _ in windows]
+    compared = tmp_path / 'compare.html'
+    assert cli.main(['compare', str(tmp_path / 'good' / 'run.mcap'),
+                     str(tmp_path / 'bad' / 'run.mcap'), '--report', str(compared)]) == 0
+    dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
+                          '--virtual-time-budget=5000', '--dump-dom', compared.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    assert 'data-figures="1"' in dom.stdout, dom.stderr[-2000:]
+    assert dom.stdout.count('class="assessments"') == 2  # the verdict tables side by side
+    assert dom.stdout.count('<tr class="fail">') == 2 and 'exit 1' in dom.stdout

@@ -48,6 +48,10 @@ class ScenarioResult:
     message: str = ''
     log_path: Optional[str] = None
     versions: dict[str, str] = field(default_factory=dict)
+    #: What controlled the run (a callable's name, a ROS command, 'none'), and how long the
+    #: run took [s of wall time].
+    controller: str = 'none'
+    wall_time: float = math.nan
 
     @property
     def passed(self) -> bool:
@@ -153,7 +157,7 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
                       f'{o["after"]:g} s', (o['after'], end))
     x = signals[o['signal']].astype(float)
     if a.kind in REFERENCE_KINDS:
-        return _against_reference(a, t, x, _reference_of(o['signal'], signals, scenario),
+        return _against_reference(a, t, x, reference_of(o['signal'], signals, scenario),
                                   scenario, result)
     if a.kind == 'max_abs':
         peak = float(np.nanmax(np.abs(x))) if np.isfinite(x).any() else math.nan
@@ -167,7 +171,7 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
                       f'{o["after"]:g} s', (o['after'], t[-1]))
     if a.kind == 'limit_cycle_amplitude':
         m = (t > o['after']) & np.isfinite(x)
-        reference = _reference_of(o['signal'], signals, scenario)
+        reference = reference_of(o['signal'], signals, scenario)
         if reference is not None and m.any() and np.isfinite(reference[m]).all():
             # about the reference: a mass stuck off target has no cycle, but is not on target
             amplitude = float(np.max(np.abs(x[m] - reference[m])))
@@ -190,7 +194,7 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
                   (0.0, o['by'] + o['hold']))
 
 
-def _reference_of(signal: str, signals: dict[str, np.ndarray],
+def reference_of(signal: str, signals: dict[str, np.ndarray],
                   scenario: Scenario) -> Optional[np.ndarray]:
     """The reference a signal is judged against (None: the scenario gives it none)."""
     if signal in ('x', 'x_measured') and scenario.reference_position is not None:

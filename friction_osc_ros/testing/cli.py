@@ -15,6 +15,7 @@ import argparse
 import ast
 import importlib
 import importlib.util
+import json
 import math
 import os
 import re
@@ -148,8 +149,63 @@ def print_result(result: ScenarioResult, wall: float) -> None:
           f'{result.scenario.duration:g} s simulated in {wall:.2f} s){tail}')
 
 
+def compare_main(argv: list[str]) -> int:
+    """`friction_osc_test compare RUN_A RUN_B --report FILE.html`; 0 written, 2 bad input.
+
+    Two logs of one scenario: their verdicts side by side, their runs overlaid.
+    """
+    parser = argparse.ArgumentParser(prog='friction_osc_test compare', description=(
+        'Two runs of one scenario (two controllers, or two versions of one) side by side.'))
+    parser.add_argument('runs', nargs=2, metavar='RUN', help='an MCAP log of a scenario run '
+                        '(its scenario is the one recorded in it, or --scenario)')
+    parser.add_argument('--scenario', help='the scenario both runs played (default: the one '
+                        'the first log names)')
+    parser.add_argument('--report', required=True, help='the HTML file to write')
+    args = parser.parse_args(argv)
+    from ..logs import LogError, read_metadata
+    from .report import write_comparison
+    from .ros_run import result_from_log
+    try:
+        check_arguments(argparse.Namespace(wall_timeout=None, command_wait_timeout=None,
+                                           junit=None, report=args.report, log=None))
+        path = args.scenario
+        if path is None:
+            recorded = json.loads(read_metadata(args.runs[0]).get('parameters', '{}'))
+            path = recorded.get('scenario') or ''
+            if not path:
+                raise UsageError(f'{args.runs[0]}: no scenario recorded in it: give --scenario')
+        scenario = Scenario.load(path)
+        results = []
+        for run in args.runs:
+            if not os.path.isfile(run):
+                raise UsageError(f'{run}: no such log')
+            metadata = read_metadata(run)
+            seed = int(metadata.get('seed', scenario.seed))
+            results.append(result_from_log(run, scenario, seed,
+                                           controller=metadata.get('node', run)))
+    except (ScenarioError, UsageError, LogError, ValueError) as error:
+        print(f'friction_osc_test compare: {error}', file=sys.stderr)
+        return BAD_SCENARIO
+    labels = (os.path.basename(os.path.dirname(os.path.abspath(args.runs[0]))) + '/'
+              + os.path.basename(args.runs[0]),
+              os.path.basename(os.path.dirname(os.path.abspath(args.runs[1]))) + '/'
+              + os.path.basename(args.runs[1]))
+    write_comparison(results[0], results[1], labels, args.report)
+    for label, result in zip(labels, results, strict=True):
+        print(f'{label}: exit {result.exit_code}, '
+              + ', '.join(f'{a.name} {WORD[a.passed]}' for a in result.assessments))
+    print(f'wrote {args.report}')
+    return 0
+
+
+WORD = {True: 'PASS', False: 'FAIL', None: 'ERROR'}
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ['compare']:
+        return compare_main(argv[1:])
     args = build_parser().parse_args(argv)
     ros = args.controller != 'none' and not args.controller.startswith('python:')
     try:

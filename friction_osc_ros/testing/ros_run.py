@@ -207,6 +207,18 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
         message = lines[-1].removeprefix('sim_node: ') if lines else \
             f'the plant exited with code {plant_code}'
     seed = scenario.seed if seed is None else seed
+    return result_from_log(log_path, scenario, seed, message, controller_log,
+                           controller=f'{command} (ROS 2, domain {domain})',
+                           wall_time=time.monotonic() - start)
+
+
+def result_from_log(log_path: str, scenario: Scenario, seed: int, message: str = '',
+                    controller_log: str = '', controller: str = '',
+                    wall_time: float = math.nan) -> ScenarioResult:
+    """The verdicts of a run from its log (a ROS run's, or any scenario log to compare).
+
+    `message` says what ended the run early ('' if nothing did).
+    """
     try:
         signals, log = signals_from_log(log_path, scenario)
     except LogError as error:
@@ -219,7 +231,7 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
         log = Trajectory(empty, empty, empty, empty, signals['stick'], [], scenario.params)
         message = message or f'no usable log: {error}'
     simulated = float(signals['t'][-1]) if len(signals['t']) else 0.0
-    if message.startswith('the controller exited'):
+    if message.startswith('the controller exited') and controller_log:
         tail = _tail(controller_log)
         message += (f' at t = {simulated:.6g} s simulated (of {scenario.duration:g} s); its '
                     f'log: {controller_log}' + (f'; its last output:\n{tail}' if tail else ''))
@@ -234,4 +246,5 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
     else:
         results = [not_evaluated(a, message) for a in scenario.assessments]
         code = INCOMPLETE
-    return ScenarioResult(scenario, seed, results, log, signals, code, message, log_path)
+    return ScenarioResult(scenario, seed, results, log, signals, code, message, log_path,
+                          controller=controller, wall_time=wall_time)

@@ -8,7 +8,7 @@ import inspect
 import math
 import shlex
 import time
-from typing import Callable, NamedTuple, Optional, Sequence, Union
+from typing import Any, Callable, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -30,6 +30,15 @@ from ..scenario import (
 from .ros_run import run_ros_scenario
 
 Controller = Callable[..., float]
+
+
+def describe(controller: Any) -> str:
+    """A controller's name for reports: a callable's qualified name, 'none'."""
+    if controller is None:
+        return 'none'
+    name = getattr(controller, '__qualname__', None) or type(controller).__name__
+    module = getattr(controller, '__module__', '') or ''
+    return f'{module}.{name}'.lstrip('.') + ' (in-process)'
 
 
 class Observation(NamedTuple):
@@ -94,6 +103,7 @@ def run_scenario(scenario: Scenario,
         return run_ros_scenario(scenario, line, seed=seed, log_path=log_path, guard=guard,
                                 verbose=False, command_wait_timeout=command_wait_timeout)
     control = _with_observation(controller) if callable(controller) else None
+    began = time.monotonic()
     guard = default_guard(scenario) if guard is None else guard
     deadline = time.monotonic() + guard
     seed = scenario.seed if seed is None else seed
@@ -160,7 +170,9 @@ def run_scenario(scenario: Scenario,
                for a in scenario.assessments]
     if completed and not all(r.passed for r in results):
         code = FAILED
-    result = ScenarioResult(scenario, seed, results, log, signals, code, text)
+    result = ScenarioResult(scenario, seed, results, log, signals, code, text,
+                            controller=describe(controller),
+                            wall_time=time.monotonic() - began)
     if log_path is not None:
         from .record import write_log
         write_log(result, log_path, record)
