@@ -12,7 +12,8 @@ from friction_osc_ros.ros.parameters import SPECS
 from friction_osc_ros.wire.topics import Direction, TOPICS, When
 
 _WHEN = {When.ALWAYS: 'always', When.LOCKSTEP: '`time_mode: lockstep`',
-         When.ACTUATOR: 'with `realism` or a `scenario`', When.BRISTLES: '`friction_law: lugre`'}
+         When.ACTUATOR: 'with `realism` or a `scenario`', When.BRISTLES: '`friction_law: lugre`',
+         When.REFERENCE: 'a `scenario` with a reference'}
 
 
 def _cell(text: str) -> str:
