@@ -138,3 +138,24 @@ def test_the_command_wait_timeout_is_checked_on_the_command_line(capsys):
     for value in ('0', '-1', 'nan', '61'):
         code, err = _main(capsys, SCENARIO, f'--command-wait-timeout={value}')
         assert code == 2 and '--command-wait-timeout' in err
+
+
+def test_a_files_errors_are_reported_together_each_with_its_line(tmp_path):
+    text = ('name: several\n'
+            'plant:\n'
+            '  preset: nonesuch\n'
+            'duration: -1.0\n'
+            'inputs:\n'
+            '  base_velocity:\n'
+            '    - {at: 0.0, value: fast}\n'
+            'assessments:\n'
+            '  - {kind: max_abs, signal: x, limit: 1.0}\n'
+            '  - {kind: nonesuch}\n')
+    with pytest.raises(ScenarioError) as error:
+        Scenario.load(_write(tmp_path, text))
+    lines = str(error.value).splitlines()
+    assert len(lines) == 4, lines
+    for needle, line in (('`plant.preset`', 3), ('`duration`', 4),
+                         ('`inputs.base_velocity[0].value`', 7), ('`assessments[1].kind`', 10)):
+        found = [entry for entry in lines if needle in entry]
+        assert found and f's.yaml:{line}:' in found[0], (needle, lines)

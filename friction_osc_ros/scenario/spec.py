@@ -10,7 +10,7 @@ import math
 import os
 import reprlib
 import stat
-from typing import Any, Optional, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 import yaml
@@ -301,7 +301,8 @@ class Scenario:
         ScenarioError
             One line naming the key and the file.
         """
-        return cls.from_dict(_read_yaml(path), path)
+        data, lines = _read_yaml(path)
+        return _Parser(path, lines).scenario(data)
 
     @classmethod
     def from_dict(cls, data: Any, path: str = '<scenario>') -> 'Scenario':
@@ -331,8 +332,8 @@ def load_realism(path: str) -> Realism:
     ScenarioError
         One line naming the key and the file.
     """
-    data = _read_yaml(path)
-    parser = _Parser(path)
+    data, lines = _read_yaml(path)
+    parser = _Parser(path, lines)
     data = parser.mapping({} if data is None else data, '', ('sensors', 'actuator', 'seed'))
     return parser.realism(data)
 
@@ -363,7 +364,23 @@ def regular_file(path: str, what: str) -> None:
         raise ScenarioError(f'{what}: not a regular file')
 
 
-def _read_yaml(path: str) -> Any:
+def _key_lines(node: Any, prefix: str = '') -> dict[str, int]:
+    """The line (1-based) of every key of a composed YAML document, by its dotted path."""
+    out: dict[str, int] = {}
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            key = f'{prefix}.{key_node.value}' if prefix else str(key_node.value)
+            out[key] = key_node.start_mark.line + 1
+            out.update(_key_lines(value_node, key))
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            key = f'{prefix}[{i}]'
+            out[key] = item.start_mark.line + 1
+            out.update(_key_lines(item, key))
+    return out
+
+
+def _read_yaml(path: str) -> tuple[Any, dict[str, int]]:
     """The YAML document of `path`.
 
     Refused: aliases (an alias bomb expands exponentially), deep nesting, files over
@@ -395,18 +412,37 @@ def _read_yaml(path: str) -> Any:
                                         f'deeper than {MAX_DEPTH} levels')
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
-        return yaml.load(text, Loader=_LOADER)
+        return yaml.load(text, Loader=_LOADER), _key_lines(yaml.compose(text, Loader=_LOADER))
     except yaml.YAMLError as error:
         raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
 
 
 class _Parser:
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, lines: Optional[dict[str, int]] = None) -> None:
         self.path = path
         self.base = os.path.dirname(os.path.abspath(path))
+        self.lines = lines or {}
+        self.errors: list[str] = []
 
     def fail(self, key: str, message: str) -> ScenarioError:
-        return ScenarioError(f'{self.path}: `{key}` {message}')
+        """The error of `key`: `path:line: key message`.
+
+        The line of the key, or of the nearest enclosing key the file has.
+        """
+        where = key.split(' ')[0]
+        while where and where not in self.lines:
+            cut = max(where.rfind('.'), where.rfind('['))
+            where = where[:cut] if cut > 0 else ''
+        line = f':{self.lines[where]}' if where else ''
+        return ScenarioError(f'{self.path}{line}: `{key}` {message}')
+
+    def attempt(self, parse: Callable[[], Any], default: Any = None) -> Any:
+        """`parse()`, or `default` with its error kept: a file's errors are reported together."""
+        try:
+            return parse()
+        except ScenarioError as error:
+            self.errors.append(str(error))
+            return default
 
     def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
         if not isinstance(value, dict):
@@ -431,51 +467,79 @@ class _Parser:
         return float(value)
 
     def scenario(self, data: Any) -> Scenario:
+        """The scenario of a parsed file.
+
+        Every error of the file in one ScenarioError, a line each.
+        """
         data = self.mapping(data, '', _TOP)
         for required in ('plant', 'duration', 'assessments'):
             if required not in data:
-                raise self.fail(required, 'is required')
-        plant = self.plant(data['plant'])
-        duration = self.number(data['duration'], 'duration', 0.0, 1e6, strict_low=True)
-        step = self.number(data.get('step_size', 0.001), 'step_size', 1e-6, 1.0)
+                self.errors.append(str(self.fail(required, 'is required')))
+        params, extras = self.attempt(lambda: self.plant(data.get('plant', {})),
+                                      (MOVING_BASE_COULOMB, {}))
+        duration = self.attempt(lambda: self.number(data['duration'], 'duration', 0.0, 1e6,
+                                                    strict_low=True), None) \
+            if 'duration' in data else None
+        step = self.attempt(lambda: self.number(data.get('step_size', 0.001), 'step_size',
+                                                1e-6, 1.0), 0.001)
+        period, wait = self.attempt(lambda: self.controller(data, step, duration),
+                                    (step, None))
+        if duration is not None:
+            self.attempt(lambda: self.sized(duration, step))
+        self.attempt(lambda: self.resolved(params, step, 'plant.params'))
+        for text in ('name', 'description'):
+            if text in data and not isinstance(data[text], (str, int, float)):
+                self.errors.append(str(self.fail(text, f'must be text, got '
+                                                       f'{_show(data[text])}')))
+        inputs = self.attempt(lambda: self.inputs(data.get('inputs', {}), params), {
+            'base_velocity': Profile((), params.base_velocity), 'parameter_changes': ()})
+        for at, updates in inputs['parameter_changes']:
+            self.attempt(lambda at=at, updates=updates: self.resolved(
+                params.replace(**updates), step, f'inputs.parameters (at {at:g} s)'))
+        realism = self.attempt(lambda: self.realism(data), Realism({}, ActuatorSpec(), 0))
+        assessments = data.get('assessments')
+        if 'assessments' in data and (not isinstance(assessments, list) or not assessments):
+            self.errors.append(str(self.fail('assessments', 'must be a non-empty list')))
+            assessments = []
+        has_reference = 'reference_position' in inputs or 'reference_velocity' in inputs
+        judged = [self.attempt(lambda a=a, i=i: self.assessment(
+            a, f'assessments[{i}]', has_reference)) for i, a in enumerate(assessments or [])]
+        if self.errors:
+            raise ScenarioError('\n'.join(dict.fromkeys(self.errors)))
+        assert duration is not None
+        return Scenario(
+            path=self.path, name=str(data.get('name', os.path.splitext(
+                os.path.basename(self.path))[0])), params=params, duration=duration,
+            step_size=step, controller_period=period, seed=realism.seed,
+            sensors=realism.sensors, actuator=realism.actuator,
+            assessments=tuple(judged),
+            description=str(data.get('description', '')), command_wait_timeout=wait,
+            source=data, **extras, **inputs)
+
+    def controller(self, data: dict, step: float,
+                   duration: Optional[float]) -> tuple[float, Optional[float]]:
+        """(period [s], command_wait_timeout [s] or None) of the `controller` key."""
         controller = self.mapping(data.get('controller', {}), 'controller',
                                   ('period', 'command_wait_timeout'))
         wait = controller.get('command_wait_timeout')
         if wait is not None:
             wait = self.number(wait, 'controller.command_wait_timeout', 0.0, 60.0,
                                strict_low=True)
-        period = self.number(controller.get('period', step), 'controller.period', step, duration)
+        period = self.number(controller.get('period', step), 'controller.period', step,
+                             math.inf if duration is None else duration)
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
                             f'got {_show(period)}')
-        params, extras = plant
+        return period, wait
+
+    def sized(self, duration: float, step: float) -> None:
+        """Refuse a run whose signals would not fit in MAX_SIGNAL_BYTES."""
         steps = duration / step
         if steps * SIGNAL_BYTES_PER_STEP > MAX_SIGNAL_BYTES:
             raise self.fail('duration', f"/ step_size = {steps:.3g} steps: the run's signals "
                             f'would take {steps * SIGNAL_BYTES_PER_STEP / 2**30:.3g} GiB (at most '
                             f'{MAX_SIGNAL_BYTES / 2**30:g} GiB: shorten the run or take larger '
                             'steps)')
-        self.resolved(params, step, 'plant.params')
-        for text in ('name', 'description'):
-            if text in data and not isinstance(data[text], (str, int, float)):
-                raise self.fail(text, f'must be text, got {_show(data[text])}')
-        inputs = self.inputs(data.get('inputs', {}), params)
-        for at, updates in inputs['parameter_changes']:
-            self.resolved(params.replace(**updates), step, f'inputs.parameters (at {at:g} s)')
-        realism = self.realism(data)
-        assessments = data['assessments']
-        if not isinstance(assessments, list) or not assessments:
-            raise self.fail('assessments', 'must be a non-empty list')
-        return Scenario(
-            path=self.path, name=str(data.get('name', os.path.splitext(
-                os.path.basename(self.path))[0])), params=params, duration=duration,
-            step_size=step, controller_period=period, seed=realism.seed,
-            sensors=realism.sensors, actuator=realism.actuator,
-            assessments=tuple(self.assessment(
-                a, f'assessments[{i}]', 'reference_position' in inputs
-                or 'reference_velocity' in inputs) for i, a in enumerate(assessments)),
-            description=str(data.get('description', '')), command_wait_timeout=wait,
-            source=data, **extras, **inputs)
 
     def resolved(self, params: OscillatorParams, step: float, key: str) -> None:
         """Refuse a plant the step cannot resolve (the check sim_node makes)."""
