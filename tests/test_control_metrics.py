@@ -208,3 +208,15 @@ def test_what_the_parser_refuses_the_schema_refuses_too(tmp_path, broken):
     with pytest.raises(ScenarioError):
         Scenario.from_dict(data, str(tmp_path / 's.yaml'))
     assert list(jsonschema.Draft202012Validator(json_schema()).iter_errors(data))
+
+
+def test_a_recorded_reference_is_replayed_from_a_log(tmp_path):
+    """A run's log carries its reference: another scenario replays it (inputs.from_log)."""
+    first = Scenario.from_dict(dict(REFERENCE_SCENARIO, duration=2.0), str(tmp_path / 'a.yaml'))
+    run_scenario(first, controller=lambda t, x, v: 0.0, log_path=str(tmp_path / 'a.mcap'))
+    replay = dict(REFERENCE_SCENARIO, duration=2.0, inputs={
+        'from_log': {'path': 'a.mcap', 'topics': ['reference']}})
+    second = Scenario.from_dict(replay, str(tmp_path / 'b.yaml'))
+    assert second.reference_position.value_at(0.5) == 0.0
+    assert second.reference_position.value_at(1.5) == 0.3
+    assert second.reference_velocity is None  # (the first gave none: NaN recorded)

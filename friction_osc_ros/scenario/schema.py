@@ -40,8 +40,8 @@ KEYS: tuple[tuple[str, str, str, str, str], ...] = (
      "the CSV's velocity column, or none", 'the velocity reference'),
     ('inputs.parameters', 'list of {at, set: {field: value}}', 's; SI', 'none',
      'physics changes at times'),
-    ('inputs.from_log', '{path, topics: [base_velocity]}', '', 'none',
-     'the belt speed recorded in a log'),
+    ('inputs.from_log', '{path, topics: [base_velocity, reference]}', '', 'none',
+     'the belt speed and/or the reference recorded in a log (a reference replayed)'),
     ('sensors.position, sensors.velocity', '{noise: {type, ...}, delay, dropout}',
      'm, m/s; s; 1', 'exact', "Gazebo's <noise>, a transport delay and a dropout "
      'probability'),
@@ -131,8 +131,8 @@ def json_schema() -> dict[str, Any]:
                      'set': _strict({name: params[name] for name in FIELD_NAMES})},
                     ('at', 'set'))},
                 'from_log': _strict({'path': {'type': 'string'},
-                                     'topics': {'type': 'array',
-                                                'items': {'const': 'base_velocity'}}},
+                                     'topics': {'type': 'array', 'items': {
+                                         'enum': ['base_velocity', 'reference']}}},
                                     ('path',))}),
             'sensors': _strict({'position': sensor, 'velocity': sensor}),
             'actuator': _strict({'force': _strict(_numbers_of(ActuatorSpec))}),

@@ -6,10 +6,12 @@ wrong type or a bad value is a `ScenarioError` naming the key and the file.
 """
 import copy
 from dataclasses import dataclass, field, fields
+import functools
 import math
 import os
 import reprlib
 import stat
+import struct
 from typing import Any, Callable, Optional, Union
 
 import numpy as np
@@ -26,7 +28,7 @@ from ..presets import (
     MOVING_BASE_STRIBECK,
 )
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
-from ..wire.cdr import float64_value
+from ..wire.cdr import CdrError, float64_value, parse_joint_state
 from .metrics import Step
 
 #: Plant presets by name (the config/*.yaml files of the same names).
@@ -494,16 +496,17 @@ class _Parser:
         inputs = self.attempt(lambda: self.inputs(data.get('inputs', {}), params), {
             'base_velocity': Profile((), params.base_velocity), 'parameter_changes': ()})
         for at, updates in inputs['parameter_changes']:
-            self.attempt(lambda at=at, updates=updates: self.resolved(
-                params.replace(**updates), step, f'inputs.parameters (at {at:g} s)'))
+            self.attempt(functools.partial(self.resolved, params.replace(**updates), step,
+                                           f'inputs.parameters (at {at:g} s)'))
         realism = self.attempt(lambda: self.realism(data), Realism({}, ActuatorSpec(), 0))
         assessments = data.get('assessments')
         if 'assessments' in data and (not isinstance(assessments, list) or not assessments):
             self.errors.append(str(self.fail('assessments', 'must be a non-empty list')))
             assessments = []
         has_reference = 'reference_position' in inputs or 'reference_velocity' in inputs
-        judged = [self.attempt(lambda a=a, i=i: self.assessment(
-            a, f'assessments[{i}]', has_reference)) for i, a in enumerate(assessments or [])]
+        judged = [self.attempt(functools.partial(self.assessment, a, f'assessments[{i}]',
+                                                 has_reference))
+                  for i, a in enumerate(assessments or [])]
         if self.errors:
             raise ScenarioError('\n'.join(dict.fromkeys(self.errors)))
         assert duration is not None
@@ -696,21 +699,36 @@ class _Parser:
         except ScenarioError as error:
             raise self.fail('inputs.from_log.path', str(error)) from None
         topics = value.get('topics', ['base_velocity'])
-        if not isinstance(topics, list) or not set(topics) <= {'base_velocity'}:
-            raise self.fail('inputs.from_log.topics', f"must be a list of 'base_velocity' "
-                            f'(the recorded belt speed), got {_show(topics)}')
+        if not isinstance(topics, list) or not set(topics) <= {'base_velocity', 'reference'}:
+            raise self.fail('inputs.from_log.topics', "must be a list of 'base_velocity' (the "
+                            "recorded belt speed) and 'reference' (a recorded reference), got "
+                            f'{_show(topics)}')
         segments: list[Segment] = []
+        rows: list[tuple[float, float, float]] = []
         try:
             origin = int(read_metadata(path).get('time_origin_ns', 0))
-            segments = [Segment((t - origin) * 1e-9, value=float64_value(data))
-                        for topic, _, t, data in iter_messages(
-                            path, lambda topic: topic.rsplit('/', 1)[-1] == 'base_velocity',
-                            log_time_order=True)]
-        except LogError as error:
+            for topic, _, t, data in iter_messages(path, log_time_order=True, topics=lambda n: (
+                    n.rsplit('/', 1)[-1] in ('base_velocity', 'reference'))):
+                at = (t - origin) * 1e-9
+                if topic.endswith('base_velocity') and 'base_velocity' in topics:
+                    segments.append(Segment(at, value=float64_value(data)))
+                elif topic.endswith('reference') and 'reference' in topics:
+                    _, position, velocity, _ = parse_joint_state(data)
+                    rows.append((at, position, velocity))
+        except (LogError, CdrError, struct.error) as error:
             raise self.fail('inputs.from_log.path', str(error)) from None
         segments = [s for s in segments if s.at >= 0 and s.value is not None
                     and math.isfinite(s.value)]
-        return {'base_velocity': Profile(tuple(segments), base.initial)}
+        out: dict[str, Any] = {'base_velocity': Profile(tuple(segments), base.initial)
+                               if 'base_velocity' in topics else base}
+        if 'reference' in topics:
+            table = np.array([r for r in rows if r[0] >= 0 and math.isfinite(r[1])]).reshape(-1, 3)
+            if not len(table):
+                raise self.fail('inputs.from_log.topics', f'{path} has no reference messages')
+            out['reference_position'] = Table(table[:, 0], table[:, 1])
+            if np.isfinite(table[:, 2]).all():
+                out['reference_velocity'] = Table(table[:, 0], table[:, 2])
+        return out
 
     def spec(self, cls: type, value: Any, key: str) -> Any:
         names = tuple(f.name for f in fields(cls))
