@@ -13,8 +13,8 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
-BENCHMARKS = ('bench_dynamics', 'bench_logs', 'bench_node', 'bench_sweep', 'bench_scenarios',
-              'bench_fuzz', 'bench_identify')
+BENCHMARKS = ('bench_dynamics', 'bench_logs', 'bench_node', 'bench_realtime', 'bench_sweep',
+              'bench_scenarios', 'bench_fuzz', 'bench_identify')
 
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'docs', 'benchmarks',

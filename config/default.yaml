@@ -41,3 +41,7 @@ friction_oscillator:
     foxglove_port: 0  # 0 = off; e.g. 8765 to watch the plant in the Foxglove app
     foxglove_address: '127.0.0.1'
     strict: false  # true: refuse a non-dissipative LuGre bristle_damping (default: run, warn)
+    thread_priority: 0  # SCHED_FIFO priority of the loop thread (e.g. 80 for HIL; 0 = normal)
+    cpu_affinity: ''  # cores of the loop thread, e.g. '1' ('' = any)
+    lock_memory: false  # mlockall after start-up
+    gc_policy: 'default'  # 'deadline': collections kept off the deadline path

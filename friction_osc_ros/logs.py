@@ -648,3 +648,15 @@ def _float64(data: bytes) -> float:
     if value is None:
         raise CdrError('not a std_msgs/Float64')
     return value
+
+
+def step_lateness(path: str) -> np.ndarray:
+    """Every realtime step's lateness [s] in a log (its `~/timing` channel; empty if none).
+
+    `np.histogram(step_lateness(path), bins=...)` is the run's lateness histogram; the log's
+    `friction_osc_ros_timing` metadata record has its percentiles.
+    """
+    names = [t for t in channels(path, []) if role(t) is table.TIMING]
+    if not names:
+        return np.empty(0)
+    return read_series(path, names[0])[1]

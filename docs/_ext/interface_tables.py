@@ -13,7 +13,7 @@ from friction_osc_ros.wire.topics import Direction, TOPICS, When
 
 _WHEN = {When.ALWAYS: 'always', When.LOCKSTEP: '`time_mode: lockstep`',
          When.ACTUATOR: 'with `realism` or a `scenario`', When.BRISTLES: '`friction_law: lugre`',
-         When.REFERENCE: 'a `scenario` with a reference'}
+         When.REFERENCE: 'a `scenario` with a reference', When.REALTIME: '`time_mode: realtime`'}
 
 
 def _cell(text: str) -> str:

@@ -12,7 +12,7 @@ from ..dynamics import HybridEngine
 from ..wire.topics import CLOCK, DIAGNOSTICS
 from . import messages, parameters
 from .outputs import PlantOutputs
-from .pacing import RecentCounter
+from .pacing import LatenessLog, RecentCounter
 from .parameters import Settings
 
 #: Throttle period of repeated warnings [s].
@@ -46,6 +46,10 @@ class Health:
         self._last_warning: dict[str, float] = {}
         #: What is wrong with the accepted model (`parameters.model_warning`), or None.
         self.model_warning: Optional[str] = None
+        #: Every realtime step's lateness (the realtime loop's), and the real-time options in
+        #: effect (`realtime.RealtimeSetup.in_effect`).
+        self.lateness: Optional[LatenessLog] = None
+        self.realtime: dict[str, str] = {}
         self._recording_error_reported = False
         self._window = (time.monotonic(), 0, 0.0)
         self._next = time.monotonic() + DIAGNOSTICS_PERIOD
@@ -107,7 +111,9 @@ class Health:
                 'overruns': self.overruns.total, 'engine_errors': self.engine_errors.total,
                 'lagging_steps': self.lagging.total,
                 'command_wait_timeouts': self.wait_timeouts.total,
-                'model_warning': self.model_warning or ''}
+                'model_warning': self.model_warning or '', **self.realtime}
+        if self.lateness is not None:  # over the last STATUS_WINDOW seconds
+            loop.update(self.lateness.summary(recent=True))
         recorder = outputs.recorder
         if recorder is not None:
             loop['record_dropped'] = recorder.dropped

@@ -12,11 +12,13 @@ from typing import Any, Callable, Optional
 
 from ..dynamics import Event
 from ..scenario import Scenario, ScenarioPlant
-from ..wire.topics import FORCE_COMMAND, JOINT_STATES
+from ..wire import cdr
+from ..wire.topics import FORCE_COMMAND, JOINT_STATES, TIMING
 from .commands import CommandIntake, Rejected
 from .health import Health
 from .outputs import PlantOutputs
-from .pacing import RealtimePacer, RequestQueue
+from .pacing import LatenessLog, RealtimePacer, RequestQueue, STATUS_WINDOW
+from .realtime import RealtimeSetup
 from .settings import SettingsIntake
 from .stepping import SteppingCore
 
@@ -61,10 +63,11 @@ class PlantLoop:
 
     def __init__(self, core: SteppingCore, commands: CommandIntake, requests: RequestQueue,
                  housekeeping: Housekeeping, health: Health, settings: SettingsIntake,
-                 running: Callable[[], bool]) -> None:
+                 running: Callable[[], bool], outputs: PlantOutputs,
+                 setup: Optional[RealtimeSetup] = None) -> None:
         self.core, self.commands, self.requests = core, commands, requests
         self.housekeeping, self.health, self.settings = housekeeping, health, settings
-        self.running = running
+        self.running, self.outputs, self.setup = running, outputs, setup
         #: Why the plant must stop (the runner exits with it), or None.
         self.fatal: Optional[str] = None
         #: True once a scenario has played to its end.
@@ -86,10 +89,14 @@ class RealtimeLoop(PlantLoop):
         core.pacer = pacer = RealtimePacer(1.0 / s.rate)
         budget = max(MIN_REALTIME_PIECES, int(0.5 / (s.rate * PIECE_COST)))
         waiter = self.commands.waiter
+        self.health.lateness = lateness = LatenessLog(int(STATUS_WINDOW * s.rate))
+        outputs, setup = self.outputs, self.setup
         core.publish_state([])
         while self.running():
             if pacer.wait():
                 self.health.overruns.add()
+            lateness.add(pacer.lateness)
+            outputs.publish(TIMING, cdr.float64(pacer.lateness), core.state_stamp_ns())
             if waiter is not None:  # (always, in realtime)
                 waiter.poll()  # the commands that arrived during the wait
             self.requests.serve()  # before reading the elapsed time: reset/resume resync it
@@ -98,6 +105,8 @@ class RealtimeLoop(PlantLoop):
             if core.paused or core.halted:
                 continue
             core.step_by(elapsed * self.settings.current.real_time_factor, budget)
+            if setup is not None:
+                setup.collect_if(pacer.slack(), pacer.period)
 
 
 class LockstepLoop(PlantLoop):
@@ -141,11 +150,10 @@ class ScenarioLoop(PlantLoop):
     `actuator/command` and `actuator/force` carry the exact state and the forces.
     """
 
-    def __init__(self, *args: Any, scenario: Scenario, node: Any, outputs: PlantOutputs,
-                 logger: Any) -> None:
+    def __init__(self, *args: Any, scenario: Scenario, node: Any, logger: Any) -> None:
         super().__init__(*args)
-        self._scenario, self._node, self._outputs, self._logger = (scenario, node, outputs,
-                                                                   logger)
+        self._scenario, self._node, self._logger = scenario, node, logger
+        self._outputs = self.outputs
 
     def run(self) -> None:  # noqa: D102
         sc, core = self._scenario, self.core

@@ -159,14 +159,17 @@ class PlantOutputs:
         self.publish(ACTUATOR_COMMAND, cdr.wrench_x(ns, self.joint_name, command), ns)
         self.publish(ACTUATOR_FORCE, cdr.wrench_x(ns, self.joint_name, applied), ns)
 
-    def close(self) -> Optional[str]:
-        """Stop publishing; close Foxglove and the recorder. Returns the recording's summary."""
+    def close(self, metadata: Optional[dict[str, dict[str, str]]] = None) -> Optional[str]:
+        """Stop publishing; close Foxglove and the recorder; the recording's summary.
+
+        `metadata`: records known only at the end (the run's timing).
+        """
         self.closing = True
         if self.foxglove is not None:
             self.foxglove.close()
         if self.recorder is None:
             return None
-        self.recorder.close()
+        self.recorder.close(metadata)
         text = f'recorded {self.recorder.recorded} messages to {self.recorder.path}'
         if self.recorder.error:
             text += (f' before the recording stopped ({self.recorder.error}; '

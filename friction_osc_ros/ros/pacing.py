@@ -4,7 +4,9 @@ The node's loop thread owns a pacer; the executor thread hands it commands and r
 the thread-safe queues here. Everything takes its clock and sleep as arguments so that it is
 unit-tested without DDS and without waiting (tests/test_pacing.py).
 """
+import array
 import collections
+import math
 import threading
 import time
 from typing import Callable, Generic, Optional, TypeVar
@@ -61,6 +63,8 @@ class RealtimePacer:
         self.period = period
         self._clock, self._sleep = clock, sleep
         self._deadline = self._last = clock()
+        #: How late the tick last started [s]: its start against its deadline (>= 0).
+        self.lateness = 0.0
 
     def wait(self) -> bool:
         """Sleep to the next deadline; True if this tick overran (late by more than a period).
@@ -72,9 +76,14 @@ class RealtimePacer:
         if delay > 0:
             self._sleep(delay)
         late = self._clock() - self._deadline
+        self.lateness = max(late, 0.0)
         if late > MAX_CATCH_UP:
             self._deadline = self._clock()
         return late > self.period
+
+    def slack(self) -> float:
+        """Time left [s] until the next deadline (negative: behind)."""
+        return self._deadline + self.period - self._clock()
 
     def elapsed(self) -> float:
         """Wall time [s] since the last call (or `resync`), at most `MAX_CATCH_UP`, never < 0."""
@@ -85,6 +94,43 @@ class RealtimePacer:
     def resync(self) -> None:
         """Forget the wall time spent so far (after a reset or a resume): it is not simulated."""
         self._last = self._clock()
+
+
+class LatenessLog:
+    """Every step's lateness [s], for the recent window and the whole run.
+
+    Parameters
+    ----------
+    window : int
+        Steps in the recent window (STATUS_WINDOW seconds at the loop's rate).
+    """
+
+    def __init__(self, window: int) -> None:
+        self._window = window
+        self._values = array.array('d')
+
+    def add(self, lateness: float) -> None:
+        """One step's lateness [s]."""
+        self._values.append(lateness)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def summary(self, recent: bool = True, bound: float = math.inf) -> dict[str, float]:
+        """p50, p99, p99.9 and max [ms] of the recent window (or the whole run).
+
+        And the fraction of steps later than `bound` [s].
+        """
+        import numpy as np
+        values = np.frombuffer(self._values, dtype=float)
+        if recent:
+            values = values[-self._window:]
+        if not len(values):
+            return {}
+        p50, p99, p999 = np.percentile(values, (50.0, 99.0, 99.9)) * 1e3
+        return {'lateness_p50_ms': float(p50), 'lateness_p99_ms': float(p99),
+                'lateness_p99.9_ms': float(p999), 'lateness_max_ms': float(values.max() * 1e3),
+                'late_fraction': float(np.mean(values > bound)), 'steps': float(len(values))}
 
 
 class StepGrid:

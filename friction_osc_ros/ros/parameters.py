@@ -11,6 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from ..dynamics import dissipativity_violation, OscillatorParams
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, step_resolution_violation, UNITS
 from ..scenario import Scenario
+from .realtime import GC_POLICIES, parse_cores
 
 
 @dataclass(frozen=True)
@@ -198,6 +199,20 @@ class Settings:
         '127.0.0.1',
         "Address the Foxglove WebSocket server listens on ('0.0.0.0': every interface)",
         read_only=True)
+    thread_priority: int = _param(
+        0, 'SCHED_FIFO priority of the plant loop thread (0 = normal scheduling; needs '
+        'CAP_SYS_NICE or RLIMIT_RTPRIO, else one warning and normal scheduling)', '', 0, 99,
+        read_only=True)
+    cpu_affinity: str = _param(
+        '', "Cores of the plant loop thread, e.g. '1' or '0-1' (the other threads are kept "
+        "off them where cores remain; '' = any)", read_only=True)
+    lock_memory: bool = _param(
+        False, 'mlockall after start-up: no page faults on the deadline path (needs '
+        'CAP_IPC_LOCK or enough RLIMIT_MEMLOCK, else one warning)', read_only=True)
+    gc_policy: str = _param(
+        'default', "Garbage collector: 'default' (Python's), or 'deadline' (the start-up heap "
+        'frozen, automatic collections off, young collections between steps with slack)',
+        choices=GC_POLICIES, read_only=True)
     strict: bool = _param(
         False, 'Refuse a model that breaks its own assumptions (a LuGre bristle_damping above '
         'the dissipativity bound) instead of running it with a warning')
@@ -263,6 +278,10 @@ def check(values: dict[str, Any]) -> Optional[str]:
             return f'`{name}` must be within [{spec.low:g}, {spec.high:g}]{unit}, got {value!r}'
     if not values['joint_name']:
         return '`joint_name` must not be empty'
+    try:
+        parse_cores(values['cpu_affinity'])
+    except ValueError as error:
+        return f'`cpu_affinity` {values["cpu_affinity"]!r}: {error}'
     try:
         p = physics(values)
     except ValueError as error:

@@ -123,8 +123,10 @@ class McapRecorder:
             return
         self._pending.append((topic, message, stamp_ns))
 
-    def close(self) -> None:
+    def close(self, metadata: Optional[dict[str, dict[str, str]]] = None) -> None:
         """Drain the queue, write the summary and rosbag2's metadata record, close the file.
+
+        `metadata` are records known only at the end (written before the summary).
 
         After a failed write only the file is closed: what was written stays as it is.
         """
@@ -136,6 +138,8 @@ class McapRecorder:
         try:
             if self.error is None:
                 with self._lock:
+                    for name, record in (metadata or {}).items():
+                        self._writer.add_metadata(name, record)
                     self._writer.add_metadata('rosbag2',
                                               {'serialized_metadata': self._bag_metadata()})
                     self._writer.finish()

@@ -30,6 +30,7 @@ from .loops import (
 )
 from .outputs import default_bag_path, PlantOutputs
 from .pacing import RequestQueue
+from .realtime import parse_cores, RealtimeSetup
 from .recorder import McapRecorder, plant_metadata
 from .settings import SettingsIntake, StartupError
 from .stepping import SteppingCore
@@ -54,6 +55,9 @@ class FrictionOscillatorNode(Node):
                                actuator=realism is not None or scenario is not None,
                                reference=scenario is not None and scenario.has_reference)
         self._running = True
+        self._realtime = RealtimeSetup(s.thread_priority, parse_cores(s.cpu_affinity),
+                                       s.lock_memory, s.gc_policy, self.get_logger())
+        self._realtime.keep_others_off()  # before the recorder's and the loop's threads start
         self._health = health = Health(self.get_logger(), self.get_fully_qualified_name(),
                                        lambda: self.count_publishers('/clock'))
         origin_ns = 0 if lockstep else self.get_clock().now().nanoseconds
@@ -76,10 +80,10 @@ class FrictionOscillatorNode(Node):
         if s.foxglove_port:
             outputs.foxglove = self._open_foxglove(s)
         args = (core, commands, self._requests, Housekeeping(core, outputs, health), health,
-                settings, lambda: self._running)
+                settings, lambda: self._running, outputs, self._realtime)
         self._plant_loop: PlantLoop = (
-            ScenarioLoop(*args, scenario=scenario, node=self, outputs=outputs,
-                         logger=self.get_logger()) if scenario is not None
+            ScenarioLoop(*args, scenario=scenario, node=self, logger=self.get_logger())
+            if scenario is not None
             else LockstepLoop(*args) if lockstep else RealtimeLoop(*args))
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         self.get_logger().info(
@@ -178,6 +182,8 @@ class FrictionOscillatorNode(Node):
     def _run(self) -> None:
         loop = self._plant_loop
         try:
+            self._realtime.enter_loop_thread()
+            self._health.realtime = self._realtime.in_effect
             s = self._settings.current
             if self._core.lockstep and s.clock_check_timeout > 0:
                 reason = other_clock(self, s.clock_check_timeout, lambda: self._running)
@@ -201,7 +207,11 @@ class FrictionOscillatorNode(Node):
         self._commands.answers.wake()
         if self._loop.is_alive():
             self._loop.join(timeout=2.0)
-        text = self._outputs.close()  # a loop that did not stop in time publishes no more
+        lateness = self._health.lateness
+        timing = None if lateness is None or not len(lateness) else {
+            'friction_osc_ros_timing': {key: f'{value:.9g}' for key, value in lateness.summary(
+                recent=False, bound=1.0 / self._settings.current.rate).items()}}
+        text = self._outputs.close(timing)  # a loop that did not stop in time publishes no more
         if text is None:
             return
         if self.context.ok():

@@ -26,6 +26,7 @@ class When(enum.StrEnum):
     ACTUATOR = 'actuator'  # with realism or a scenario (the actuator model's command and force)
     BRISTLES = 'bristles'  # with a law that has bristles (LuGre)
     REFERENCE = 'reference'  # a scenario with a reference
+    REALTIME = 'realtime'  # time_mode realtime (the loop has deadlines)
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,8 @@ class Topic:
         """The absolute name in `namespace`."""
         if self.name.startswith('/'):
             return self.name
+        if self.name.startswith('~/'):  # private: under the node's name
+            return namespace.rstrip('/') + '/friction_oscillator/' + self.name[2:]
         return namespace.rstrip('/') + '/' + self.name
 
 
@@ -82,6 +85,9 @@ BRISTLE_DEFLECTION = Topic('bristle_deflection', 'std_msgs/msg/Float64', Directi
                            'every step: the mean bristle deflection z', when=When.BRISTLES)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', Direction.OUT, 's',
               'every step: simulated time', when=When.LOCKSTEP, qos='clock')
+TIMING = Topic('~/timing', 'std_msgs/msg/Float64', Direction.OUT, 's',
+               'every realtime step: how late it started against its deadline',
+               when=When.REALTIME, node_only=True)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', Direction.OUT, '',
                     'about 1 Hz: loop health and cycle analytics', node_only=True)
 BASE_VELOCITY = Topic('base_velocity', 'std_msgs/msg/Float64', Direction.IN, 'm/s',
@@ -97,7 +103,7 @@ JOINT_COMMANDS = Topic('joint_commands', 'sensor_msgs/msg/JointState', Direction
 TOPICS: tuple[Topic, ...] = (REFERENCE, JOINT_STATES, GROUND_TRUTH, FRICTION, STICK, EVENTS,
                              BELT_SPEED,
                              ACTUATOR_COMMAND, ACTUATOR_FORCE, BRISTLE_DEFLECTION, CLOCK,
-                             DIAGNOSTICS, BASE_VELOCITY, FORCE_COMMAND, JOINT_COMMANDS)
+                             TIMING, DIAGNOSTICS, BASE_VELOCITY, FORCE_COMMAND, JOINT_COMMANDS)
 COMMANDS = tuple(t for t in TOPICS if t.direction is Direction.IN)
 
 
@@ -105,7 +111,7 @@ def active(*, lockstep: bool, actuator: bool, bristles: bool, reference: bool = 
            node: bool = True) -> tuple[Topic, ...]:
     """The topics a plant with these features has (`node`: False for an in-process log)."""
     present = {When.ALWAYS: True, When.LOCKSTEP: lockstep, When.ACTUATOR: actuator,
-               When.BRISTLES: bristles, When.REFERENCE: reference}
+               When.BRISTLES: bristles, When.REFERENCE: reference, When.REALTIME: not lockstep}
     return tuple(t for t in TOPICS if present[t.when] and (node or not t.node_only))
 
 
@@ -117,7 +123,7 @@ def role(topic: str) -> Optional[Topic]:
     name = topic.rstrip('/')
     best = None
     for row in TOPICS:
-        bare = row.name.lstrip('/')
+        bare = row.name.lstrip('/~')
         if name == row.name or name.endswith('/' + bare) or name == bare:
             if best is None or len(row.name) > len(best.name):
                 best = row

@@ -1,0 +1,125 @@
+"""Real-time options of the plant's loop thread: priority, cores, locked memory, GC policy.
+
+As ros2_control's controller_manager gives its loop: a SCHED_FIFO priority, CPU affinity,
+locked memory, and a garbage-collector policy that keeps collections off the deadline path.
+
+Each option is applied where it belongs (the affinity of the other threads from the main thread
+before they start, the loop thread's own priority and cores from that thread) and degrades to
+normal scheduling with one line when the privilege is missing (no CAP_SYS_NICE, RLIMIT_RTPRIO 0,
+a memlock limit); `in_effect` says what holds, for the diagnostics.
+"""
+import ctypes
+import ctypes.util
+import gc
+import os
+from typing import Any, Optional
+
+#: mlockall's flags (linux/mman.h): the pages mapped now and those mapped later.
+MCL_CURRENT, MCL_FUTURE = 1, 2
+#: The GC policies: Python's own, or `deadline` (start-up heap frozen out of collections,
+#: automatic collections off, young collections run by the loop when a tick has slack).
+GC_POLICIES = ('default', 'deadline')
+
+
+def parse_cores(text: str) -> tuple[int, ...]:
+    """CPU cores from '1', '0,2' or '0-1' ('' = none given).
+
+    Raises
+    ------
+    ValueError
+        Not such a list, or a core this machine does not have.
+    """
+    cores: set[int] = set()
+    for part in (p.strip() for p in text.split(',') if p.strip()):
+        low, _, high = part.partition('-')
+        first, last = int(low), int(high or low)
+        if first < 0 or last < first:
+            raise ValueError(f'{part!r} is no core range')
+        cores.update(range(first, last + 1))
+    available = os.sched_getaffinity(0)
+    missing = sorted(cores - available)
+    if missing:
+        raise ValueError(f'core {missing[0]} is not one this process may use '
+                         f'({sorted(available)})')
+    return tuple(sorted(cores))
+
+
+class RealtimeSetup:
+    """Applies the loop's real-time options; `in_effect` is what holds.
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority of the loop thread (1-99; 0 = normal scheduling).
+    cores : tuple of int
+        The loop thread's cores (the other threads are kept off them where others remain).
+    lock_memory : bool
+        mlockall after start-up (no page faults on the deadline path).
+    gc_policy : str
+        One of GC_POLICIES.
+    logger : rclpy logger
+        One line for each option that could not be applied.
+    """
+
+    def __init__(self, priority: int, cores: tuple[int, ...], lock_memory: bool,
+                 gc_policy: str, logger: Any) -> None:
+        self.priority, self.cores, self.lock_memory = priority, cores, lock_memory
+        self.gc_policy, self._logger = gc_policy, logger
+        self.in_effect: dict[str, str] = {'scheduling': 'SCHED_OTHER', 'loop_cores': 'any',
+                                          'memory_locked': 'no', 'gc_policy': 'default'}
+
+    def keep_others_off(self) -> None:
+        """From the main thread, before the other threads start: they inherit other cores.
+
+        (When the process has cores other than the loop's.)
+        """
+        if not self.cores:
+            return
+        others = os.sched_getaffinity(0) - set(self.cores)
+        if others:
+            os.sched_setaffinity(0, others)
+
+    def enter_loop_thread(self) -> None:
+        """From the loop thread at its start: its priority and cores, locked memory, the GC."""
+        if self.cores:
+            try:
+                os.sched_setaffinity(0, self.cores)  # (0: this thread, on Linux)
+                self.in_effect['loop_cores'] = ','.join(map(str, self.cores))
+            except OSError as error:
+                self._refused('cpu_affinity', error)
+        if self.priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+                self.in_effect['scheduling'] = f'SCHED_FIFO {self.priority}'
+            except OSError as error:  # EPERM: no CAP_SYS_NICE, RLIMIT_RTPRIO too low
+                self._refused('thread_priority', error, 'CAP_SYS_NICE or RLIMIT_RTPRIO')
+        if self.lock_memory:
+            failure = _mlockall()
+            if failure is None:
+                self.in_effect['memory_locked'] = 'yes'
+            else:
+                self._refused('lock_memory', failure, 'CAP_IPC_LOCK or RLIMIT_MEMLOCK')
+        if self.gc_policy == 'deadline':
+            gc.collect()
+            gc.freeze()  # the start-up heap is never scanned again
+            gc.disable()
+            self.in_effect['gc_policy'] = 'deadline (frozen, collected between steps)'
+
+    def collect_if(self, slack: float, period: float) -> None:
+        """With the deadline policy: a young collection when the tick has half a period left."""
+        if self.gc_policy == 'deadline' and slack > 0.5 * period and gc.get_count()[0] > 100:
+            gc.collect(0)
+
+    def _refused(self, name: str, error: OSError, needs: str = '') -> None:
+        what = f' (it needs {needs})' if needs else ''
+        self._logger.warning(f'`{name}` could not be applied: {error.strerror or error}{what}; '
+                             'the loop runs without it')
+
+
+def _mlockall() -> Optional[OSError]:
+    """Lock the process's memory; the error, or None."""
+    libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        return None
+    errno = ctypes.get_errno()
+    return OSError(errno, os.strerror(errno))

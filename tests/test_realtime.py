@@ -1,0 +1,105 @@
+"""Real-time options and deadline accounting: cores, priorities, locked memory, the GC policy,
+every step's lateness in the diagnostics, the log and its metadata."""
+import gc
+import os
+from types import SimpleNamespace
+
+from mcap.reader import make_reader
+import numpy as np
+import pytest
+
+from friction_osc_ros.ros.pacing import LatenessLog, RealtimePacer
+from friction_osc_ros.ros.realtime import parse_cores, RealtimeSetup
+
+
+def test_cores_parse_and_refuse_what_the_machine_lacks():
+    assert parse_cores('') == ()
+    assert parse_cores('0') == (0,)
+    available = sorted(os.sched_getaffinity(0))
+    assert parse_cores(f'{available[0]}-{available[-1]}') == tuple(available)
+    for bad in ('x', '3-1', '-1', str(max(available) + 100)):
+        with pytest.raises(ValueError):
+            parse_cores(bad)
+
+
+def test_the_lateness_log_summarises_the_window_and_the_run():
+    log = LatenessLog(window=100)
+    for k in range(1000):
+        log.add(1e-3 if k < 900 else 1e-5)  # late steps first, then on time
+    recent, whole = log.summary(), log.summary(recent=False, bound=5e-4)
+    assert recent['lateness_max_ms'] == pytest.approx(0.01) and recent['steps'] == 100
+    assert whole['lateness_max_ms'] == pytest.approx(1.0) and whole['steps'] == 1000
+    assert whole['late_fraction'] == pytest.approx(0.9)
+    assert whole['lateness_p50_ms'] == pytest.approx(1.0)
+
+
+def test_the_pacer_measures_how_late_a_tick_starts():
+    now = [0.0]
+    pacer = RealtimePacer(0.001, clock=lambda: now[0],
+                          sleep=lambda s: now.__setitem__(0, now[0] + s + 2e-4))
+    pacer.wait()
+    assert pacer.lateness == pytest.approx(2e-4)  # the sleep overshot by 0.2 ms
+    assert pacer.slack() == pytest.approx(0.0008)
+
+
+def test_options_without_the_privilege_say_so_and_run_on(monkeypatch):
+    lines = []
+    logger = SimpleNamespace(warning=lines.append)
+
+    def refuse(*args):
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    setup = RealtimeSetup(80, (), False, 'default', logger)
+    setup.enter_loop_thread()
+    assert setup.in_effect['scheduling'] == 'SCHED_OTHER'
+    assert len(lines) == 1 and 'thread_priority' in lines[0] and 'CAP_SYS_NICE' in lines[0]
+
+
+def test_the_deadline_gc_policy_freezes_and_collects_with_slack():
+    setup = RealtimeSetup(0, (), False, 'deadline', SimpleNamespace(warning=print))
+    try:
+        setup.enter_loop_thread()
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        for _ in range(500):  # young cyclic garbage: only a collection frees it
+            cycle: list = []
+            cycle.append(cycle)
+        before = gc.get_count()[0]
+        assert before > 100
+        setup.collect_if(slack=0.0001, period=0.001)  # no slack: nothing
+        assert gc.get_count()[0] >= before
+        setup.collect_if(slack=0.0009, period=0.001)
+        assert gc.get_count()[0] < before
+    finally:
+        gc.enable()
+        gc.unfreeze()
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason='SCHED_FIFO and mlockall need root here')
+def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe, tmp_path):
+    from rosprobe import Plant
+
+    from friction_osc_ros.logs import step_lateness
+    cores = sorted(os.sched_getaffinity(0))
+    path = tmp_path / 'rt.mcap'
+    node = launch(rate=500.0, thread_priority=50, cpu_affinity=str(cores[-1]),
+                  lock_memory=True, gc_policy='deadline', record=True, record_path=str(path))
+    plant = Plant(probe)
+    plant.wait_ready()
+    loop = 'friction_oscillator: loop'
+    assert plant.wait(lambda: plant.diagnostic(loop, 'lateness_p99_ms') is not None, 10.0)
+    assert plant.diagnostic(loop, 'scheduling') == 'SCHED_FIFO 50'
+    assert plant.diagnostic(loop, 'loop_cores') == str(cores[-1])
+    assert plant.diagnostic(loop, 'memory_locked') == 'yes'
+    assert plant.diagnostic(loop, 'gc_policy').startswith('deadline')
+    assert float(plant.diagnostic(loop, 'lateness_p50_ms')) >= 0.0
+    assert node.stop() == 0, node.output()
+    lateness = step_lateness(str(path))
+    assert len(lateness) > 100 and (lateness >= 0).all()
+    counts, _ = np.histogram(lateness, bins=[0, 1e-4, 1e-3, 1e-2, 1.0])
+    assert counts.sum() == len(lateness)
+    with open(path, 'rb') as f:
+        records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    timing = records['friction_osc_ros_timing']
+    assert int(float(timing['steps'])) == len(lateness)
+    assert float(timing['lateness_max_ms']) == pytest.approx(lateness.max() * 1e3, rel=1e-6)
