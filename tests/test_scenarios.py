@@ -317,7 +317,7 @@ def test_the_report_zooms_each_panel_on_its_window_and_compare_overlays_two_runs
 
     def pi(t, x, v, obs):
         state['i'] += (obs.reference_position - x) * 0.001
-        return 40.0 * (obs.reference_position - x) + 30.0 * state['i'] - 12.0 * v
+        return 80.0 * (obs.reference_position - x) + 150.0 * state['i'] - 20.0 * v
 
     good = run_scenario(s, controller=pi, log_path=str(tmp_path / 'good' / 'run.mcap'))
     bad = run_scenario(s, controller=lambda t, x, v: 0.0,

@@ -26,6 +26,8 @@ class ParamSpec:
     high: Optional[float] = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    #: Taken as text whatever its YAML type (`-p cpu_affinity:=1` is the text '1').
+    any_type: bool = False
 
     def descriptor(self) -> ParameterDescriptor:
         """The ParameterDescriptor rclpy enforces (type, range, read_only)."""
@@ -37,7 +39,8 @@ class ParamSpec:
             constraints = f'{self.low} <= value <= {self.high} {self.unit}'.rstrip()
         descriptor = ParameterDescriptor(name=self.name, description=text,
                                          additional_constraints=constraints,
-                                         read_only=self.read_only)
+                                         read_only=self.read_only,
+                                         dynamic_typing=self.any_type)
         if self.low is not None and self.high is not None:
             if isinstance(self.default, int) and not isinstance(self.default, bool):
                 descriptor.integer_range = [IntegerRange(
@@ -53,11 +56,11 @@ _PHYSICS = OscillatorParams()
 
 def _param(default: Any, description: str, unit: str = '', low: Optional[float] = None,
            high: Optional[float] = None, *, choices: tuple[str, ...] = (),
-           read_only: bool = False) -> Any:
+           read_only: bool = False, any_type: bool = False) -> Any:
     """A `Settings` field with its parameter spec (the one table of the node's parameters)."""
     return field(default=default, metadata={'spec': dict(
         description=description, unit=unit, low=low, high=high, choices=choices,
-        read_only=read_only)})
+        read_only=read_only, any_type=any_type)})
 
 
 @dataclass(frozen=True)
@@ -205,7 +208,7 @@ class Settings:
         read_only=True)
     cpu_affinity: str = _param(
         '', "Cores of the plant loop thread, e.g. '1' or '0-1' (the other threads are kept "
-        "off them where cores remain; '' = any)", read_only=True)
+        "off them where cores remain; '' = any)", read_only=True, any_type=True)
     lock_memory: bool = _param(
         False, 'mlockall after start-up: no page faults on the deadline path (needs '
         'CAP_IPC_LOCK or enough RLIMIT_MEMLOCK, else one warning)', read_only=True)
@@ -279,7 +282,7 @@ def check(values: dict[str, Any]) -> Optional[str]:
     if not values['joint_name']:
         return '`joint_name` must not be empty'
     try:
-        parse_cores(values['cpu_affinity'])
+        parse_cores(str(values['cpu_affinity']))
     except ValueError as error:
         return f'`cpu_affinity` {values["cpu_affinity"]!r}: {error}'
     try:
