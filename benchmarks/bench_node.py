@@ -10,6 +10,7 @@ import sys
 import time
 
 from common import row
+from floor import floor_loop
 import numpy as np
 
 from friction_osc_ros.testing.processes import isolate_ros_graph, NodeProcess
@@ -22,18 +23,9 @@ DRIFT_WINDOW = float(os.environ.get('BENCH_DRIFT_WINDOW', '60'))
 CPU_WINDOWS = 5
 
 
-def floor_loop(rate: float, seconds: float) -> np.ndarray:
+def floor_periods(rate: float, seconds: float) -> np.ndarray:
     """Periods of a plain sleep-to-deadline loop [s]."""
-    period, ticks = 1.0 / rate, []
-    deadline = time.monotonic()
-    end = deadline + seconds
-    while deadline < end:
-        deadline += period
-        delay = deadline - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        ticks.append(time.monotonic())
-    return np.diff(ticks)
+    return 1.0 / rate + np.diff(floor_loop(rate, seconds))
 
 
 def cpu_seconds(pid: int) -> float:
@@ -104,7 +96,7 @@ def main() -> None:
 
     publish_rows(probe)
     for rate in (500.0, 1000.0):
-        floor = floor_loop(rate, WINDOW)
+        floor = floor_periods(rate, WINDOW)
         row('node', f'floor loop {rate:g} Hz: achieved rate [Hz]', f'{1 / floor.mean():.1f}')
         row('node', f'floor loop {rate:g} Hz: |period error| p50/p99/max [ms]',
             jitter(floor, rate))

@@ -28,22 +28,7 @@ PRIORITY = 80
 CORE = max(os.sched_getaffinity(0))
 OPTIONS = {'thread_priority': PRIORITY, 'cpu_affinity': str(CORE), 'lock_memory': True,
            'gc_policy': 'deadline'}
-FLOOR = """
-import gc, os, sys, time
-period, seconds, options = 1e-3, float(sys.argv[1]), sys.argv[2] == 'on'
-if options:
-    os.sched_setaffinity(0, {%d}); os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))
-    gc.freeze(); gc.disable()
-ticks, deadline = [], time.monotonic()
-end = deadline + seconds
-while deadline < end:
-    deadline += period
-    delay = deadline - time.monotonic()
-    if delay > 0:
-        time.sleep(delay)
-    ticks.append(time.monotonic() - deadline)
-print(' '.join(f'{x:.9f}' for x in ticks))
-""" % (CORE, PRIORITY)
+FLOOR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'floor.py')
 
 
 def figures(lateness: np.ndarray, periods: np.ndarray) -> str:
@@ -70,7 +55,8 @@ def plant(options: bool, folder: str) -> str:
 
 
 def floor(options: bool) -> str:
-    out = subprocess.run([sys.executable, '-c', FLOOR, str(SECONDS), 'on' if options else 'off'],
+    extra = [str(CORE), str(PRIORITY)] if options else []
+    out = subprocess.run([sys.executable, FLOOR, str(SECONDS), str(RATE), *extra],
                          capture_output=True, text=True, check=True, timeout=SECONDS + 60)
     lateness = np.array([float(x) for x in out.stdout.split()])
     return figures(np.maximum(lateness, 0.0), 1.0 / RATE + np.diff(lateness))
