@@ -97,18 +97,9 @@ def test_dissipativity_bound_warns_rejects_and_means_what_it_says():
     with pytest.warns(DissipativityWarning, match='sigma_2 F_C'):
         make_engine(TABLE_I)
 
-    def extracted_energy(params):
-        """Bristles loaded near F_S at 1e-5 m/s, then v_rel jumps to 1 m/s: min of the work."""
-        _, loaded = friction_for_velocity(params, np.linspace(0.0, 2.0, 3), lambda tau: 1e-5)
-        t = np.concatenate(([0.0], np.geomspace(1e-10, 1e-3, 4000)))
-        force, z = friction_for_velocity(params, t, lambda tau: 1.0, z0=loaded[-1])
-        power = force * 1.0
-        work = np.concatenate(([0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))))
-        storage = 0.5 * params.bristle_stiffness * z ** 2
-        return np.min(work - (storage - storage[0]))  # >= 0 when dissipative
-
-    assert extracted_energy(DISSIPATIVE) > -1e-9
-    assert extracted_energy(TABLE_I) < -1e-4
+    from friction_osc_ros.analysis.lugre import passivity_margin
+    assert passivity_margin(DISSIPATIVE) > -1e-9  # >= 0: dissipative
+    assert passivity_margin(TABLE_I) < -1e-4  # Table I as published gives energy back
 
 
 def test_validation_names_the_lugre_fields():

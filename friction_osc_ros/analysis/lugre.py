@@ -137,6 +137,23 @@ def breakaway_force(rate: float, params: OscillatorParams = TABLE_I,
     raise RuntimeError(f'no break-away within {limit:g} s at {rate:g} N/s')
 
 
+def passivity_margin(params: OscillatorParams = TABLE_I) -> float:
+    """Where non-dissipative LuGre friction shows: the least energy the contact has taken [J].
+
+    Bristles are loaded near F_S at v_rel = 1e-5 m/s, then v_rel jumps to 1 m/s; the work done
+    on the contact minus the change of its stored energy sigma_0 z^2 / 2 is never negative for
+    dissipative friction (docs/model.md section 9). With Table I as published (sigma_1 above the
+    bound sigma_2 F_C / (F_S - F_C)) it goes negative: the contact gives back energy it never
+    stored; at the bound it stays >= 0.
+    """
+    _, loaded = friction_for_velocity(params, np.linspace(0.0, 2.0, 3), lambda tau: 1e-5)
+    t = np.concatenate(([0.0], np.geomspace(1e-10, 1e-3, 4000)))
+    force, z = friction_for_velocity(params, t, lambda tau: 1.0, z0=loaded[-1])
+    work = np.concatenate(([0.0], np.cumsum(0.5 * (force[1:] + force[:-1]) * np.diff(t))))
+    storage = 0.5 * params.bristle_stiffness * z ** 2
+    return float(np.min(work - (storage - storage[0])))
+
+
 def stick_slip(params: Optional[OscillatorParams] = None, duration: float = 40.0,
                sample_dt: float = 1e-3) -> Trajectory:
     """LuGre Fig. 7: a mass pulled through a spring k = 2 N/m at 0.1 m/s.
