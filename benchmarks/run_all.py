@@ -43,8 +43,8 @@ def table(started: datetime.datetime) -> str:
              f' min, on {machine()}. Every figure is printed beside its peer of the same run;',
              'this page is rewritten by the next run (do not edit it by hand).', '',
              '| benchmark | metric | value | target |', '|---|---|---|---|']
-    lines += [f'| {bench} | {metric} | {value} | {target} |'
-              for bench, metric, value, target in common.ROWS]
+    lines += ['| ' + ' | '.join(cell.replace('|', '\\|') for cell in row_) + ' |'
+              for row_ in common.ROWS]
     return '\n'.join(lines) + '\n'
 
 
