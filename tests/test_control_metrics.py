@@ -118,6 +118,30 @@ def test_a_mass_stuck_off_target_fails_every_steady_state_check(tmp_path):
     assert by['rise_time'].value == math.inf
 
 
+def test_no_assessment_passes_on_a_window_after_the_run(tmp_path):
+    """A window that starts after the run's end has no samples: every kind says NaN, none
+    passes (no_stick_after once passed with '0 s of stick')."""
+    after = 5.0  # the run is 2 s long
+    data = dict(REFERENCE_SCENARIO, duration=2.0, assessments=[
+        {'kind': 'no_stick_after', 't': after},
+        {'kind': 'stick_fraction', 'after': after, 'below': 1.0},
+        {'kind': 'stick_count', 'after': after, 'below': 1},
+        {'kind': 'stick_time', 'after': after, 'below': 1.0},
+        {'kind': 'rms_error', 'signal': 'x', 'reference': 0.0, 'after': after, 'below': 10.0},
+        {'kind': 'limit_cycle_amplitude', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'steady_state_error', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'tracking_error', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'iae', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'ise', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'itae', 'signal': 'x', 'after': after, 'below': 10.0},
+        {'kind': 'control_effort', 'after': after, 'below': 10.0}])
+    result = run_scenario(Scenario.from_dict(data, str(tmp_path / 's.yaml')),
+                          controller=lambda t, x, v: 0.0)
+    assert result.exit_code == 1
+    for a in result.assessments:
+        assert a.passed is False and math.isnan(a.value), (a.kind, a.value, a.message)
+
+
 def test_a_four_argument_controller_sees_the_reference_and_the_belt(tmp_path):
     data = dict(REFERENCE_SCENARIO, duration=2.0, assessments=[
         {'kind': 'max_abs', 'signal': 'x', 'limit': 10.0}])

@@ -64,7 +64,8 @@ _BELOW = 'passes when the value is below `below` (strictly); NaN (an empty windo
 #: Every assessment kind (besides `kind`, each takes an optional `name`).
 ASSESSMENTS: dict[str, AssessmentKind] = {
     'no_stick_after': AssessmentKind(('t',), 'time stuck after `t` [s]',
-                                     'passes when it is 0'),
+                                     'passes when it is 0; NaN (an empty window) never '
+                                     'passes'),
     'stick_fraction': AssessmentKind(('after', 'below'), 'fraction of the steps after `after` '
                                      'that stick [1] (eq. 12-13 give the closed form)', _BELOW),
     'settles': AssessmentKind(('signal', 'target', 'tolerance', 'by', 'hold'),

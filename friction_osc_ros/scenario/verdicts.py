@@ -112,7 +112,8 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
 
     if a.kind == 'no_stick_after':
         m = t > o['t']
-        stuck = float(np.count_nonzero(signals['stick'][m]) * scenario.step_size)
+        stuck = (float(np.count_nonzero(signals['stick'][m]) * scenario.step_size) if m.any()
+                 else math.nan)  # an empty window never passes
         return result(stuck == 0, stuck, 0.0, 0.0 - stuck, f'{stuck:.6g} s of stick after '
                       f't = {o["t"]:g} s', (o['t'], t[-1]))
     if a.kind == 'stick_fraction':
