@@ -79,6 +79,15 @@ def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
     return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=float)
 
 
+def held_at(times: np.ndarray, values: np.ndarray, stamps: np.ndarray,
+            before: Any = np.nan) -> np.ndarray:
+    """The last value at or before each of `stamps` (`times` sorted), `before` ahead of all."""
+    if not len(times):
+        return np.full(len(stamps), before)
+    idx = np.searchsorted(times, stamps, side='right') - 1
+    return np.where(idx >= 0, values[np.maximum(idx, 0)], before)
+
+
 #: The roles (rows of the topic table) that `load_log` reads message by message.
 _LOADED = (table.JOINT_STATES, table.GROUND_TRUTH, table.STICK, table.EVENTS)
 
@@ -499,9 +508,7 @@ def _belt_at(path: str, names: Iterable[str], stamps: np.ndarray,
         times = values = np.empty(0)
     if not len(times):
         return None if initial is None else np.full(len(stamps), initial)
-    idx = np.searchsorted(times, stamps, side='right') - 1
-    held = values[np.maximum(idx, 0)]
-    return np.where(idx >= 0, held, np.nan if initial is None else initial)
+    return held_at(times, values, stamps, np.nan if initial is None else initial)
 
 
 class _Columns:
@@ -636,11 +643,7 @@ def _stick_at(stamps: np.ndarray, stick_t: np.ndarray, stick_v: np.ndarray) -> n
         return stick_v
     order = np.argsort(stick_t, kind='stable')
     stick_t, stick_v = stick_t[order], stick_v[order]
-    idx = np.searchsorted(stick_t, stamps, side='right') - 1
-    out = np.zeros(len(stamps), dtype=bool)
-    valid = idx >= 0
-    out[valid] = stick_v[idx[valid]]
-    return out
+    return held_at(stick_t, stick_v, stamps, False)
 
 
 def _float64(data: bytes) -> float:

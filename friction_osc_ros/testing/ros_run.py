@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from ..dynamics import Trajectory
-from ..logs import load_log, LogError, read_series
+from ..logs import held_at, load_log, LogError, read_series
 from ..scenario import (
     default_guard,
     evaluate,
@@ -47,11 +47,7 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
     ns = np.round(t * 1e9).astype(np.int64)
 
     def held(times: np.ndarray, values: np.ndarray) -> np.ndarray:
-        idx = np.searchsorted(times, ns, side='right') - 1
-        out = np.full(len(ns), np.nan)
-        ok = idx >= 0
-        out[ok] = values[idx[ok]]
-        return out
+        return held_at(times, values, ns)
 
     try:
         measured = load_log(path)
