@@ -21,6 +21,7 @@ from .verdicts import (
     evaluate,
     FAILED,
     INCOMPLETE,
+    judge,
     not_evaluated,
     PASSED,
     ScenarioResult,
@@ -28,6 +29,6 @@ from .verdicts import (
 )
 
 __all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'default_guard', 'evaluate',
-           'FAILED', 'INCOMPLETE', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
+           'FAILED', 'INCOMPLETE', 'judge', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
            'reference_at', 'reference_signals', 'Realism', 'RunRecord', 'Scenario',
            'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'Segment', 'transitions']

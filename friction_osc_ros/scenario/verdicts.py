@@ -89,6 +89,13 @@ def not_evaluated(a: Assessment, reason: str) -> AssessmentResult:
                             f'not evaluated: {reason}')
 
 
+def judge(signals: dict[str, np.ndarray], log: Trajectory,
+          scenario: Scenario) -> tuple[list[AssessmentResult], int]:
+    """Every assessment of a completed run, and its exit code: PASSED only if all passed."""
+    results = [evaluate(a, signals, log, scenario) for a in scenario.assessments]
+    return results, PASSED if all(r.passed for r in results) else FAILED
+
+
 def _closed_form_stick(scenario: Scenario) -> Optional[tuple[float, float]]:
     """(stick duration, period) of eqs. 12-13 where they hold: Coulomb, unforced, constant v0."""
     p = scenario.params

@@ -24,11 +24,9 @@ from ..dynamics import Trajectory
 from ..logs import held_at, load_log, LogError, read_series
 from ..scenario import (
     default_guard,
-    evaluate,
-    FAILED,
     INCOMPLETE,
+    judge,
     not_evaluated,
-    PASSED,
     reference_signals,
     Scenario,
     ScenarioResult,
@@ -237,8 +235,7 @@ def result_from_log(log_path: str, scenario: Scenario, seed: int, message: str =
         message = (f'the run ended before the scenario did, at t = {simulated:.6g} s of '
                    f'{scenario.duration:g} s')
     if complete:
-        results = [evaluate(a, signals, log, scenario) for a in scenario.assessments]
-        code = PASSED if all(r.passed for r in results) else FAILED
+        results, code = judge(signals, log, scenario)
     else:
         results = [not_evaluated(a, message) for a in scenario.assessments]
         code = INCOMPLETE

@@ -15,9 +15,8 @@ import numpy as np
 from ..dynamics import Trajectory
 from ..scenario import (
     default_guard,
-    evaluate,
-    FAILED,
     INCOMPLETE,
+    judge,
     not_evaluated,
     PASSED,
     reference_signals,
@@ -166,10 +165,10 @@ def run_scenario(scenario: Scenario,
     signals.update(reference_signals(scenario, signals['t'], signals['x'], signals['v']))
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], transitions(signals), scenario.params)
-    results = [evaluate(a, signals, log, scenario) if completed else not_evaluated(a, text)
-               for a in scenario.assessments]
-    if completed and not all(r.passed for r in results):
-        code = FAILED
+    if completed:
+        results, code = judge(signals, log, scenario)
+    else:
+        results = [not_evaluated(a, text) for a in scenario.assessments]
     result = ScenarioResult(scenario, seed, results, log, signals, code, text,
                             controller=describe(controller),
                             wall_time=time.monotonic() - began)
