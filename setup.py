@@ -34,9 +34,12 @@ setup(
         'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
         # The Foxglove WebSocket server of sim_node (`foxglove_port`).
         'foxglove': ['foxglove-sdk'],
+        # friction_osc_campaign: the results table (Parquet), and dask for clusters.
+        'campaign': ['pyarrow'],
+        'dask': ['pyarrow', 'dask[distributed]'],
         'test': ['pytest', 'pytest-timeout', 'hypothesis', 'rosbags', 'pymcap-cli', 'ruff', 'mypy',
                  'urdf-parser-py', 'foxglove-sdk', 'websockets', 'jsonschema',
-                 'colcon-common-extensions'],
+                 'colcon-common-extensions', 'pyarrow', 'dask[distributed]'],
         # `make docs`: the Sphinx site (numpydoc API reference, Markdown pages).
         'docs': ['sphinx', 'numpydoc', 'myst-parser', 'pydata-sphinx-theme'],
     },
@@ -56,6 +59,7 @@ setup(
             'friction_osc_figures = friction_osc_ros.entry:friction_osc_figures',
             'friction_osc_test = friction_osc_ros.entry:friction_osc_test',
             'friction_osc_identify = friction_osc_ros.entry:friction_osc_identify',
+            'friction_osc_campaign = friction_osc_ros.entry:friction_osc_campaign',
         ],
     },
 )

@@ -20,6 +20,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ('logs',),
     ('scenario',),
     ('identification', 'plotting'),
+    ('campaign',),
     ('ros',),
     ('testing',),
     ('entry', 'figures'),

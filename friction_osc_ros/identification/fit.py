@@ -39,6 +39,7 @@ from .data import (
     Recording,
     Series,
 )
+from .uncertainty import uncertainty_yaml
 
 #: The parameters fitted for each law (normal_force stays fixed: only mu Fn is identifiable).
 LAW_PARAMETERS = {
@@ -119,7 +120,10 @@ class Fit:
             note = f'  # +- {error:.3g}' if error is not None else ''
             text = f"'{value}'" if isinstance(value, str) else repr(float(value))
             lines.append(f'    {name}: {text}{note}')
-        return '\n'.join(lines) + '\n'
+        values = {name: self.delay if name == 'delay' else float(getattr(self.params, name))
+                  for name in self.free}
+        return '\n'.join(lines) + '\n' + uncertainty_yaml(self.free, values, self.correlation,
+                                                          self.standard_errors)
 
 
 @dataclass

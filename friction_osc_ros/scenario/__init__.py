@@ -18,6 +18,7 @@ from .spec import (
 from .verdicts import (
     AssessmentResult,
     BAD_SCENARIO,
+    closed_form_margin,
     evaluate,
     FAILED,
     INCOMPLETE,
@@ -28,7 +29,8 @@ from .verdicts import (
     transitions,
 )
 
-__all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'default_guard', 'evaluate',
+__all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'closed_form_margin',
+           'default_guard', 'evaluate',
            'FAILED', 'INCOMPLETE', 'judge', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
            'reference_at', 'reference_signals', 'Realism', 'RunRecord', 'Scenario',
            'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'Segment', 'transitions']

@@ -304,7 +304,7 @@ class Scenario:
         ScenarioError
             One line naming the key and the file.
         """
-        data, lines = _read_yaml(path)
+        data, lines = read_yaml(path)
         return _Parser(path, lines).scenario(data)
 
     @classmethod
@@ -335,7 +335,7 @@ def load_realism(path: str) -> Realism:
     ScenarioError
         One line naming the key and the file.
     """
-    data, lines = _read_yaml(path)
+    data, lines = read_yaml(path)
     parser = _Parser(path, lines)
     data = parser.mapping({} if data is None else data, '', ('sensors', 'actuator', 'seed'))
     return parser.realism(data)
@@ -383,7 +383,7 @@ def _key_lines(node: Any, prefix: str = '') -> dict[str, int]:
     return out
 
 
-def _read_yaml(path: str) -> tuple[Any, dict[str, int]]:
+def read_yaml(path: str) -> tuple[Any, dict[str, int]]:
     """The YAML document of `path`.
 
     Refused: aliases (an alias bomb expands exponentially), deep nesting, files over
@@ -420,7 +420,9 @@ def _read_yaml(path: str) -> tuple[Any, dict[str, int]]:
         raise ScenarioError(f'{path}: not YAML ({getattr(error, "problem", error)})') from None
 
 
-class _Parser:
+class KeyedParser:
+    """Checks of a parsed YAML file whose errors name the key, its line and the file."""
+
     def __init__(self, path: str, lines: Optional[dict[str, int]] = None) -> None:
         self.path = path
         self.base = os.path.dirname(os.path.abspath(path))
@@ -448,6 +450,7 @@ class _Parser:
             return default
 
     def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
+        """`value` if it is a mapping of names among `allowed`."""
         if not isinstance(value, dict):
             raise self.fail(key, f'must be a mapping, got {_show(value)}')
         odd = [k for k in value if not isinstance(k, str)]
@@ -461,6 +464,7 @@ class _Parser:
 
     def number(self, value: Any, key: str, low: float = -math.inf, high: float = math.inf,
                strict_low: bool = False) -> float:
+        """`value` if it is a finite number in [low, high] (or (low, high])."""
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value):
             raise self.fail(key, f'must be a finite number, got {_show(value)}')
@@ -469,12 +473,17 @@ class _Parser:
             raise self.fail(key, f'must be {bound}, got {_show(value)}')
         return float(value)
 
+
+class _Parser(KeyedParser):
+    """The scenario file's parser."""
+
     def scenario(self, data: Any) -> Scenario:
         """The scenario of a parsed file.
 
         Every error of the file in one ScenarioError, a line each.
         """
         data = self.mapping(data, '', _TOP)
+        original = copy.deepcopy(data)  # the source as given (the checks below may pop keys)
         for required in ('plant', 'duration', 'assessments'):
             if required not in data:
                 self.errors.append(str(self.fail(required, 'is required')))
@@ -518,7 +527,7 @@ class _Parser:
             sensors=realism.sensors, actuator=realism.actuator,
             assessments=tuple(judged),
             description=str(data.get('description', '')), command_wait_timeout=wait,
-            source=data, **extras, **inputs)
+            source=original, **extras, **inputs)
 
     def controller(self, data: dict, step: float,
                    duration: Optional[float]) -> tuple[float, Optional[float]]:

@@ -106,6 +106,37 @@ def _closed_form_stick(scenario: Scenario) -> Optional[tuple[float, float]]:
     return closed_form.steady_stick_duration(p), closed_form.steady_period(p, 0.0, 0.0)
 
 
+def closed_form_margin(a: Assessment, scenario: Scenario) -> Optional[tuple[float, str]]:
+    """The margin a closed form predicts for `a` on the uncontrolled plant, and its equation.
+
+    Where a closed form decides the outcome (Coulomb, no drive, a constant belt speed, no
+    disturbance or parameter change; positive: pass): `stick_fraction` from eqs. 12-13 (the
+    limit cycle's stick time over its period), and `no_stick_after`, `stick_count`,
+    `stick_time` from eq. 14 (pure slip, never a stick, iff v0 exceeds the critical base
+    velocity v0* of the initial point). None where none applies.
+    """
+    p = scenario.params
+    if (not p.law_traits.closed_form or p.drive_amplitude != 0 or p.base_velocity <= 0
+            or scenario.base_velocity.segments or scenario.disturbance_force.segments
+            or scenario.parameter_changes):
+        return None
+    if a.kind == 'stick_fraction':
+        cf = _closed_form_stick(scenario)
+        if cf is None:
+            return None
+        fraction = cf[0] / cf[1] if not closed_form.in_pure_slip_region(
+            p, scenario.initial_position, scenario.initial_velocity) else 0.0
+        below = a.options['below']
+        return below - fraction, f'eqs. 12-13: stick fraction = {below:g}'
+    if a.kind in ('no_stick_after', 'stick_count', 'stick_time'):
+        if a.kind != 'no_stick_after' and a.options['below'] <= 0:
+            return None
+        critical = closed_form.critical_base_velocity(p, scenario.initial_position,
+                                                      scenario.initial_velocity)
+        return p.base_velocity - critical, 'eq. 14: v0 = v0* (pure slip above)'
+    return None
+
+
 def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
              scenario: Scenario) -> AssessmentResult:
     """Judge one assessment on the signals of a completed run."""

@@ -7,7 +7,8 @@ Use::
                           controller=lambda t, x, v: 3.0 * (0.8 - x))
     result.passed, [(a.name, a.value, a.limit) for a in result.assessments]
 
-Pure numpy/scipy for a Python controller; writing a log (`log_path`) needs rclpy.
+Pure numpy/scipy for a Python controller; writing a log (`log_path`) needs rclpy. A campaign
+(`run_campaign`) runs a scenario over the rig's uncertainty (see friction_osc_ros.campaign).
 """
 from ..scenario import (
     AssessmentResult,
@@ -20,8 +21,10 @@ from ..scenario import (
     ScenarioError,
     ScenarioResult,
 )
-from .junit import junit_xml
+from .campaign import CampaignResult, run_campaign, SerialExecutor
+from .junit import campaign_junit_xml, junit_xml
 from .run import run_scenario
 
-__all__ = ['AssessmentResult', 'BAD_SCENARIO', 'FAILED', 'INCOMPLETE', 'junit_xml', 'PASSED',
-           'Profile', 'run_scenario', 'Scenario', 'ScenarioError', 'ScenarioResult']
+__all__ = ['AssessmentResult', 'BAD_SCENARIO', 'campaign_junit_xml', 'CampaignResult', 'FAILED',
+           'INCOMPLETE', 'junit_xml', 'PASSED', 'Profile', 'run_campaign', 'run_scenario',
+           'Scenario', 'ScenarioError', 'ScenarioResult', 'SerialExecutor']

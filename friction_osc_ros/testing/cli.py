@@ -1,7 +1,7 @@
 """friction_osc_test: run a controller-test scenario, print one line per assessment, exit 0/1/2/3.
 
     friction_osc_test SCENARIO.yaml [--controller CONTROLLER] [--seed N] [--junit FILE.xml]
-                      [--report FILE.html] [--log FILE.mcap]
+                      [--report FILE.html] [--log FILE.mcap] [--set KEY=VALUE ...]
 
 CONTROLLER is a command that starts a ROS 2 node (any language; run with use_sim_time on an
 isolated ROS domain, against sim_node in lockstep), `python:MODULE:NAME` or
@@ -24,6 +24,7 @@ import time
 from typing import Any, Optional
 
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
+from ..scenario.overrides import parse_assignment, with_overrides
 from .junit import junit_xml
 from .run import run_scenario
 
@@ -85,6 +86,13 @@ def check_arguments(args: argparse.Namespace) -> None:
             raise UsageError(f'{flag} {path!r}: not writable')
 
 
+def _assignment(text: str) -> tuple[str, Any]:
+    try:
+        return parse_assignment(text)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
 def _module(name: str) -> Any:
     """An importable module by name, or a Python file by its path."""
     if not name.endswith('.py'):
@@ -126,6 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wall-timeout', type=float, help='wall-clock guard of the run [s], '
                         'positive (default: 60 + 5 x the duration)')
     parser.add_argument('--seed', type=int, help="override the scenario's seed")
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help='set a scenario key by its dotted path (plant.params.mass=1.2, '
+                        'assessments[0].by=15); VALUE is JSON, else text; repeatable')
     parser.add_argument('--command-wait-timeout', type=float,
                         help='wall time [s] a ROS run waits for each answer (default: the '
                         "scenario's controller.command_wait_timeout, else sim_node's)")
@@ -211,6 +222,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     try:
         check_arguments(args)
         scenario = Scenario.load(args.scenario)
+        overrides = dict(_assignment(text) for text in args.set)
+        scenario = with_overrides(scenario, overrides, 'from --set')
         controller = None if args.controller == 'none' or ros else python_controller(
             args.controller)
         if ros and not args.controller.strip():

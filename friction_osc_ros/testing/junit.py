@@ -1,7 +1,11 @@
-"""JUnit XML of a scenario result (CI systems read it): every assessment a testcase."""
+"""JUnit XML for CI systems: a scenario run (a testcase per assessment), a campaign (per run)."""
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 from ..scenario import ScenarioResult
+
+if TYPE_CHECKING:
+    from .campaign import CampaignResult
 
 
 def junit_xml(result: ScenarioResult) -> str:
@@ -32,3 +36,32 @@ def junit_xml(result: ScenarioResult) -> str:
 def _escape(text: str) -> str:
     return text.replace('&', '&amp;').replace('<', '&lt;').replace('>', '&gt;')
 
+
+
+def campaign_junit_xml(result: 'CampaignResult') -> str:
+    """JUnit XML of a campaign: a testcase per run, then one for the campaign's requirement."""
+    cases = []
+    for row in result.rows:
+        code, message = row['exit_code'], row['message'] or ''
+        failed = [a.name for a in result.campaign.scenario.assessments
+                  if row.get(f'{a.name}.passed') is False]
+        body = ''
+        if code == 1:
+            body = f'<failure message={quoteattr("failed: " + ", ".join(failed))}/>'
+        elif code in (2, 3):
+            body = f'<error message={quoteattr(f"exit {code}: {message}")}/>'
+        cases.append(f'  <testcase classname={quoteattr(result.campaign.name)} '
+                     f'name="run {row["index"]}" time="{row["wall_time"]:.3f}">{body}'
+                     f'<system-out>{_escape(result.reproduce_command(row["index"]))}'
+                     '</system-out></testcase>')
+    verdict = '' if result.met else (
+        f'<failure message={quoteattr(result.summary().splitlines()[0])}/>')
+    cases.append(f'  <testcase classname={quoteattr(result.campaign.name)} '
+                 f'name="requirement">{verdict}<system-out>{_escape(result.summary())}'
+                 '</system-out></testcase>')
+    failures = sum(r['exit_code'] == 1 for r in result.rows) + (not result.met)
+    errors = sum(r['exit_code'] in (2, 3) for r in result.rows)
+    head = (f'<testsuite name={quoteattr(result.campaign.name)} tests="{len(cases)}" '
+            f'failures="{failures}" errors="{errors}" time="{result.wall_time:.3f}">')
+    return '\n'.join(['<?xml version="1.0" encoding="utf-8"?>', '<testsuites>', head, *cases,
+                      '</testsuite>', '</testsuites>', ''])

@@ -4,14 +4,21 @@ def test_my_controller_stops_the_hunting(friction_plant):
 result = friction_plant.run('config/scenarios/pid_hunting.yaml',
 controller='ros2 run my_pkg my_controller')
 assert result.passed, friction_plant.summary(result)
+
+def test_it_holds_over_the_rig(friction_plant):
+friction_plant.campaign('config/campaigns/pid_hunting_robustness.yaml',
+controller='python:my_pkg.control:make_controller()')   # fails below the pass rate
 """
+from concurrent.futures import Executor
 import os
 from typing import Any, Callable, Optional, Union
 
 import pytest
 import yaml
 
+from ..campaign import Campaign
 from ..scenario import Scenario, ScenarioResult
+from .campaign import CampaignResult
 from .run import run_scenario
 
 
@@ -49,6 +56,31 @@ class FrictionPlant:
         if report:
             from .report import write_report
             write_report(result, os.path.join(folder, 'report.html'))
+        return result
+
+    def campaign(self, campaign: Union[str, dict, Campaign],
+                 controller: Union[None, str, Callable[..., float]] = None,
+                 executor: Optional[Executor] = None, check: bool = True,
+                 **options: Any) -> CampaignResult:
+        """Run a campaign (a path, a parsed dict or a Campaign) and assert its requirement.
+
+        Its table, journal and report go to `campaign<N>/` under the test's `tmp_path`;
+        `check=False` returns the result without asserting; `options` go to `run_campaign`.
+        """
+        from .campaign import run_campaign
+        from .campaign_report import write_campaign_report
+        self.runs += 1
+        folder = os.path.join(self.log_dir, f'campaign{self.runs}')
+        os.makedirs(folder, exist_ok=True)
+        if isinstance(campaign, str):
+            campaign = Campaign.load(campaign)
+        elif isinstance(campaign, dict):
+            campaign = Campaign.from_dict(campaign, os.path.join(folder, 'campaign.yaml'))
+        result = run_campaign(campaign, controller, executor,
+                              out=os.path.join(folder, 'out'), **options)
+        write_campaign_report(result, os.path.join(folder, 'report.html'))
+        if check and not result.met:
+            pytest.fail(f'{result.summary()}\n  report: {folder}/report.html', pytrace=False)
         return result
 
     @staticmethod

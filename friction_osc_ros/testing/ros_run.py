@@ -32,6 +32,7 @@ from ..scenario import (
     ScenarioResult,
     transitions,
 )
+from ..scenario.spec import read_yaml
 from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE
 from .processes import stop_group
 
@@ -137,8 +138,11 @@ def _exit_text(code: int) -> str:
 
 
 def _portable(scenario: Scenario, folder: str) -> str:
-    """The path of the scenario's file, written to `folder` if it has none (a dict)."""
-    if os.path.isfile(scenario.path):
+    """The path of the scenario's file, written to `folder` if it has none.
+
+    Written: a dict's scenario, or a file's with keys set by `--set` or a campaign.
+    """
+    if os.path.isfile(scenario.path) and read_yaml(scenario.path)[0] == scenario.source:
         return os.path.abspath(scenario.path)
     path = os.path.join(folder, 'scenario.yaml')
     with open(path, 'w', encoding='utf-8') as f:

@@ -1,0 +1,541 @@
+"""Running a campaign: every run on an executor, each row journaled as it finishes.
+
+    from friction_osc_ros.campaign import Campaign
+    from friction_osc_ros.testing import run_campaign
+    result = run_campaign(Campaign.load('config/campaigns/pid_hunting_robustness.yaml'),
+                          'python:friction_osc_ros.testing.controllers:pid(0.8, 3, 4, 6, 0.001)')
+    result.met, result.pass_rate, result.interval
+
+Any `concurrent.futures.Executor` runs the runs (a `ProcessPoolExecutor`, dask's
+`Client(...).get_executor()`, `SerialExecutor`). A run's row depends only on the campaign, its
+index and the controller: the same with every executor and number of workers.
+
+In the output folder: `runs.jsonl` (the journal: one JSON line per finished run, written as it
+finishes; `resume=True` continues from it after a crash or SIGKILL), `runs.parquet` (the table,
+rewritten atomically from the journal as runs finish, so it is always a complete file),
+`scenario.yaml` (the base scenario the reproduce commands name) and `failures/` (the single-run
+reports of the worst failed runs, re-run from their index).
+"""
+import concurrent.futures as cf
+import copy
+from dataclasses import dataclass, field
+import json
+import math
+import os
+import shlex
+import tempfile
+import threading
+import time
+from typing import Any, Callable, Iterable, Optional, Union
+
+import numpy as np
+import yaml
+
+from ..campaign import Campaign, CampaignError, requirement_met, wilson_interval
+from ..campaign.stats import worst_first
+from ..scenario import BAD_SCENARIO, FAILED, INCOMPLETE, PASSED, ScenarioError, ScenarioResult
+from ..scenario.overrides import format_assignment
+from .run import describe, run_scenario
+
+#: A controller for a campaign: a `python:MODULE:FACTORY(ARGS)` spec or a ROS 2 command
+#: (constructed or started for every run), a picklable callable (copied for every run), or None.
+CampaignController = Union[None, str, Callable[..., float]]
+#: The journal's format version.
+JOURNAL_FORMAT = 1
+#: Seconds between two rewrites of runs.parquet while runs finish.
+TABLE_INTERVAL = 1.0
+#: The fixed columns of a row, before the varied keys and the assessments.
+FIXED = ('index', 'seed', 'exit_code', 'message', 'wall_time')
+
+
+class SerialExecutor(cf.Executor):
+    """Runs every task at once in this process (an `Executor` without workers)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future:
+        """Run `fn(*args, **kwargs)` now; its result (or exception) in a done Future."""
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as error:  # handed to the caller, as a pool would
+            future.set_exception(error)
+        return future
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """What a worker needs for one run: no more than the base scenario and the run's values."""
+
+    campaign: Campaign
+    index: int
+    controller: CampaignController
+    guard: Optional[float] = None
+    report: bool = False
+
+
+def controller_spec(controller: CampaignController) -> str:
+    """The `--controller` text of a controller ('none', a spec or command, a callable's name)."""
+    if controller is None:
+        return 'none'
+    if isinstance(controller, str):
+        return controller
+    return describe(controller)
+
+
+def _controller_for_run(controller: CampaignController) -> Any:
+    """A fresh controller: a spec constructed, a ROS command kept, an object copied."""
+    if isinstance(controller, str):
+        if controller.startswith('python:'):
+            from .cli import python_controller
+            return python_controller(controller)
+        return None if controller == 'none' else controller
+    return copy.deepcopy(controller)
+
+
+def assessment_columns(name: str) -> tuple[str, str, str, str]:
+    """The columns of one assessment: value, limit, margin, passed."""
+    return f'{name}.value', f'{name}.limit', f'{name}.margin', f'{name}.passed'
+
+
+def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
+    """Run `task.index` of its campaign (in a worker): its row, and its HTML report if asked.
+
+    A draw the scenario refuses is exit 2, a run that raised exit 3; neither raises.
+    """
+    campaign, index = task.campaign, task.index
+    began = time.monotonic()
+    values = campaign.values(index)
+    seed = campaign.seed_of(index)
+    row: dict[str, Any] = {'index': index, 'seed': seed, 'exit_code': INCOMPLETE,
+                           'message': '', 'wall_time': math.nan, **values}
+    for a in campaign.scenario.assessments:
+        row.update(dict(zip(assessment_columns(a.name), (math.nan, math.nan, math.nan, None),
+                            strict=True)))
+    html = None
+    try:
+        scenario = campaign.scenario_of(index)
+    except ScenarioError as error:
+        row.update(exit_code=BAD_SCENARIO, message=f'not a valid plant: {error}'.splitlines()[0])
+    else:
+        try:
+            result = run_scenario(scenario, controller=_controller_for_run(task.controller),
+                                  seed=seed, guard=task.guard)
+        except Exception as error:  # a controller spec that fails in the worker, a ROS start-up
+            row['message'] = f'{error.__class__.__name__}: {error}'.splitlines()[0]
+        else:
+            row.update(exit_code=result.exit_code, message=result.message)
+            for base, verdict in zip(campaign.scenario.assessments, result.assessments,
+                                     strict=True):
+                row.update(dict(zip(assessment_columns(base.name), (
+                    verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
+            if task.report:
+                html = _report_html(result)
+    row['wall_time'] = time.monotonic() - began
+    return row, html
+
+
+def _report_html(result: ScenarioResult) -> str:
+    from .report import write_report
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, 'report.html')
+        write_report(result, path)
+        with open(path, encoding='utf-8') as f:
+            return f.read()
+
+
+def worker_peak_memory() -> int:
+    """The peak resident memory of the calling process [bytes] (a probe task for workers)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+class Journal:
+    """runs.jsonl (append-only, one line per finished run) and runs.parquet (from it)."""
+
+    def __init__(self, folder: str, campaign: Campaign, controller: str, resume: bool) -> None:
+        self.folder = folder
+        self.path = os.path.join(folder, 'runs.jsonl')
+        self.table_path = os.path.join(folder, 'runs.parquet')
+        self.campaign = campaign
+        self.rows: dict[int, dict[str, Any]] = {}
+        self.written = 0.0
+        header = {'format': JOURNAL_FORMAT, 'campaign': campaign.fingerprint(),
+                  'controller': controller, 'runs': campaign.runs, 'file': campaign.path}
+        os.makedirs(folder, exist_ok=True)
+        if os.path.exists(self.path) and os.path.getsize(self.path) > 0:
+            if not resume:
+                raise CampaignError(f'{folder}: holds the results of a campaign (runs.jsonl): '
+                                    'continue it with --resume, or give another --out')
+            self._read(header)
+        else:
+            with open(self.path, 'w', encoding='utf-8') as f:
+                f.write(json.dumps(header) + '\n')
+        self.file = open(self.path, 'a', encoding='utf-8')
+
+    def _read(self, header: dict) -> None:
+        with open(self.path, 'rb') as f:
+            data = f.read()
+        lines = data.split(b'\n')
+        try:
+            found = json.loads(lines[0])
+        except ValueError:
+            raise CampaignError(f'{self.path}: not a campaign journal') from None
+        for key in ('format', 'campaign', 'controller'):
+            if found.get(key) != header[key]:
+                raise CampaignError(f'{self.path}: is the journal of another campaign or '
+                                    f'controller ({key} {found.get(key)!r:.60} here, '
+                                    f'{header[key]!r:.60} now): give another --out')
+        good = len(lines[0]) + 1
+        for line in lines[1:]:
+            try:
+                row = json.loads(line)
+                index = int(row['index'])
+            except (ValueError, KeyError, TypeError):
+                break  # the line a kill cut short, and anything after it
+            if 0 <= index < self.campaign.runs:
+                self.rows[index] = row
+            good += len(line) + 1
+        with open(self.path, 'r+b') as f:  # drop the cut line: appends start on a clean line
+            f.truncate(min(good, len(data)))
+
+    def add(self, row: dict[str, Any]) -> None:
+        """Journal one finished run (flushed: a SIGKILL after this keeps it)."""
+        self.rows[int(row['index'])] = row
+        self.file.write(json.dumps(row) + '\n')
+        self.file.flush()
+        if time.monotonic() - self.written >= TABLE_INTERVAL:
+            self.write_table()
+
+    def close(self) -> None:
+        """Write the table and close the journal (fsync'd)."""
+        self.write_table()
+        self.file.flush()
+        os.fsync(self.file.fileno())
+        self.file.close()
+
+    def write_table(self) -> None:
+        """runs.parquet from the journal's rows, by index (temporary file + rename)."""
+        write_table(sorted_rows(self.rows), self.campaign, self.table_path)
+        self.written = time.monotonic()
+
+
+def sorted_rows(rows: dict[int, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows in index order."""
+    return [rows[i] for i in sorted(rows)]
+
+
+def table_schema(campaign: Campaign, rows: Iterable[dict[str, Any]]) -> Any:
+    """The Parquet schema of a campaign's table (fixed, so every run of it writes the same)."""
+    import pyarrow as pa
+    fields = [('index', pa.int64()), ('seed', pa.int64()), ('exit_code', pa.int64()),
+              ('message', pa.string()), ('wall_time', pa.float64())]
+    rows = list(rows)
+    for v in campaign.variations:
+        if v.random:
+            fields.append((v.path, pa.float64()))
+            continue
+        kinds = {type(x) for x in v.values}
+        fields.append((v.path, pa.bool_() if kinds == {bool} else pa.int64() if kinds == {int}
+                       else pa.float64() if kinds <= {int, float} else pa.string()))
+    fields += [(p, pa.float64()) for p in (campaign.fit.paths if campaign.fit else ())]
+    for a in campaign.scenario.assessments:
+        value, limit, margin, passed = assessment_columns(a.name)
+        fields += [(value, pa.float64()), (limit, pa.float64()), (margin, pa.float64()),
+                   (passed, pa.bool_())]
+    return pa.schema(fields)
+
+
+def write_table(rows: list[dict[str, Any]], campaign: Campaign, path: str) -> None:
+    """Write `rows` as a Parquet file at `path`, atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    schema = table_schema(campaign, rows)
+    columns = {name: [_cell(row.get(name), schema.field(name).type) for row in rows]
+               for name in schema.names}
+    table = pa.table(columns, schema=schema)
+    temporary = f'{path}.{os.getpid()}.tmp'
+    pq.write_table(table, temporary)
+    os.replace(temporary, path)
+
+
+def _cell(value: Any, kind: Any) -> Any:
+    import pyarrow as pa
+    if kind == pa.string() and value is not None and not isinstance(value, str):
+        return str(value)
+    if kind == pa.float64() and value is None:
+        return math.nan
+    return value
+
+
+@dataclass
+class CampaignResult:
+    """A campaign's rows and verdict (see `run_campaign`)."""
+
+    campaign: Campaign
+    rows: list[dict[str, Any]]
+    out: str
+    controller: str
+    complete: bool = True
+    message: str = ''
+    #: Runs re-run for their reports whose verdict differed from their row (should be none).
+    unreproducible: list[str] = field(default_factory=list)
+    #: Single-run reports of the worst failed runs, by run index.
+    failure_reports: dict[int, str] = field(default_factory=dict)
+    wall_time: float = math.nan
+    #: True if the controller was given as a spec or command (`reproduce_command` names it).
+    spec_given: bool = True
+
+    @property
+    def judged(self) -> list[dict[str, Any]]:
+        """The runs whose plant was valid (exit 0, 1 or 3): the pass rate's denominator."""
+        return [r for r in self.rows if r['exit_code'] != BAD_SCENARIO]
+
+    @property
+    def passed(self) -> int:
+        """Number of runs that passed."""
+        return sum(r['exit_code'] == PASSED for r in self.rows)
+
+    @property
+    def invalid(self) -> int:
+        """Number of draws the scenario refused (no valid plant): not in the pass rate."""
+        return sum(r['exit_code'] == BAD_SCENARIO for r in self.rows)
+
+    @property
+    def pass_rate(self) -> float:
+        """Passed over judged runs (nan without any)."""
+        return self.passed / len(self.judged) if self.judged else math.nan
+
+    def interval(self, confidence: float = 0.95) -> tuple[float, float]:
+        """The Wilson interval of the pass rate."""
+        return wilson_interval(self.passed, len(self.judged), confidence)
+
+    @property
+    def met(self) -> bool:
+        """The requirement holds (never for an incomplete campaign)."""
+        return self.complete and not self.unreproducible and requirement_met(
+            self.passed, len(self.judged), self.campaign.pass_rate, self.campaign.confidence)
+
+    @property
+    def exit_code(self) -> int:
+        """0 requirement met, 1 not met, 3 the campaign could not complete."""
+        if not self.complete or self.unreproducible:
+            return INCOMPLETE
+        return PASSED if self.met else FAILED
+
+    def assessment_rates(self) -> dict[str, tuple[int, int]]:
+        """(passed, evaluated) of every assessment over the judged runs."""
+        out = {}
+        for a in self.campaign.scenario.assessments:
+            column = assessment_columns(a.name)[3]
+            verdicts = [r.get(column) for r in self.judged]
+            out[a.name] = (sum(v is True for v in verdicts), sum(v is not None for v in verdicts))
+        return out
+
+    def reproduce_command(self, index: int) -> str:
+        """The `friction_osc_test` command that runs run `index` alone, with its verdict."""
+        row = self.rows_by_index[index]
+        words = ['friction_osc_test', os.path.join(self.out, 'scenario.yaml'), '--seed',
+                 str(row['seed'])]
+        if self.controller != 'none':  # a callable object: its python:MODULE:FACTORY spec
+            words += ['--controller', self.controller if self.spec_given else
+                      f'python:MODULE:FACTORY  # {self.controller}']
+        for path in self.campaign.paths:
+            words += ['--set', format_assignment(path, row[path])]
+        return shlex.join(words)
+
+    @property
+    def rows_by_index(self) -> dict[int, dict[str, Any]]:
+        """The rows by run index."""
+        return {r['index']: r for r in self.rows}
+
+    def worst(self, count: int) -> list[dict[str, Any]]:
+        """The `count` worst runs that did not pass: incomplete first, then by margin."""
+        margins = np.array([[_relative(r, a.name) for a in self.campaign.scenario.assessments]
+                            for r in self.rows]).reshape(len(self.rows), -1)
+        order = worst_first([r['exit_code'] for r in self.rows], margins)
+        return [self.rows[i] for i in order if self.rows[i]['exit_code'] in (FAILED,
+                                                                             INCOMPLETE)][:count]
+
+    def summary(self) -> str:
+        """The verdict and the pass rates, a line each."""
+        low, high = self.interval()
+        need = (f'>= {self.campaign.pass_rate:g}' if self.campaign.confidence is None else
+                f'>= {self.campaign.pass_rate:g} at {self.campaign.confidence:g} confidence')
+        verdict = {PASSED: 'requirement met', FAILED: 'requirement NOT met',
+                   INCOMPLETE: 'incomplete'}[self.exit_code]
+        lines = [f'{self.campaign.name}: {verdict}: {self.passed} of {len(self.judged)} runs '
+                 f'passed, pass rate {self.pass_rate:.4g} (95 % Wilson [{low:.4g}, {high:.4g}]), '
+                 f'required {need}']
+        if self.invalid:
+            lines.append(f'  {self.invalid} draws were no valid plant (exit 2, not counted): '
+                         f'e.g. {next(r for r in self.rows if r["exit_code"] == 2)["message"]}')
+        for name, (ok, n) in self.assessment_rates().items():
+            lines.append(f'  {name}: {ok} of {n} passed')
+        lines += [f'  NOT REPRODUCIBLE: {text}' for text in self.unreproducible]
+        if self.message:
+            lines.append(f'  {self.message}')
+        lines.append(f'  table: {os.path.join(self.out, "runs.parquet")}')
+        return '\n'.join(lines)
+
+    def __repr__(self) -> str:
+        return f'<CampaignResult {self.summary()}>'
+
+
+def _relative(row: dict[str, Any], name: str) -> float:
+    _, limit, margin, _ = assessment_columns(name)
+    scale = abs(row.get(limit, math.nan))
+    return row.get(margin, math.nan) / (scale if scale > 0 else 1.0)
+
+
+def _in_flight(executor: cf.Executor, workers: Optional[int]) -> int:
+    known = workers or getattr(executor, '_max_workers', None) or os.cpu_count() or 1
+    return 2 * int(known)
+
+
+def run_campaign(campaign: Campaign, controller: CampaignController = None,
+                 executor: Optional[cf.Executor] = None, *, out: Optional[str] = None,
+                 resume: bool = False, workers: Optional[int] = None,
+                 guard: Optional[float] = None, failure_reports: int = 5,
+                 progress: Optional[Callable[[int, int], None]] = None) -> CampaignResult:
+    """Run every run of `campaign` against `controller` on `executor`.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign (`Campaign.load`).
+    controller : str or callable, optional
+        `python:MODULE:FACTORY(ARGS)` (built in the worker for every run), a ROS 2 command (one
+        sim_node per run, each on a free ROS domain), or a picklable callable (copied for every
+        run); None: no control.
+    executor : concurrent.futures.Executor, optional
+        Where the runs run. Default: a process pool of `workers` (os.cpu_count()) processes, or
+        this process for a callable that does not pickle.
+    out : str, optional
+        The results folder (default: a new temporary one).
+    workers : int, optional
+        The default executor's processes, and (2x) how many runs are in flight at once.
+    resume : bool
+        Continue the campaign journaled in `out` (its finished runs are not run again).
+    guard : float, optional
+        Each run's wall-clock guard [s] (`run_scenario`).
+    failure_reports : int
+        Re-run the worst this-many failed runs for their single-run reports (`failures/`); a
+        re-run whose verdict differs from its row makes the campaign incomplete (3).
+    progress : callable, optional
+        Called with (finished, total) as runs finish.
+
+    Returns
+    -------
+    CampaignResult
+        Its `exit_code`: 0 the requirement is met, 1 not, 3 the campaign could not complete
+        (an executor failed, or it was interrupted: `resume=True` continues it).
+    """
+    began = time.monotonic()
+    out = out or tempfile.mkdtemp(prefix=f'campaign-{campaign.name}-')
+    spec = controller_spec(controller)
+    journal = Journal(out, campaign, spec, resume)
+    _write_scenario(campaign, out)
+    owned = executor is None
+    if executor is None:
+        executor = _default_executor(controller, workers)
+    result = CampaignResult(campaign, [], out, spec,
+                            spec_given=controller is None or isinstance(controller, str))
+    try:
+        _run_pending(campaign, controller, executor, journal, guard, workers, progress)
+        result.rows = sorted_rows(journal.rows)
+        _failure_reports(result, controller, executor, guard, failure_reports)
+    except KeyboardInterrupt:
+        result.complete, result.message = False, (
+            f'interrupted; {len(journal.rows)} of {campaign.runs} runs are journaled: --resume '
+            'continues')
+    except Exception as error:  # the executor failed (a worker died, a task did not pickle)
+        result.complete, result.message = False, (
+            f'the campaign could not complete ({error.__class__.__name__}: {error}); '
+            f'{len(journal.rows)} of {campaign.runs} runs are journaled: --resume continues')
+    finally:
+        result.rows = sorted_rows(journal.rows)
+        journal.close()
+        if owned:
+            executor.shutdown(wait=True, cancel_futures=True)
+    result.complete = result.complete and len(result.rows) == campaign.runs
+    result.wall_time = time.monotonic() - began
+    return result
+
+
+def _default_executor(controller: CampaignController, workers: Optional[int]) -> cf.Executor:
+    import pickle
+    try:
+        pickle.dumps(controller)
+    except Exception:  # a lambda or a local function: run here
+        return SerialExecutor()
+    import multiprocessing
+    return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
+                                  mp_context=multiprocessing.get_context('spawn'))
+
+
+def _write_scenario(campaign: Campaign, out: str) -> None:
+    path = os.path.join(out, 'scenario.yaml')
+    with open(path + '.tmp', 'w', encoding='utf-8') as f:
+        f.write(f'# The base scenario of campaign {campaign.name} ({campaign.path}); a run is '
+                'this with its --set values and --seed.\n')
+        yaml.safe_dump(campaign.scenario.portable_source(), f, sort_keys=False)
+    os.replace(path + '.tmp', path)
+
+
+def _run_pending(campaign: Campaign, controller: CampaignController, executor: cf.Executor,
+                 journal: Journal, guard: Optional[float], workers: Optional[int],
+                 progress: Optional[Callable[[int, int], None]]) -> None:
+    pending = iter([i for i in range(campaign.runs) if i not in journal.rows])
+    running: set[cf.Future] = set()
+    lock = threading.Lock()
+
+    def submit() -> bool:
+        index = next(pending, None)
+        if index is None:
+            return False
+        running.add(executor.submit(execute_run, RunTask(campaign, index, controller, guard)))
+        return True
+
+    try:
+        while len(running) < _in_flight(executor, workers) and submit():
+            pass
+        while running:
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                running.discard(future)
+                row, _ = future.result()
+                with lock:
+                    journal.add(row)
+                if progress is not None:
+                    progress(len(journal.rows), campaign.runs)
+                submit()
+    finally:
+        for future in running:
+            future.cancel()
+
+
+def _failure_reports(result: CampaignResult, controller: CampaignController,
+                     executor: cf.Executor, guard: Optional[float], count: int) -> None:
+    """Re-run the worst failed runs with their reports; check their verdicts are the rows'."""
+    worst = result.worst(count) if count > 0 else []
+    futures = {row['index']: executor.submit(execute_run, RunTask(
+        result.campaign, row['index'], controller, guard, report=True)) for row in worst}
+    folder = os.path.join(result.out, 'failures')
+    for row in worst:
+        again, html = futures[row['index']].result()
+        changed = [k for k in again if k != 'wall_time' and not _same(again[k], row.get(k))]
+        if changed:
+            result.unreproducible.append(
+                f'run {row["index"]} gave another result when run again ({", ".join(changed)}): '
+                'the controller is not deterministic from its seed')
+        if html is not None:
+            os.makedirs(folder, exist_ok=True)
+            path = os.path.join(folder, f'run-{row["index"]:06d}.html')
+            with open(path, 'w', encoding='utf-8') as f:
+                f.write(html)
+            result.failure_reports[row['index']] = path
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b

@@ -1,0 +1,155 @@
+"""friction_osc_campaign: run a robustness campaign, print its verdict, exit 0/1/2/3.
+
+    friction_osc_campaign CAMPAIGN.yaml [--controller SPEC] [--executor serial|process|
+                          dask-local|tcp://SCHEDULER] [--workers N] [--out DIR] [--resume]
+                          [--report FILE.html] [--junit FILE.xml]
+
+SPEC as for friction_osc_test: `python:MODULE:FACTORY(ARGS)` (built in the worker for every
+run), a command starting a ROS 2 node (one plant per run, each on a free ROS domain; --workers
+bounds them), or `none`. Exit codes: 0 the requirement is met, 1 it is not, 2 the campaign or
+the command line is wrong (one line naming the key and the file), 3 the campaign could not
+complete (continue it with --resume).
+"""
+import argparse
+import os
+import sys
+from typing import Any, Callable, Optional
+
+from ..campaign import Campaign, CampaignError
+from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
+from .cli import check_arguments, python_controller, UsageError
+
+EXECUTORS = ('serial', 'process', 'dask-local')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line interface."""
+    parser = argparse.ArgumentParser(prog='friction_osc_campaign', description=__doc__.split(
+        '\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('campaign', help='campaign YAML file')
+    parser.add_argument('--controller', default='none', help="'python:MODULE:FACTORY(ARGS)', "
+                        "a command starting a ROS 2 node, or 'none' (default)")
+    parser.add_argument('--executor', default='process', help='serial, process (default), '
+                        'dask-local, or the tcp:// address of a dask scheduler')
+    parser.add_argument('--workers', type=int, help='concurrent runs (default: the cores; for a '
+                        'dask scheduler: its workers)')
+    parser.add_argument('--out', help='results folder (default: ./<campaign name>.campaign)')
+    parser.add_argument('--resume', action='store_true', help='continue the campaign in --out')
+    parser.add_argument('--report', help='write the campaign report (self-contained HTML)')
+    parser.add_argument('--junit', help='write a JUnit XML file (a test case per run)')
+    parser.add_argument('--failure-reports', type=int, default=5, metavar='N',
+                        help='single-run reports of the N worst failed runs (default 5)')
+    parser.add_argument('--wall-timeout', type=float, help="each run's wall-clock guard [s]")
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    return parser
+
+
+def make_executor(kind: str, workers: Optional[int]) -> tuple[Any, Callable[[], None]]:
+    """The executor named on the command line and what shuts it down."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from .campaign import SerialExecutor
+    if kind == 'serial':
+        return SerialExecutor(), lambda: None
+    if kind == 'process':
+        pool = cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
+                                      mp_context=multiprocessing.get_context('spawn'))
+        return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise UsageError(f'--executor {kind}: needs dask (pip install '
+                         "'friction_osc_ros[dask]')") from None
+    if kind == 'dask-local':
+        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+
+        def close() -> None:
+            client.close()
+            cluster.close()
+        return client.get_executor(), close
+    try:
+        client = Client(kind, timeout=10)
+    except (OSError, ValueError) as error:
+        raise UsageError(f'--executor {kind}: no dask scheduler there ({error})') from None
+    return client.get_executor(), client.close
+
+
+def _check(args: argparse.Namespace) -> None:
+    check_arguments(argparse.Namespace(wall_timeout=args.wall_timeout, command_wait_timeout=None,
+                                       junit=args.junit, report=args.report, log=None))
+    if args.executor not in EXECUTORS and not args.executor.startswith('tcp://'):
+        raise UsageError(f'--executor {args.executor!r}: one of {", ".join(EXECUTORS)} or '
+                         'tcp://HOST:PORT')
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UsageError(f'--workers {args.workers}: must be in [1, 1024]')
+    if args.failure_reports < 0:
+        raise UsageError('--failure-reports: must be >= 0')
+    if args.controller.startswith('python:'):
+        python_controller(args.controller)  # a bad spec is a bad command line, before any run
+    elif not args.controller.strip():
+        raise UsageError('--controller: an empty command')
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise UsageError("the results table needs pyarrow: pip install "
+                         "'friction_osc_ros[campaign]'") from None
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Entry point; returns the exit code."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        _check(args)
+        campaign = Campaign.load(args.campaign)
+        out = args.out or f'{campaign.name}.campaign'
+        executor, close = make_executor(args.executor, args.workers)
+    except (CampaignError, ScenarioError, UsageError) as error:
+        print(f'friction_osc_campaign: {str(error).splitlines()[0]}', file=sys.stderr)
+        return BAD_SCENARIO
+    from .campaign import run_campaign
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=campaign.runs, unit='run', file=sys.stderr, desc=campaign.name)
+
+    def progress(done: int, total: int) -> None:
+        if bar is not None:
+            bar.n = done
+            bar.refresh()
+
+    try:
+        result = run_campaign(campaign, None if args.controller == 'none' else args.controller,
+                              executor, out=out, resume=args.resume, workers=args.workers,
+                              guard=args.wall_timeout, failure_reports=args.failure_reports,
+                              progress=progress)
+    except CampaignError as error:
+        print(f'friction_osc_campaign: {str(error).splitlines()[0]}', file=sys.stderr)
+        return BAD_SCENARIO
+    finally:
+        if bar is not None:
+            bar.close()
+        close()
+    print(result.summary())
+    for row in result.worst(3):
+        print(f'  worst: run {row["index"]} exit {row["exit_code"]}: '
+              f'{result.reproduce_command(row["index"])}')
+    try:
+        if args.junit:
+            from .junit import campaign_junit_xml
+            with open(args.junit, 'w', encoding='utf-8') as f:
+                f.write(campaign_junit_xml(result))
+        if args.report:
+            from .campaign_report import write_campaign_report
+            write_campaign_report(result, args.report)
+            print(f'  report: {args.report}')
+    except OSError as error:
+        print(f'friction_osc_campaign: writing the results failed: {error}', file=sys.stderr)
+        return INCOMPLETE
+    return result.exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

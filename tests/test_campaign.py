@@ -1,0 +1,445 @@
+"""Robustness campaigns: the file, the draws, executors, the journal, reproduction, the report."""
+import json
+import math
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from scipy import stats
+import yaml
+
+from friction_osc_ros.campaign import Campaign, CampaignError, wilson_interval
+from friction_osc_ros.campaign.stats import logistic_boundary, requirement_met, sensitivity
+from friction_osc_ros.dynamics import closed_form
+from friction_osc_ros.identification.uncertainty import read_uncertainty, uncertainty_yaml
+from friction_osc_ros.scenario import closed_form_margin, Scenario
+from friction_osc_ros.scenario.overrides import (
+    format_assignment,
+    parse_assignment,
+    with_overrides,
+)
+from friction_osc_ros.testing import run_campaign, SerialExecutor
+from friction_osc_ros.testing.campaign import assessment_columns
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PID = 'python:friction_osc_ros.testing.controllers:pid(0.5, 20.0, 10.0, 5.0, 0.001)'
+#: A PID position test at a fixed base: whether it settles depends on mu_static and the mass.
+SCENARIO = {'name': 'settle', 'plant': {'params': {'base_velocity': 0.0, 'mu_static': 1.0,
+                                                   'mu_kinetic': 0.6, 'normal_force': 1.0}},
+            'duration': 3.0,
+            'sensors': {'position': {'noise': {'type': 'gaussian', 'stddev': 1e-4}}},
+            'assessments': [{'kind': 'settles', 'signal': 'x', 'target': 0.5, 'tolerance': 0.02,
+                             'by': 2.5, 'hold': 0.3},
+                            {'kind': 'max_abs', 'signal': 'force_command', 'limit': 12.0}]}
+#: The free plant on a belt: it never sticks iff v0 > v0* = omega mu_k N / k (eq. 14).
+BELT = {'name': 'free_belt', 'plant': {'params': {'base_velocity': 0.5, 'mu_static': 1.0,
+                                                  'mu_kinetic': 0.6, 'normal_force': 1.0}},
+        'duration': 12.0,
+        'assessments': [{'kind': 'no_stick_after', 't': 1.0},
+                        {'kind': 'stick_fraction', 'after': 4.0, 'below': 0.2}]}
+
+
+def campaign_file(tmp_path, name='c.yaml', **keys):
+    data = {'scenario': SCENARIO, 'vary': {
+        'plant.params.mu_static': {'uniform': [0.7, 1.6]},
+        'plant.params.mass': {'normal': {'mean': 1.0, 'stddev': 0.1}, 'bounds': [0.8, 1.2]},
+        'sensors.position.noise.stddev': {'grid': [1e-5, 1e-3]}},
+        'samples': 8, 'seed': 5, 'require': {'pass_rate': 0.5}}
+    data.update(keys)
+    data = {k: v for k, v in data.items() if v is not None}
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return str(path)
+
+
+def cli(*args, timeout=600, **kw):
+    return subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', *args],
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def without_wall_time(rows):
+    return [{k: v for k, v in r.items() if k != 'wall_time'} for r in rows]
+
+
+def read_table(out):
+    import pyarrow.parquet as pq
+    return pq.read_table(os.path.join(out, 'runs.parquet')).to_pylist()
+
+
+# --- the file --------------------------------------------------------------------------------
+
+def test_runs_cross_the_grid_with_the_draws_and_depend_only_on_the_index(tmp_path):
+    c = Campaign.load(campaign_file(tmp_path))
+    assert c.runs == 16 and c.paths == ('sensors.position.noise.stddev',
+                                         'plant.params.mu_static', 'plant.params.mass')
+    assert [c.values(i)['sensors.position.noise.stddev'] for i in (0, 7, 8, 15)] == [
+        1e-5, 1e-5, 1e-3, 1e-3]
+    assert c.values(3)['plant.params.mu_static'] == c.values(11)['plant.params.mu_static']
+    again = Campaign.load(campaign_file(tmp_path))
+    assert [again.values(i) for i in range(16)] == [c.values(i) for i in range(16)]
+    assert [again.seed_of(i) for i in range(16)] == [c.seed_of(i) for i in range(16)]
+    assert len({c.seed_of(i) for i in range(16)}) == 16
+    other = Campaign.load(campaign_file(tmp_path, seed=6))
+    assert other.values(0) != c.values(0) and other.fingerprint() != c.fingerprint()
+    fixed = Campaign.load(campaign_file(tmp_path, seeds={'per_run': False}))
+    assert {fixed.seed_of(i) for i in range(16)} == {fixed.scenario.seed}
+    s = c.scenario_of(9)
+    assert s.params.mu_static == c.values(9)['plant.params.mu_static']
+    assert s.sensors['position'].noise.stddev == 1e-3
+
+
+@pytest.mark.parametrize('sampling', ['sobol', 'lhs', 'random'])
+def test_draws_follow_their_distributions(tmp_path, sampling):
+    c = Campaign.load(campaign_file(tmp_path, samples=512, sampling=sampling, vary={
+        'plant.params.mu_static': {'uniform': [0.8, 1.2]},
+        'plant.params.mass': {'normal': {'mean': 1.0, 'stddev': 0.1}, 'bounds': [0.9, 1.3]},
+        'sensors.position.noise.stddev': {'loguniform': [1e-6, 1e-2]}}))
+    d = c.draws
+    assert d.shape == (512, 3)
+    assert 0.8 <= d[:, 0].min() and d[:, 0].max() <= 1.2
+    assert 0.9 <= d[:, 1].min() and d[:, 1].max() <= 1.3
+    truncated = stats.truncnorm(-1.0, 3.0, loc=1.0, scale=0.1)
+    assert stats.kstest(d[:, 1], truncated.cdf).pvalue > 1e-3
+    assert stats.kstest(np.log10(d[:, 2]), stats.uniform(-6, 4).cdf).pvalue > 1e-3
+    if sampling == 'lhs':  # one draw in each of the 512 strata of every key
+        assert len(np.unique(np.floor((d[:, 0] - 0.8) / 0.4 * 512))) == 512
+
+
+@pytest.mark.parametrize(('keys', 'message'), [
+    ({'vary': {'plant.params.mu_statc': {'uniform': [0.8, 1.2]}}}, 'mu_statc'),
+    ({'vary': {'plant.params.mass': {'uniform': [1.2, 0.8]}}}, 'vary.plant.params.mass.uniform'),
+    ({'vary': {'plant.params.mass': {'uniform': [1, 2], 'grid': [1]}}}, 'exactly one'),
+    ({'vary': {'plant.params.mass': {'normal': {'mean': 1.0}}}}, 'normal.stddev'),
+    ({'vary': {'plant..mass': {'grid': [1.0]}}}, 'dotted key path'),
+    ({'vary': {'plant.params.mass': {'uniform': [0.5, 2]}}, 'samples': None}, 'samples'),
+    ({'samples': 0}, 'samples'), ({'samples': 10 ** 7}, 'at most'),
+    ({'sampling': 'halton'}, 'sampling'), ({'require': {}}, 'require.pass_rate'),
+    ({'require': {'pass_rate': 1.5}}, 'require.pass_rate'), ({'bogus': 1}, 'bogus'),
+    ({'scenario': 'missing.yaml'}, 'scenario'), ({'from_fit': 'missing.yaml'}, 'from_fit'),
+    ({'report': {'map': ['plant.params.mass', 'plant.params.mass']}}, 'report.map'),
+    ({'seed': -1}, 'seed'),
+])
+def test_a_bad_campaign_is_one_line_naming_the_key_and_exit_2(tmp_path, keys, message):
+    path = campaign_file(tmp_path, **keys)
+    with pytest.raises(CampaignError, match=message.replace('.', r'\.')):
+        Campaign.load(path)
+    run = cli(path, '--quiet', '--out', str(tmp_path / 'out'))
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'c.yaml' in lines[0] and message in lines[0], lines
+
+
+def test_bad_command_lines_are_exit_2(tmp_path):
+    path = campaign_file(tmp_path)
+    for args in (['--executor', 'threads'], ['--workers', '0'],
+                 ['--controller', 'python:math:nan'], ['--report', str(tmp_path / 'no/r.html')]):
+        run = cli(path, '--quiet', '--out', str(tmp_path / 'o'), *args)
+        assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, (args, run)
+
+
+# --- one definition of a run: overrides, --set, reproduce -------------------------------------
+
+def test_overrides_keep_every_other_key_and_parse_back_exactly(tmp_path):
+    s = Scenario.from_dict({**BELT, 'plant': {'params': {'initial_position': 0.3,
+                                                         'engine': 'event'}}})
+    assert s.source['plant']['params'] == {'initial_position': 0.3, 'engine': 'event'}
+    t = with_overrides(s, {'plant.params.mass': 1.25, 'assessments[1].below': 0.5})
+    assert (t.initial_position, t.engine, t.params.mass) == (0.3, 'event', 1.25)
+    assert t.assessments[1].options['below'] == 0.5
+    for value in (1e-05, 0.1 + 0.2, 'event', '1', 3, True, math.pi * 1e300):
+        assert parse_assignment(format_assignment('a.b', value)) == ('a.b', value)
+    with pytest.raises(ValueError, match='no such list item'):
+        with_overrides(s, {'assessments[5].below': 1.0})
+
+
+def test_friction_osc_test_set_changes_the_run_and_refuses_a_bad_key(tmp_path):
+    path = tmp_path / 'belt.yaml'
+    path.write_text(yaml.safe_dump(BELT))
+
+    def run(*args):
+        return subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.cli', str(path),
+                               *args], capture_output=True, text=True, timeout=300)
+    slow, fast = run('--set', 'plant.params.base_velocity=0.3'), run(
+        '--set', 'plant.params.base_velocity=0.9')
+    assert (slow.returncode, fast.returncode) == (1, 0), (slow.stdout, fast.stdout)
+    bad = run('--set', 'plant.params.bogus=1')
+    assert bad.returncode == 2 and 'bogus' in bad.stderr and '--set' in bad.stderr
+    assert run('--set', 'no_equals').returncode == 2
+
+
+def test_the_printed_command_reproduces_a_run_alone(tmp_path):
+    result = run_campaign(Campaign.load(campaign_file(tmp_path)), PID, SerialExecutor(),
+                          out=str(tmp_path / 'out'), failure_reports=1)
+    codes = {r['exit_code'] for r in result.rows}
+    assert codes == {0, 1}, result.summary()  # the campaign has both verdicts
+    for code in (0, 1):
+        row = next(r for r in result.rows if r['exit_code'] == code)
+        command = result.reproduce_command(row['index'])
+        words = shlex.split(command)
+        assert words[0] == 'friction_osc_test'
+        alone = subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.cli',
+                                *words[1:]], capture_output=True, text=True, timeout=300)
+        assert alone.returncode == code, (command, alone.stdout, alone.stderr)
+        for a in result.campaign.scenario.assessments:
+            value = row[assessment_columns(a.name)[0]]
+            assert f'{a.name}: value {value:.6g}' in alone.stdout, alone.stdout
+    assert len(result.failure_reports) == 1 and not result.unreproducible
+
+
+# --- executors, the journal, resume ------------------------------------------------------------
+
+def test_rows_are_identical_with_every_executor_and_number_of_workers(tmp_path):
+    import concurrent.futures as cf
+    import multiprocessing
+    campaign = Campaign.load(campaign_file(tmp_path))
+    serial = run_campaign(campaign, PID, SerialExecutor(), out=str(tmp_path / 's'))
+    rows = without_wall_time(serial.rows)
+    assert [r['index'] for r in serial.rows] == list(range(16))
+    for workers in (1, 2):
+        with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(
+                'spawn')) as pool:
+            pooled = run_campaign(campaign, PID, pool, out=str(tmp_path / f'p{workers}'))
+        assert without_wall_time(pooled.rows) == rows
+    distributed = pytest.importorskip('dask.distributed')
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dasked = run_campaign(campaign, PID, client.get_executor(), out=str(tmp_path / 'd'))
+    assert without_wall_time(dasked.rows) == rows
+    assert without_wall_time(read_table(str(tmp_path / 'd'))) == rows
+
+
+class Integrating:
+    """A stateful controller object: each run must start from a fresh copy."""
+
+    def __init__(self):
+        self.integral = 0.0
+
+    def __call__(self, t, x, v):
+        self.integral += (0.5 - x) * 0.001
+        return 20.0 * (0.5 - x) + 10.0 * self.integral - 5.0 * v
+
+
+def test_a_stateful_controller_object_starts_every_run_afresh(tmp_path):
+    campaign = Campaign.load(campaign_file(tmp_path, samples=4))
+    controller = Integrating()
+    first = run_campaign(campaign, controller, SerialExecutor(), out=str(tmp_path / 'a'))
+    second = run_campaign(campaign, controller, SerialExecutor(), out=str(tmp_path / 'b'))
+    spec = run_campaign(campaign, PID, SerialExecutor(), out=str(tmp_path / 'c'))
+    assert controller.integral == 0.0  # the caller's object is not run
+    assert without_wall_time(first.rows) == without_wall_time(second.rows)
+    strip = [{k: v for k, v in r.items() if k not in ('wall_time',)} for r in spec.rows]
+    assert without_wall_time(first.rows) == strip  # the same law as the pid spec
+
+
+def test_a_campaign_killed_with_sigkill_resumes_to_the_same_table(tmp_path):
+    path = campaign_file(tmp_path, samples=16)
+    whole = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'whole'),
+                '--workers', '2', '--failure-reports', '0')
+    assert whole.returncode in (0, 1), whole.stderr
+    out = tmp_path / 'killed'
+    proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
+                             '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
+                             '--failure-reports', '0'], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    journal = out / 'runs.jsonl'
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (
+            journal.exists() and journal.read_text().count('\n') >= 8):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its workers
+    proc.wait(30)
+    done = journal.read_text().count('\n') - 1
+    assert 7 <= done < 32, done
+    with open(journal, 'a') as f:
+        f.write('{"index": 31, "seed": 1, "exit_')  # a line the kill cut short
+    again = cli(path, '--controller', PID, '--quiet', '--out', str(out), '--resume',
+                '--workers', '2', '--failure-reports', '0')
+    assert again.returncode == whole.returncode, again.stderr
+    assert without_wall_time(read_table(str(out))) == without_wall_time(
+        read_table(str(tmp_path / 'whole')))
+    lines = [json.loads(line) for line in journal.read_text().splitlines()[1:]]
+    assert sorted(r['index'] for r in lines) == list(range(32))  # no run twice, none lost
+
+
+def test_an_existing_or_foreign_journal_is_refused(tmp_path):
+    path = campaign_file(tmp_path, samples=2)
+    out = str(tmp_path / 'out')
+    assert cli(path, '--quiet', '--out', out, '--executor', 'serial').returncode in (0, 1)
+    again = cli(path, '--quiet', '--out', out, '--executor', 'serial')
+    assert again.returncode == 2 and '--resume' in again.stderr
+    other = campaign_file(tmp_path, name='d.yaml', samples=2, seed=99)
+    foreign = cli(other, '--quiet', '--out', out, '--resume', '--executor', 'serial')
+    assert foreign.returncode == 2 and 'another campaign' in foreign.stderr
+
+
+def test_the_table_is_readable_while_the_campaign_runs(tmp_path):
+    import pyarrow.parquet as pq
+    seen = []
+    out = str(tmp_path / 'out')
+
+    def progress(done, total):
+        table = os.path.join(out, 'runs.parquet')
+        if os.path.exists(table):
+            seen.append(pq.read_table(table).num_rows)
+    import friction_osc_ros.testing.campaign as module
+    interval, module.TABLE_INTERVAL = module.TABLE_INTERVAL, 0.0
+    try:
+        run_campaign(Campaign.load(campaign_file(tmp_path, samples=3)), PID, SerialExecutor(),
+                     out=out, progress=progress)
+    finally:
+        module.TABLE_INTERVAL = interval
+    assert seen == list(range(1, 7))
+
+
+# --- verdicts ----------------------------------------------------------------------------------
+
+def test_invalid_draws_are_reported_and_not_counted(tmp_path):
+    path = campaign_file(tmp_path, samples=16, vary={
+        'plant.params.mu_kinetic': {'uniform': [0.5, 1.3]}})  # above mu_static = 1.0: no plant
+    result = run_campaign(Campaign.load(path), PID, SerialExecutor(), out=str(tmp_path / 'o'))
+    bad = [r for r in result.rows if r['exit_code'] == 2]
+    assert bad and all(r['plant.params.mu_kinetic'] > 1.0 for r in bad)
+    assert all(r['exit_code'] != 2 for r in result.rows if r['plant.params.mu_kinetic'] < 1.0)
+    assert len(result.judged) == 16 - len(bad)
+    assert f'{len(bad)} draws were no valid plant' in result.summary()
+
+
+def test_the_pass_rate_its_interval_and_the_requirement():
+    assert wilson_interval(0, 16) == pytest.approx((0.0, 0.19360), abs=1e-5)
+    z = stats.norm.ppf(0.975)
+    p, n = 0.9, 50
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    assert wilson_interval(45, 50) == pytest.approx((centre - half, centre + half), rel=1e-9)
+    assert requirement_met(95, 100, 0.95) and not requirement_met(94, 100, 0.95)
+    assert not requirement_met(95, 100, 0.95, confidence=0.95)  # its lower end is below
+    assert not requirement_met(0, 0, 0.0)  # no run passes nothing
+    x = np.linspace(0, 1, 50)
+    assert sensitivity(x, x > 0.5) > 0.8 and sensitivity(x, x < 0.5) < -0.8
+    assert math.isnan(sensitivity(x, np.ones(50)))
+
+
+def test_the_closed_form_decides_the_free_belt_and_the_simulation_agrees(tmp_path):
+    path = tmp_path / 'belt.yaml'
+    path.write_text(yaml.safe_dump({'scenario': BELT, 'samples': 32, 'seed': 2, 'vary': {
+        'plant.params.base_velocity': {'uniform': [0.2, 1.0]},
+        'plant.params.mu_kinetic': {'uniform': [0.3, 0.9]}}, 'require': {'pass_rate': 0.3}}))
+    campaign = Campaign.load(str(path))
+    result = run_campaign(campaign, None, SerialExecutor(), out=str(tmp_path / 'o'))
+    column = assessment_columns(campaign.scenario.assessments[0].name)[3]
+    for row in result.rows:
+        s = campaign.scenario_of(row['index'])
+        margin, _ = closed_form_margin(s.assessments[0], s)
+        critical = closed_form.critical_base_velocity(s.params, 0.0, 0.0)
+        assert margin == pytest.approx(s.params.base_velocity - critical)
+        assert critical == pytest.approx(s.params.omega * s.params.kinetic_deflection)
+        if abs(margin) > 0.02:  # away from the boundary the verdict is the closed form's
+            assert row[column] is (margin > 0), row
+    assert 0 < result.passed < 32
+    boundary = logistic_boundary(*(np.array([r[k] for r in result.rows]) for k in (
+        'plant.params.base_velocity', 'plant.params.mu_kinetic')), np.array(
+        [r['exit_code'] == 0 for r in result.rows]))
+    assert boundary is not None
+    assert boundary(np.array([0.9]), np.array([0.4]))[0] > 0.5 > boundary(
+        np.array([0.3]), np.array([0.8]))[0]
+
+
+def test_junit_has_a_case_per_run_and_the_requirement(tmp_path):
+    import xml.etree.ElementTree as ET
+    path = campaign_file(tmp_path, require={'pass_rate': 0.99})
+    junit = tmp_path / 'c.xml'
+    run = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'o'),
+              '--executor', 'serial', '--junit', str(junit), '--failure-reports', '0')
+    assert run.returncode == 1, run.stderr
+    suite = ET.parse(junit).getroot().find('testsuite')
+    cases = suite.findall('testcase')
+    assert len(cases) == 17 and cases[-1].get('name') == 'requirement'
+    assert cases[-1].find('failure') is not None
+    failed = sum(c.find('failure') is not None for c in cases[:-1])
+    table = read_table(str(tmp_path / 'o'))
+    assert failed == sum(r['exit_code'] == 1 for r in table) > 0
+    assert int(suite.get('failures')) == failed + 1
+
+
+def test_friction_plant_campaign_asserts_the_requirement(pytester):
+    pytester.makepyfile(test_rig=f'''
+        import pytest
+        SCENARIO = {SCENARIO!r}
+        CAMPAIGN = {{'scenario': SCENARIO, 'samples': 4, 'seed': 5,
+                     'vary': {{'plant.params.mu_static': {{'uniform': [0.7, 1.6]}}}}}}
+
+        def test_met(friction_plant):
+            result = friction_plant.campaign({{**CAMPAIGN, 'require': {{'pass_rate': 0.0}}}},
+                                             {PID!r})
+            assert result.met and len(result.rows) == 4
+
+        def test_not_met(friction_plant):
+            friction_plant.campaign({{**CAMPAIGN, 'require': {{'pass_rate': 1.0}}}}, {PID!r})
+    ''')
+    outcome = pytester.runpytest_subprocess('-q', '-p', 'no:cacheprovider')
+    outcome.assert_outcomes(passed=1, failed=1)
+    assert 'requirement NOT met' in outcome.stdout.str()
+
+
+def test_the_fit_covariance_round_trips_into_draws(tmp_path):
+    names = ('mu_static', 'mu_kinetic', 'delay')
+    sd = {'mu_static': 0.02, 'mu_kinetic': 0.01, 'delay': math.inf}
+    rho = np.array([[1.0, 0.6, 0.0], [0.6, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    fitted = tmp_path / 'fitted.yaml'
+    fitted.write_text('/**:\n  ros__parameters:\n    mass: 1.0\n' + uncertainty_yaml(
+        names, {'mu_static': 1.0, 'mu_kinetic': 0.6, 'delay': 0.0}, rho, sd))
+    fit = read_uncertainty(str(fitted))
+    assert fit.names == ('mu_static', 'mu_kinetic')  # delay: not pinned, not drawn
+    np.testing.assert_allclose(fit.covariance, [[4e-4, 1.2e-4], [1.2e-4, 1e-4]], rtol=1e-12)
+    path = campaign_file(tmp_path, vary=None, from_fit='fitted.yaml', samples=4096)
+    c = Campaign.load(path)
+    assert c.paths == ('plant.params.mu_static', 'plant.params.mu_kinetic')
+    np.testing.assert_allclose(c.draws.mean(axis=0), [1.0, 0.6], atol=2e-3)
+    np.testing.assert_allclose(np.cov(c.draws.T), fit.covariance, rtol=0.08, atol=1e-6)
+    twice = campaign_file(tmp_path, from_fit='fitted.yaml', vary={
+        'plant.params.mu_static': {'uniform': [0.9, 1.1]}})
+    with pytest.raises(CampaignError, match='once only'):
+        Campaign.load(twice)
+
+
+def _chromium():
+    import shutil
+    return shutil.which('chromium') or shutil.which('chromium-browser')
+
+
+@pytest.mark.skipif(_chromium() is None, reason='Debian chromium is not installed')
+def test_the_report_opens_in_a_headless_browser_and_maps_the_boundary(tmp_path):
+    path = tmp_path / 'belt.yaml'
+    path.write_text(yaml.safe_dump({'name': 'belt', 'scenario': BELT, 'samples': 32, 'seed': 2,
+                                    'vary': {'plant.params.base_velocity': {'uniform': [0.2, 1.0]},
+                                             'plant.params.mu_kinetic': {'uniform': [0.3, 0.9]},
+                                             'plant.params.mass': {'uniform': [0.9, 1.1]}},
+                                    'require': {'pass_rate': 0.9}}))
+    report = tmp_path / 'report.html'
+    run = cli(str(path), '--quiet', '--out', str(tmp_path / 'o'), '--workers', '2',
+              '--report', str(report), '--failure-reports', '2')
+    assert run.returncode == 1, run.stderr
+    text = report.read_text()
+    assert 'http' not in text.split('<body>')[1].split('<pre>')[0]  # self-contained
+    dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
+                          '--virtual-time-budget=5000', '--dump-dom', report.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    figures = text.count('<img ')
+    assert figures == 3 and f'data-figures="{figures}"' in dom.stdout, dom.stderr[-2000:]
+    assert 'belt: REQUIREMENT NOT MET' in dom.stdout
+    table = read_table(str(tmp_path / 'o'))
+    passed = sum(r['exit_code'] == 0 for r in table)
+    low, _ = wilson_interval(passed, 32)
+    assert f'data-passed="{passed}" data-runs="32" data-low="{low:.9g}"' in dom.stdout
+    # The map's axes: the two keys that decide (not the mass), with the closed form drawn.
+    assert ('pass/fail map over plant.params.base_velocity and plant.params.mu_kinetic'
+            in dom.stdout) and 'eq. 14: v0 = v0*' in dom.stdout
+    assert dom.stdout.count('>report</a>') == 2
+    for link in ('failures/run-',):
+        assert link in text
