@@ -368,7 +368,7 @@ def test_junit_has_a_case_per_run_and_the_requirement(tmp_path):
 
 
 def test_friction_plant_campaign_asserts_the_requirement(pytester):
-    pytester.makepyfile(test_rig=f'''
+    pytester.makepyfile(test_rig=f"""
         import pytest
         SCENARIO = {SCENARIO!r}
         CAMPAIGN = {{'scenario': SCENARIO, 'samples': 4, 'seed': 5,
@@ -381,7 +381,7 @@ def test_friction_plant_campaign_asserts_the_requirement(pytester):
 
         def test_not_met(friction_plant):
             friction_plant.campaign({{**CAMPAIGN, 'require': {{'pass_rate': 1.0}}}}, {PID!r})
-    ''')
+    """)
     outcome = pytester.runpytest_subprocess('-q', '-p', 'no:cacheprovider')
     outcome.assert_outcomes(passed=1, failed=1)
     assert 'requirement NOT met' in outcome.stdout.str()

@@ -144,6 +144,14 @@ def test_the_fitted_parameters_file_runs_the_plant(launch, probe, tmp_path):
         assert plant.get_parameter(name) == pytest.approx(getattr(fit.params, name), rel=1e-12)
     assert plant.get_parameter('friction_law') == 'coulomb'
     assert math.isfinite(fit.delay)
+    # The same file carries the fit's covariance for a campaign's `from_fit`.
+    from friction_osc_ros.identification.uncertainty import read_uncertainty
+    uncertainty = read_uncertainty(str(params))
+    pinned = [n for n in fit.free if math.isfinite(fit.standard_errors[n])]
+    assert uncertainty.names == tuple(pinned) and 'mu_static' in pinned
+    for i, name in enumerate(pinned):
+        assert math.sqrt(uncertainty.covariance[i, i]) == pytest.approx(
+            fit.standard_errors[name], rel=1e-9)
 
 
 def test_replay_feeds_the_recorded_inputs_to_the_lockstep_plant(launch, probe, tmp_path):

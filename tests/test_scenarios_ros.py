@@ -252,3 +252,25 @@ def test_concurrent_runs_never_share_a_free_domain():
     finally:
         for _, lock in held:
             lock.close()
+
+
+def test_a_campaign_against_a_ros_controller_matches_the_same_law_in_process(tmp_path):
+    # Each concurrent run starts its own plant on a free ROS domain (even with ROS_DOMAIN_ID
+    # set), and its row is the in-process row of the same law, bit for bit.
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from friction_osc_ros.campaign import Campaign
+    from friction_osc_ros.testing import run_campaign, SerialExecutor
+    campaign = Campaign.from_dict({'scenario': SHORT, 'samples': 2, 'seed': 3, 'vary': {
+        'actuator.force.max': {'grid': [0.05, 0.2]},
+        'plant.params.mu_static': {'uniform': [0.9, 1.1]}}, 'require': {'pass_rate': 0.5}},
+        str(tmp_path / 'c.yaml'))
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context('spawn')) as pool:
+        ros = run_campaign(campaign, 'demo_controller --ros-args -p damping:=0.8', pool,
+                           out=str(tmp_path / 'ros'), failure_reports=0)
+    local = run_campaign(campaign, 'python:friction_osc_ros.testing.controllers:damping(0.8)',
+                         SerialExecutor(), out=str(tmp_path / 'local'), failure_reports=0)
+    assert [r['exit_code'] for r in ros.rows] == [0, 0, 0, 0], ros.summary()
+    strip = [{k: v for k, v in r.items() if k != 'wall_time'} for r in ros.rows]
+    assert strip == [{k: v for k, v in r.items() if k != 'wall_time'} for r in local.rows]

@@ -33,7 +33,15 @@ import yaml
 
 from ..campaign import Campaign, CampaignError, requirement_met, wilson_interval
 from ..campaign.stats import worst_first
-from ..scenario import BAD_SCENARIO, FAILED, INCOMPLETE, PASSED, ScenarioError, ScenarioResult
+from ..scenario import (
+    BAD_SCENARIO,
+    FAILED,
+    INCOMPLETE,
+    PASSED,
+    Scenario,
+    ScenarioError,
+    ScenarioResult,
+)
 from ..scenario.overrides import format_assignment
 from .run import describe, run_scenario
 
@@ -81,14 +89,28 @@ def controller_spec(controller: CampaignController) -> str:
     return describe(controller)
 
 
-def _controller_for_run(controller: CampaignController) -> Any:
-    """A fresh controller: a spec constructed, a ROS command kept, an object copied."""
+def _run_one(scenario: Scenario, controller: CampaignController, seed: int,
+             guard: Optional[float]) -> ScenarioResult:
+    """One run with a fresh controller.
+
+    A spec is constructed, an object copied, a ROS command started against its own plant on a
+    free ROS domain (never a shared ROS_DOMAIN_ID).
+    """
+    if isinstance(controller, str) and controller not in ('', 'none') \
+            and not controller.startswith('python:'):
+        from .ros_run import free_domain, run_ros_scenario
+        domain, lock = free_domain()
+        try:
+            return run_ros_scenario(scenario, controller, seed=seed, domain=domain, guard=guard,
+                                    verbose=False)
+        finally:
+            lock.close()
     if isinstance(controller, str):
-        if controller.startswith('python:'):
-            from .cli import python_controller
-            return python_controller(controller)
-        return None if controller == 'none' else controller
-    return copy.deepcopy(controller)
+        from .specs import python_controller
+        fresh = None if controller in ('', 'none') else python_controller(controller)
+    else:
+        fresh = copy.deepcopy(controller)
+    return run_scenario(scenario, controller=fresh, seed=seed, guard=guard)
 
 
 def assessment_columns(name: str) -> tuple[str, str, str, str]:
@@ -117,8 +139,7 @@ def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
         row.update(exit_code=BAD_SCENARIO, message=f'not a valid plant: {error}'.splitlines()[0])
     else:
         try:
-            result = run_scenario(scenario, controller=_controller_for_run(task.controller),
-                                  seed=seed, guard=task.guard)
+            result = _run_one(scenario, task.controller, seed, task.guard)
         except Exception as error:  # a controller spec that fails in the worker, a ROS start-up
             row['message'] = f'{error.__class__.__name__}: {error}'.splitlines()[0]
         else:

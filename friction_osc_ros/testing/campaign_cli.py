@@ -17,7 +17,8 @@ from typing import Any, Callable, Optional
 
 from ..campaign import Campaign, CampaignError
 from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
-from .cli import check_arguments, python_controller, UsageError
+from .cli import check_arguments
+from .specs import python_controller, UsageError
 
 EXECUTORS = ('serial', 'process', 'dask-local')
 
