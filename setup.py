@@ -16,6 +16,7 @@ setup(
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))
          + ['config/scenario.schema.json']),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + PACKAGE + '/config/campaigns', sorted(glob('config/campaigns/*.yaml'))),
         ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         ('share/' + PACKAGE + '/config/ros2_control',
          sorted(glob('config/ros2_control/*.yaml'))),

@@ -2,7 +2,8 @@
 
 `make bench` (not run by CI) writes docs/benchmarks/results.md with the date and the machine;
 `run_all.py NAME ...` runs some and only prints. Environment knobs: BENCH_WINDOW,
-BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs), BENCH_SWEEP_POINTS (sweep).
+BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs), BENCH_SWEEP_POINTS (sweep),
+BENCH_CAMPAIGN_RUNS (campaign).
 """
 import datetime
 import importlib
@@ -14,7 +15,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 BENCHMARKS = ('bench_dynamics', 'bench_logs', 'bench_node', 'bench_realtime', 'bench_sweep',
-              'bench_scenarios', 'bench_fuzz', 'bench_identify')
+              'bench_scenarios', 'bench_fuzz', 'bench_identify', 'bench_campaign')
 
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'docs', 'benchmarks',

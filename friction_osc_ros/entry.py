@@ -6,6 +6,7 @@ are caught before those imports, and a signal during start-up ends the program q
 Each executable's own `main()` then installs the handlers that finalise its work.
 """
 import importlib
+import os
 import signal
 import sys
 from typing import Callable
@@ -30,6 +31,9 @@ def _run(module: str) -> None:
             sys.exit(main())
     except KeyboardInterrupt:
         pass
+    except BrokenPipeError:  # the reader of our output went away (`| head`): no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(1)
     sys.exit(0)
 
 

@@ -443,3 +443,14 @@ def test_the_report_opens_in_a_headless_browser_and_maps_the_boundary(tmp_path):
     assert dom.stdout.count('>report</a>') == 2
     for link in ('failures/run-',):
         assert link in text
+
+
+def test_the_shipped_campaigns_load_and_the_belt_one_meets_eq_14(tmp_path):
+    folder = os.path.join(ROOT, 'config', 'campaigns')
+    for name in os.listdir(folder):
+        Campaign.load(os.path.join(folder, name))
+    belt = Campaign.load(os.path.join(folder, 'belt_stick_boundary.yaml'))
+    result = run_campaign(belt, None, out=str(tmp_path / 'belt'), workers=2, failure_reports=0)
+    # Eq. 14: the mass never sticks iff v0 > mu_k N / k (omega = 1): half of the box.
+    low, high = result.interval()
+    assert low < 0.5 < high and result.met, result.summary()

@@ -93,7 +93,8 @@ def logistic_boundary(x: np.ndarray, y: np.ndarray, passed: np.ndarray
 def worst_first(exit_codes: Sequence[int], margins: np.ndarray) -> np.ndarray:
     """Run order for the report: incomplete runs, then failures by their worst relative margin.
 
-    `margins` (runs x assessments): each assessment's margin over |limit| (negative: failed).
+    `margins` (runs x assessments): each assessment's margin over the magnitude of its limit
+    (negative: failed).
     """
     codes = np.asarray(exit_codes)
     worst = np.nanmin(np.where(np.isfinite(margins), margins, np.inf), axis=1) \

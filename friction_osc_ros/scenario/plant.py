@@ -29,9 +29,11 @@ def reference_signals(scenario: Scenario, t: np.ndarray, x: np.ndarray,
 
     reference, reference_velocity, error (reference - x), velocity_error (reference_velocity - v).
     """
-    pairs = np.array([reference_at(scenario, float(time)) for time in t]).reshape(-1, 2)
-    return {'reference': pairs[:, 0], 'reference_velocity': pairs[:, 1],
-            'error': pairs[:, 0] - x, 'velocity_error': pairs[:, 1] - v}
+    position, velocity = (np.full(len(t), math.nan) if item is None else np.fromiter(
+        (item.value_at(float(time)) for time in t), float, len(t))
+        for item in (scenario.reference_position, scenario.reference_velocity))
+    return {'reference': position, 'reference_velocity': velocity,
+            'error': position - x, 'velocity_error': velocity - v}
 
 
 @dataclass

@@ -163,7 +163,7 @@ def _report_html(result: ScenarioResult) -> str:
             return f.read()
 
 
-def worker_peak_memory() -> int:
+def worker_peak_memory(_: object = None) -> int:
     """The peak resident memory of the calling process [bytes] (a probe task for workers)."""
     import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -385,7 +385,8 @@ class CampaignResult:
                    INCOMPLETE: 'incomplete'}[self.exit_code]
         lines = [f'{self.campaign.name}: {verdict}: {self.passed} of {len(self.judged)} runs '
                  f'passed, pass rate {self.pass_rate:.4g} (95 % Wilson [{low:.4g}, {high:.4g}]), '
-                 f'required {need}']
+                 f'required {need}; {len(self.rows)} of {self.campaign.runs} runs in '
+                 f'{self.wall_time:.1f} s']
         if self.invalid:
             lines.append(f'  {self.invalid} draws were no valid plant (exit 2, not counted): '
                          f'e.g. {next(r for r in self.rows if r["exit_code"] == 2)["message"]}')
@@ -408,8 +409,15 @@ def _relative(row: dict[str, Any], name: str) -> float:
 
 
 def _in_flight(executor: cf.Executor, workers: Optional[int]) -> int:
-    known = workers or getattr(executor, '_max_workers', None) or os.cpu_count() or 1
-    return 2 * int(known)
+    """Runs submitted at once: twice the workers (given, the pool's, or a dask cluster's)."""
+    known = workers or getattr(executor, '_max_workers', None)
+    client = getattr(executor, '_client', None)  # dask's ClientExecutor
+    if known is None and client is not None:
+        try:
+            known = sum(client.nthreads().values())
+        except Exception:  # a scheduler that does not answer: the local guess
+            known = None
+    return 2 * int(known or os.cpu_count() or 1)
 
 
 def run_campaign(campaign: Campaign, controller: CampaignController = None,
