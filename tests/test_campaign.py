@@ -454,3 +454,69 @@ def test_the_shipped_campaigns_load_and_the_belt_one_meets_eq_14(tmp_path):
     # Eq. 14: the mass never sticks iff v0 > mu_k N / k (omega = 1): half of the box.
     low, high = result.interval()
     assert low < 0.5 < high and result.met, result.summary()
+
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def test_a_dask_scheduler_address_runs_the_campaign_on_its_workers(tmp_path):
+    pytest.importorskip('dask.distributed')
+    port = _free_port()
+    dask = os.path.join(os.path.dirname(sys.executable), 'dask')
+    procs = [subprocess.Popen([dask, 'scheduler', '--port', str(port), '--no-dashboard'],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    try:
+        procs.append(subprocess.Popen([dask, 'worker', f'tcp://127.0.0.1:{port}', '--nworkers',
+                                       '2', '--nthreads', '1', '--no-dashboard'],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))
+        path = campaign_file(tmp_path, samples=4)
+        remote = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'tcp'),
+                     '--executor', f'tcp://127.0.0.1:{port}', '--failure-reports', '0')
+        local = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'serial'),
+                    '--executor', 'serial', '--failure-reports', '0')
+        assert remote.returncode == local.returncode in (0, 1), remote.stderr
+        assert without_wall_time(read_table(str(tmp_path / 'tcp'))) == without_wall_time(
+            read_table(str(tmp_path / 'serial')))
+    finally:
+        for proc in procs:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(30)
+    gone = cli(path, '--quiet', '--out', str(tmp_path / 'gone'), '--executor',
+               f'tcp://127.0.0.1:{port}')
+    assert gone.returncode == 2 and 'no dask scheduler' in gone.stderr
+
+
+def test_a_worker_that_dies_ends_the_campaign_as_3_and_resume_completes_it(tmp_path):
+    flag = tmp_path / 'crash'
+    flag.write_text('')
+    module = tmp_path / 'crashing.py'
+    module.write_text(
+        'import os\n'
+        'def make(flag):\n'
+        '    def control(t, x, v):\n'
+        '        if t > 0.5 and x > 0.3 and os.path.exists(flag):\n'
+        '            os._exit(7)  # the worker process dies, as under the OOM killer\n'
+        '        return 20.0 * (0.5 - x) - 5.0 * v\n'
+        '    return control\n')
+    spec = f'python:{module}:make({str(flag)!r})'
+    path = campaign_file(tmp_path, samples=4)
+    out = str(tmp_path / 'out')
+    died = cli(path, '--controller', spec, '--quiet', '--out', out, '--workers', '2',
+               '--failure-reports', '0', '--report', str(tmp_path / 'died.html'))
+    assert died.returncode == 3, (died.stdout, died.stderr)
+    assert 'INCOMPLETE' in (tmp_path / 'died.html').read_text()
+    assert '--resume continues' in died.stdout
+    flag.unlink()
+    resumed = cli(path, '--controller', spec, '--quiet', '--out', out, '--workers', '2',
+                  '--resume', '--failure-reports', '0')
+    clean = cli(path, '--controller', spec, '--quiet', '--out', str(tmp_path / 'clean'),
+                '--executor', 'serial', '--failure-reports', '0')
+    assert resumed.returncode == clean.returncode in (0, 1), resumed.stderr
+    assert without_wall_time(read_table(out)) == without_wall_time(
+        read_table(str(tmp_path / 'clean')))

@@ -370,6 +370,8 @@ class CampaignResult:
 
     def worst(self, count: int) -> list[dict[str, Any]]:
         """The `count` worst runs that did not pass: incomplete first, then by margin."""
+        if not self.rows:
+            return []
         margins = np.array([[_relative(r, a.name) for a in self.campaign.scenario.assessments]
                             for r in self.rows]).reshape(len(self.rows), -1)
         order = worst_first([r['exit_code'] for r in self.rows], margins)

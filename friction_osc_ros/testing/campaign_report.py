@@ -31,7 +31,8 @@ def numeric_columns(result: CampaignResult) -> dict[str, np.ndarray]:
     out = {}
     for path in result.campaign.paths:
         values = [r.get(path) for r in result.rows]
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        if values and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                          for v in values):
             column = np.array(values, dtype=float)
             if np.ptp(column) > 0:
                 out[path] = column
