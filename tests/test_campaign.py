@@ -140,6 +140,9 @@ def test_bad_command_lines_are_exit_2(tmp_path):
                  ['--controller', 'python:math:nan'], ['--report', str(tmp_path / 'no/r.html')]):
         run = cli(path, '--quiet', '--out', str(tmp_path / 'o'), *args)
         assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, (args, run)
+    (tmp_path / 'a_file').write_text('')
+    run = cli(path, '--quiet', '--out', str(tmp_path / 'a_file'))
+    assert run.returncode == 2 and 'cannot write the results' in run.stderr, run.stderr
 
 
 # --- one definition of a run: overrides, --set, reproduce -------------------------------------

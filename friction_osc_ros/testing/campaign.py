@@ -463,8 +463,12 @@ def run_campaign(campaign: Campaign, controller: CampaignController = None,
     began = time.monotonic()
     out = out or tempfile.mkdtemp(prefix=f'campaign-{campaign.name}-')
     spec = controller_spec(controller)
-    journal = Journal(out, campaign, spec, resume)
-    _write_scenario(campaign, out)
+    try:
+        journal = Journal(out, campaign, spec, resume)
+        _write_scenario(campaign, out)
+    except OSError as error:
+        raise CampaignError(f'{out}: cannot write the results there ({error.strerror or error})'
+                            ) from None
     owned = executor is None
     if executor is None:
         executor = _default_executor(controller, workers)
@@ -484,7 +488,12 @@ def run_campaign(campaign: Campaign, controller: CampaignController = None,
             f'{len(journal.rows)} of {campaign.runs} runs are journaled: --resume continues')
     finally:
         result.rows = sorted_rows(journal.rows)
-        journal.close()
+        try:
+            journal.close()
+        except OSError as error:  # a full disk: the journal has what was flushed before
+            result.complete, result.message = False, (
+                f'writing the results failed ({error}); the journal keeps the runs written '
+                'before: --resume continues')
         if owned:
             executor.shutdown(wait=True, cancel_futures=True)
     result.complete = result.complete and len(result.rows) == campaign.runs
