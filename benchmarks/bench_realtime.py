@@ -1,11 +1,15 @@
 """sim_node's deadlines at 1 kHz with recording: no load and a CPU hog on every core, each
-without and with the real-time options, beside the floor under the same conditions - a plain
+without options, with the loop's real-time options (SCHED_FIFO, a core, locked memory, the
+deadline GC), and with those and the GIL measures (the other threads at a lower SCHED_FIFO
+priority, a 0.2 ms switch interval), beside the floor under the same conditions - a plain
 Python sleep-to-deadline loop with the same options, and cyclictest (Debian's rt-tests) as the
 OS's own floor.
 
 Figures from the plant's own log (`~/timing`: every step's lateness; the states' stamps: the
-period): lateness and |period error| p50/p99/p99.9/max, overruns (steps later than a period),
-rate. BENCH_RT_SECONDS sets each window (default 60).
+period): |period error| p50/p99/p99.9/max, overruns (steps later than a period), rate; and the
+command-to-state latency a probe node measures meanwhile (a force command to the first state
+whose friction answers it: the mass sticks, v0 = 0). BENCH_RT_SECONDS sets each window
+(default 60).
 """
 import os
 import re
@@ -28,6 +32,9 @@ PRIORITY = 80
 CORE = max(os.sched_getaffinity(0))
 OPTIONS = {'thread_priority': PRIORITY, 'cpu_affinity': str(CORE), 'lock_memory': True,
            'gc_policy': 'deadline'}
+GIL_MEASURES = {**OPTIONS, 'helper_priority': PRIORITY - 10, 'gil_switch_interval': 2e-4}
+CONFIGURATIONS = (('without options', {}), ('with the real-time options', OPTIONS),
+                  ('with the options and the GIL measures', GIL_MEASURES))
 FLOOR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'floor.py')
 
 
@@ -41,17 +48,65 @@ def figures(lateness: np.ndarray, periods: np.ndarray) -> str:
             f'rate {rate:.4f}')
 
 
-def plant(options: bool, folder: str) -> str:
+class LatencyProbe:
+    """A node that sends force commands and times the first state whose friction answers."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        from friction_osc_ros.ros.qos import topic_qos
+        from friction_osc_ros.wire.cdr import parse_joint_state
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node('bench_latency_probe')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.efforts: list[tuple[float, float]] = []
+        self.node.create_subscription(
+            JointState, 'joint_states', lambda data: self.efforts.append(
+                (time.monotonic(), parse_joint_state(data)[3])), topic_qos(1000), raw=True)
+        self.force = self.node.create_publisher(Float64, 'force_command', topic_qos())
+        self.message = Float64
+
+    def measure(self, seconds: float) -> str:
+        """Commands every 50 ms for `seconds`; 'p50/p99 ms (n)' of their latencies."""
+        latencies, end, i = [], time.monotonic() + seconds, 0
+        while time.monotonic() < end:
+            i += 1
+            value = 0.1 + 1e-4 * (i % 4000)
+            self.efforts.clear()
+            sent = time.monotonic()
+            self.force.publish(self.message(data=value))
+            while time.monotonic() - sent < 0.05:
+                self.executor.spin_once(timeout_sec=0.001)
+                hit = [t for t, effort in self.efforts if abs(effort + value) < 1e-12]
+                if hit:
+                    latencies.append(hit[0] - sent)
+                    break
+            while time.monotonic() - sent < 0.05:
+                self.executor.spin_once(timeout_sec=0.005)
+        if not latencies:
+            return 'no answer'
+        lat = np.array(latencies) * 1e3
+        return f'{np.percentile(lat, 50):.2f}/{np.percentile(lat, 99):.2f} ms ({len(lat)})'
+
+
+def plant(options: dict, folder: str, probe: LatencyProbe) -> tuple[str, str]:
+    """(period figures, command-to-state latency) of a 1 kHz plant with `options`."""
     from friction_osc_ros.logs import load_log, step_lateness
-    path = os.path.join(folder, f'rt_{int(options)}_{time.monotonic_ns()}.mcap')
+    path = os.path.join(folder, f'rt_{len(options)}_{time.monotonic_ns()}.mcap')
     params = {'rate': RATE, 'record': True, 'record_path': path, 'command_timeout': 0.0,
-              **(OPTIONS if options else {})}
+              'base_velocity': 0.0, **options}
     node = NodeProcess('friction_osc_ros.ros.sim_node', params)
-    time.sleep(SECONDS + 3.0)
+    time.sleep(3.0)
+    latency = probe.measure(SECONDS)
     node.stop()
     lateness = step_lateness(path)[1000:]  # (the first second: start-up)
     stamps = load_log(path, ground_truth=True).t[1000:]
-    return figures(lateness, np.diff(stamps))
+    return figures(lateness, np.diff(stamps)), latency
 
 
 def floor(options: bool) -> str:
@@ -91,15 +146,21 @@ def hog() -> list[subprocess.Popen]:
 
 def main() -> None:
     folder = tempfile.mkdtemp(prefix='bench_realtime_')
+    probe = LatencyProbe()
     for load in ('no load', 'CPU hog on every core'):
         hogs = hog() if load != 'no load' else []
         try:
-            for options in (False, True):
-                what = 'with the real-time options' if options else 'without options'
+            floors = {False: floor(False), True: floor(True)}
+            for what, options in CONFIGURATIONS:
+                periods, latency = plant(options, folder, probe)
                 row('realtime', f'{load}, sim_node {what}: |period error| p50/p99/p99.9/max',
-                    plant(options, folder),
-                    '<= 0.25 ms p99, <= 0.1 % overruns, >= 0.999' if options and hogs else '')
-                row('realtime', f'{load}, floor: Python sleep loop {what}', floor(options))
+                    periods, '<= 0.25 ms p99, <= 0.1 % overruns, >= 0.999; p99 <= 2x floor'
+                    if options is GIL_MEASURES and hogs else '')
+                row('realtime', f'{load}, sim_node {what}: command-to-state latency p50/p99',
+                    latency)
+            for options, text in floors.items():
+                what = 'with the real-time options' if options else 'without options'
+                row('realtime', f'{load}, floor: Python sleep loop {what}', text)
             row('realtime', f'{load}, floor: cyclictest (SCHED_FIFO {PRIORITY}, core {CORE})',
                 cyclictest())
         finally:

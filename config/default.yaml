@@ -42,6 +42,8 @@ friction_oscillator:
     foxglove_address: '127.0.0.1'
     strict: false  # true: refuse a non-dissipative LuGre bristle_damping (default: run, warn)
     thread_priority: 0  # SCHED_FIFO priority of the loop thread (e.g. 80 for HIL; 0 = normal)
+    helper_priority: 0  # SCHED_FIFO priority of the other threads, below thread_priority (70)
+    gil_switch_interval: 0.0  # [s] Python's thread switch interval (0 = 5 ms; 2e-4 for HIL)
     cpu_affinity: ''  # cores of the loop thread, e.g. '1' ('' = any)
     lock_memory: false  # mlockall after start-up
     gc_policy: 'default'  # 'deadline': collections kept off the deadline path

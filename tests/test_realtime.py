@@ -56,6 +56,45 @@ def test_options_without_the_privilege_say_so_and_run_on(monkeypatch):
     assert len(lines) == 1 and 'thread_priority' in lines[0] and 'CAP_SYS_NICE' in lines[0]
 
 
+def test_helper_threads_without_the_privilege_say_so_once(monkeypatch):
+    import sys
+    import threading
+    lines = []
+    calls = []
+
+    def refuse(tid, policy, param):
+        calls.append(tid)
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    interval = sys.getswitchinterval()
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        setup = RealtimeSetup(0, (), False, 'default', SimpleNamespace(warning=lines.append),
+                              helper_priority=70, switch_interval=2e-4)
+        setup.enter_loop_thread()
+        assert calls and threading.get_native_id() not in calls  # the others, not the loop
+        assert setup.in_effect['helper_scheduling'] == 'SCHED_OTHER'
+        assert len(lines) == 1 and 'helper_priority' in lines[0]
+        assert sys.getswitchinterval() == pytest.approx(2e-4)
+        assert setup.in_effect['gil_switch_interval_ms'] == '0.2'
+    finally:
+        sys.setswitchinterval(interval)
+        stop.set()
+        other.join()
+
+
+def test_the_helper_priority_must_be_below_the_loops():
+    from friction_osc_ros.ros import parameters
+    values = parameters.settings_values(parameters.Settings())
+    assert parameters.check({**values, 'thread_priority': 80, 'helper_priority': 70}) is None
+    reason = parameters.check({**values, 'thread_priority': 80, 'helper_priority': 80})
+    assert reason is not None and '`helper_priority`' in reason
+    assert parameters.check({**values, 'helper_priority': 10}) is not None  # no loop priority
+
+
 def test_the_deadline_gc_policy_freezes_and_collects_with_slack():
     setup = RealtimeSetup(0, (), False, 'deadline', SimpleNamespace(warning=print))
     try:
@@ -83,7 +122,8 @@ def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe
     cores = sorted(os.sched_getaffinity(0))
     path = tmp_path / 'rt.mcap'
     node = launch(rate=500.0, thread_priority=50, cpu_affinity=str(cores[-1]),
-                  lock_memory=True, gc_policy='deadline', record=True, record_path=str(path))
+                  lock_memory=True, gc_policy='deadline', record=True, record_path=str(path),
+                  helper_priority=40, gil_switch_interval=2e-4)
     plant = Plant(probe)
     plant.wait_ready()
     loop = 'friction_oscillator: loop'
@@ -92,6 +132,14 @@ def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe
     assert plant.diagnostic(loop, 'loop_cores') == str(cores[-1])
     assert plant.diagnostic(loop, 'memory_locked') == 'yes'
     assert plant.diagnostic(loop, 'gc_policy').startswith('deadline')
+    assert plant.diagnostic(loop, 'helper_scheduling') == 'SCHED_FIFO 40'
+    assert plant.diagnostic(loop, 'gil_switch_interval_ms') == '0.2'
+    policies = {}  # every thread of the plant: the loop at 50, all the others at 40
+    for tid in os.listdir(f'/proc/{node.proc.pid}/task'):
+        with open(f'/proc/{node.proc.pid}/task/{tid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+        policies[tid] = (int(fields[38]), int(fields[37]))  # (policy, rt_priority)
+    assert sorted(set(policies.values())) == [(1, 40), (1, 50)], policies
     assert float(plant.diagnostic(loop, 'lateness_p50_ms')) >= 0.0
     assert node.stop() == 0, node.output()
     lateness = step_lateness(str(path))

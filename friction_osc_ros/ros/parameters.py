@@ -206,6 +206,15 @@ class Settings:
         0, 'SCHED_FIFO priority of the plant loop thread (0 = normal scheduling; needs '
         'CAP_SYS_NICE or RLIMIT_RTPRIO, else one warning and normal scheduling)', '', 0, 99,
         read_only=True)
+    helper_priority: int = _param(
+        0, "SCHED_FIFO priority of the node's other threads (executor, recorder, DDS, "
+        'Foxglove), below thread_priority: a thread holding the GIL is then never descheduled '
+        'by normal-priority load while the loop waits for it (0 = normal scheduling)', '', 0,
+        98, read_only=True)
+    gil_switch_interval: float = _param(
+        0.0, "Python's thread switch interval in the node (sys.setswitchinterval): how long "
+        "another thread may keep the GIL the loop asks for (0 = Python's 5 ms; 2e-4 for HIL)",
+        's', 0.0, 0.01, read_only=True)
     cpu_affinity: str = _param(
         '', "Cores of the plant loop thread, e.g. '1' or '0-1' (the other threads are kept "
         "off them where cores remain; '' = any)", read_only=True, any_type=True)
@@ -281,6 +290,9 @@ def check(values: dict[str, Any]) -> Optional[str]:
             return f'`{name}` must be within [{spec.low:g}, {spec.high:g}]{unit}, got {value!r}'
     if not values['joint_name']:
         return '`joint_name` must not be empty'
+    if values['helper_priority'] and not values['helper_priority'] < values['thread_priority']:
+        return (f"`helper_priority` ({values['helper_priority']}) must be below "
+                f"`thread_priority` ({values['thread_priority']}): the loop comes first")
     try:
         parse_cores(str(values['cpu_affinity']))
     except ValueError as error:

@@ -12,6 +12,8 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import sys
+import threading
 from typing import Any, Optional
 
 #: mlockall's flags (linux/mman.h): the pages mapped now and those mapped later.
@@ -57,16 +59,26 @@ class RealtimeSetup:
         mlockall after start-up (no page faults on the deadline path).
     gc_policy : str
         One of GC_POLICIES.
+    helper_priority : int
+        SCHED_FIFO priority of every other thread of the process (0 = leave them): a GIL
+        holder is never preempted by normal-priority load while the loop waits for the GIL.
+    switch_interval : float
+        Python's switch interval [s] (0 = leave Python's 5 ms): the longest another running
+        thread keeps the GIL once the loop asks for it.
     logger : rclpy logger
         One line for each option that could not be applied.
     """
 
     def __init__(self, priority: int, cores: tuple[int, ...], lock_memory: bool,
-                 gc_policy: str, logger: Any) -> None:
+                 gc_policy: str, logger: Any, helper_priority: int = 0,
+                 switch_interval: float = 0.0) -> None:
         self.priority, self.cores, self.lock_memory = priority, cores, lock_memory
         self.gc_policy, self._logger = gc_policy, logger
-        self.in_effect: dict[str, str] = {'scheduling': 'SCHED_OTHER', 'loop_cores': 'any',
-                                          'memory_locked': 'no', 'gc_policy': 'default'}
+        self.helper_priority, self.switch_interval = helper_priority, switch_interval
+        self.in_effect: dict[str, str] = {
+            'scheduling': 'SCHED_OTHER', 'loop_cores': 'any', 'memory_locked': 'no',
+            'gc_policy': 'default', 'helper_scheduling': 'SCHED_OTHER',
+            'gil_switch_interval_ms': f'{sys.getswitchinterval() * 1e3:g}'}
 
     def keep_others_off(self) -> None:
         """From the main thread, before the other threads start: they inherit other cores.
@@ -93,6 +105,11 @@ class RealtimeSetup:
                 self.in_effect['scheduling'] = f'SCHED_FIFO {self.priority}'
             except OSError as error:  # EPERM: no CAP_SYS_NICE, RLIMIT_RTPRIO too low
                 self._refused('thread_priority', error, 'CAP_SYS_NICE or RLIMIT_RTPRIO')
+        if self.helper_priority > 0:
+            self._raise_helpers()
+        if self.switch_interval > 0:
+            sys.setswitchinterval(self.switch_interval)
+            self.in_effect['gil_switch_interval_ms'] = f'{self.switch_interval * 1e3:g}'
         if self.lock_memory:
             failure = _mlockall()
             if failure is None:
@@ -104,6 +121,27 @@ class RealtimeSetup:
             gc.freeze()  # the start-up heap is never scanned again
             gc.disable()
             self.in_effect['gc_policy'] = 'deadline (frozen, collected between steps)'
+
+    def _raise_helpers(self) -> None:
+        """Every other thread of the process to SCHED_FIFO `helper_priority`.
+
+        Threads they create later inherit it.
+        """
+        me, refused = threading.get_native_id(), None
+        for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
+            if tid == me:
+                continue
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.helper_priority))
+            except ProcessLookupError:  # the thread ended meanwhile
+                continue
+            except OSError as error:
+                refused = error
+                break
+        if refused is not None:
+            self._refused('helper_priority', refused, 'CAP_SYS_NICE or RLIMIT_RTPRIO')
+        else:
+            self.in_effect['helper_scheduling'] = f'SCHED_FIFO {self.helper_priority}'
 
     def collect_if(self, slack: float, period: float) -> None:
         """With the deadline policy: a young collection when the tick has half a period left."""

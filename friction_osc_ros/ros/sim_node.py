@@ -56,7 +56,8 @@ class FrictionOscillatorNode(Node):
                                reference=scenario is not None and scenario.has_reference)
         self._running = True
         self._realtime = RealtimeSetup(s.thread_priority, parse_cores(s.cpu_affinity),
-                                       s.lock_memory, s.gc_policy, self.get_logger())
+                                       s.lock_memory, s.gc_policy, self.get_logger(),
+                                       s.helper_priority, s.gil_switch_interval)
         self._realtime.keep_others_off()  # before the recorder's and the loop's threads start
         self._health = health = Health(self.get_logger(), self.get_fully_qualified_name(),
                                        lambda: self.count_publishers('/clock'))
