@@ -274,3 +274,31 @@ def test_a_campaign_against_a_ros_controller_matches_the_same_law_in_process(tmp
     assert [r['exit_code'] for r in ros.rows] == [0, 0, 0, 0], ros.summary()
     strip = [{k: v for k, v in r.items() if k != 'wall_time'} for r in ros.rows]
     assert strip == [{k: v for k, v in r.items() if k != 'wall_time'} for r in local.rows]
+
+
+def test_a_realtime_scenario_times_every_step_and_judges_deadline_misses(tmp_path):
+    # HIL timing: the plant steps on the wall clock and holds the latest answer; every step's
+    # lateness is recorded and `deadline_misses` judges it. Without step timing (lockstep, or
+    # in-process) the assessment is not evaluated: never a pass.
+    from friction_osc_ros.logs import step_lateness
+    data = {**SHORT, 'controller': {'timing': 'realtime'}, 'assessments': [
+        *SHORT['assessments'], {'kind': 'deadline_misses', 'bound': 0.5, 'below': 0.5},
+        {'kind': 'deadline_misses', 'bound': 0.0, 'below': 1e-9, 'name': 'never late'}]}
+    path = tmp_path / 'rt.yaml'
+    path.write_text(yaml.safe_dump(data))
+    scenario = Scenario.load(str(path))
+    log = str(tmp_path / 'rt' / 'run.mcap')
+    result = run_ros_scenario(scenario, 'demo_controller --ros-args -p damping:=0.8',
+                              log_path=log, verbose=False)
+    lateness = step_lateness(log)
+    assert len(lateness) == scenario.steps  # steps 1..n: each started against a deadline
+    assert np.isfinite(result.signals['lateness'][1:]).all()
+    loose, strict = result.assessments[2], result.assessments[3]
+    assert loose.passed is True and loose.value < 0.5, loose
+    assert strict.value == pytest.approx(np.mean(lateness > 0.0))
+    assert strict.passed is (strict.value < 1e-9)
+    assert result.wall_time >= scenario.duration  # it ran in wall time, not faster
+    lockstep = run_scenario(Scenario.from_dict({**data, 'controller': {}}, str(path)),
+                            controllers.damping(0.8))
+    assert lockstep.assessments[2].passed is None and lockstep.exit_code == 1
+    assert 'controller.timing: realtime' in lockstep.assessments[2].message

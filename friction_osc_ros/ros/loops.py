@@ -144,10 +144,13 @@ class LockstepLoop(PlantLoop):
 class ScenarioLoop(PlantLoop):
     """Play the scenario against the controller on joint_states/force_command, then stop.
 
-    Each controller period the plant publishes what the sensors deliver and waits for one
-    force_command (at most command_wait_timeout of wall time: a controller that does not
-    answer ends the run); the actuator shapes it; `ground_truth/joint_states`,
-    `actuator/command` and `actuator/force` carry the exact state and the forces.
+    Lockstep timing (the default): each controller period the plant publishes what the sensors
+    deliver and waits for one force_command (at most command_wait_timeout of wall time: a
+    controller that does not answer ends the run). Realtime timing (`controller.timing:
+    realtime`): the steps start on the wall clock, one a step_size, each timed on `~/timing`;
+    the plant never waits and holds the latest answer (hardware-in-the-loop). The actuator
+    shapes the command; `ground_truth/joint_states`, `actuator/command` and `actuator/force`
+    carry the exact state and the forces.
     """
 
     def __init__(self, *args: Any, scenario: Scenario, node: Any, logger: Any) -> None:
@@ -164,10 +167,21 @@ class ScenarioLoop(PlantLoop):
         every, dt, command, steps = sc.steps_per_command, sc.step_size, 0.0, sc.steps
         answers, waiter = self.commands.answers, self.commands.waiter
         events: list[Event] = []
+        realtime = sc.controller_timing == 'realtime'
+        pacer = RealtimePacer(dt) if realtime else None
+        lateness = LatenessLog(int(STATUS_WINDOW / dt))
+        if pacer is not None:
+            self.health.lateness = lateness
         started = time.monotonic()
         for k in range(steps + 1):
             if not self.running():
                 return
+            if pacer is not None and k > 0:
+                if pacer.wait():
+                    self.health.overruns.add()
+                lateness.add(pacer.lateness)
+                self._outputs.publish(TIMING, cdr.float64(pacer.lateness),
+                                      core.grid.stamp_ns(k))
             self.requests.serve()
             self.housekeeping()
             t = k * dt
@@ -178,7 +192,19 @@ class ScenarioLoop(PlantLoop):
             core.publish_state(events, measured=sampled)
             if k == steps:
                 break
-            if sampled is not None:
+            if pacer is not None:
+                if waiter is not None:
+                    waiter.poll()  # what arrived since the last step; never waits
+                while answers.pending():  # the latest accepted answer holds
+                    answer = answers.pop()
+                    if isinstance(answer, Rejected):
+                        self.fatal = (f'a command rejected at t = {t:.6g} s ({answer.kind}): '
+                                      f'{answer.reason}; the run stops at the first rejected '
+                                      f'command (1 rejected, {answer.kind})')
+                        return
+                    if answer is not None:
+                        command = answer
+            elif sampled is not None:
                 timeout = self.settings.current.command_wait_timeout
                 if not answers.wait(timeout, lambda: not self.running()):
                     if self.running():

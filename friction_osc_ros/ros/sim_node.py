@@ -53,7 +53,9 @@ class FrictionOscillatorNode(Node):
         physics = parameters.physics(parameters.settings_values(s))
         active = topics.active(lockstep=lockstep, bristles=physics.law_traits.bristles,
                                actuator=realism is not None or scenario is not None,
-                               reference=scenario is not None and scenario.has_reference)
+                               reference=scenario is not None and scenario.has_reference,
+                               timed=not lockstep or (scenario is not None and
+                                                      scenario.controller_timing == 'realtime'))
         self._running = True
         self._realtime = RealtimeSetup(s.thread_priority, parse_cores(s.cpu_affinity),
                                        s.lock_memory, s.gc_policy, self.get_logger(),

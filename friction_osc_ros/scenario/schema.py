@@ -11,7 +11,7 @@ from typing import Any
 
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
-from .spec import ASSESSMENTS, MAX_DEPTH, PLANT_EXTRAS, PRESETS, SIGNALS
+from .spec import ASSESSMENTS, MAX_DEPTH, PLANT_EXTRAS, PRESETS, SIGNALS, TIMINGS
 
 NUMBER = {'type': 'number'}
 #: Every key of a scenario outside the assessments: (dotted key, type, unit, default, meaning).
@@ -30,6 +30,9 @@ KEYS: tuple[tuple[str, str, str, str, str], ...] = (
      'the controller samples and answers once per period'),
     ('controller.command_wait_timeout', 'number in (0, 60]', 's (wall time)', "sim_node's",
      "how long a ROS run's plant waits for each answer"),
+    ('controller.timing', 'lockstep or realtime', '', 'lockstep', "lockstep: a ROS run's "
+     'plant waits for each answer; realtime: it steps on the wall clock (1 / step_size) and '
+     'holds the latest answer, its steps timed (`deadline_misses`)'),
     ('inputs.base_velocity', 'profile', 'm/s', 'plant.params.base_velocity',
      'the belt speed v0 over time'),
     ('inputs.disturbance_force', 'profile', 'N', '0', 'a force on the mass beside the '
@@ -88,7 +91,7 @@ def _assessment(kind: str) -> dict[str, Any]:
             properties[key] = {'enum': list(SIGNALS)}
         elif key in choices:
             properties[key] = {'enum': list(choices[key])}
-        elif key in ('tolerance', 'below', 'limit', 'hold'):
+        elif key in ('tolerance', 'below', 'limit', 'hold', 'bound'):
             properties[key] = {'type': 'number', 'minimum': 0}
         else:
             properties[key] = NUMBER
@@ -122,7 +125,8 @@ def json_schema() -> dict[str, Any]:
             'controller': _strict({'period': {'type': 'number', 'exclusiveMinimum': 0},
                                    'command_wait_timeout': {'type': 'number',
                                                             'exclusiveMinimum': 0,
-                                                            'maximum': 60}}),
+                                                            'maximum': 60},
+                                   'timing': {'enum': list(TIMINGS)}}),
             'inputs': _strict({
                 'base_velocity': _profile(), 'disturbance_force': _profile(),
                 'reference_position': _reference(), 'reference_velocity': _reference(),

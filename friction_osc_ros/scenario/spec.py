@@ -111,7 +111,14 @@ ASSESSMENTS: dict[str, AssessmentKind] = {
                                   'before] [1]', _BELOW, optional=(('before', math.inf),)),
     'stick_time': AssessmentKind(('after', 'below'), 'time stuck in [after, before] [s]',
                                  _BELOW, optional=(('before', math.inf),)),
+    'deadline_misses': AssessmentKind(('bound', 'below'), "the fraction of the plant's steps "
+                                      'that started more than `bound` [s] after their '
+                                      'deadline [1] (a run with `controller.timing: realtime` '
+                                      'against a ROS controller; not evaluated, so never '
+                                      "passing, without the plant's step timing)", _BELOW),
 }
+#: How a ROS controller is timed against the plant (`controller.timing`).
+TIMINGS = ('lockstep', 'realtime')
 #: The kinds that compare a signal with the scenario's reference (they need one).
 REFERENCE_KINDS = ('overshoot', 'rise_time', 'settling_time', 'steady_state_error',
                    'tracking_error', 'iae', 'ise', 'itae')
@@ -249,6 +256,9 @@ class Scenario:
     duration: float = 10.0
     step_size: float = 0.001
     controller_period: float = 0.001
+    #: 'lockstep' (the plant waits for each answer) or 'realtime' (a ROS run's plant steps on
+    #: the wall clock and holds the latest answer: hardware-in-the-loop timing).
+    controller_timing: str = 'lockstep'
     base_velocity: Profile = field(default_factory=Profile)
     disturbance_force: Profile = field(default_factory=Profile)
     #: The controller's reference [m], [m/s] (None: the scenario gives none).
@@ -494,8 +504,8 @@ class _Parser(KeyedParser):
             if 'duration' in data else None
         step = self.attempt(lambda: self.number(data.get('step_size', 0.001), 'step_size',
                                                 1e-6, 1.0), 0.001)
-        period, wait = self.attempt(lambda: self.controller(data, step, duration),
-                                    (step, None))
+        period, wait, timing = self.attempt(lambda: self.controller(data, step, duration),
+                                            (step, None, 'lockstep'))
         if duration is not None:
             self.attempt(lambda: self.sized(duration, step))
         self.attempt(lambda: self.resolved(params, step, 'plant.params'))
@@ -523,17 +533,22 @@ class _Parser(KeyedParser):
         return Scenario(
             path=self.path, name=str(data.get('name', os.path.splitext(
                 os.path.basename(self.path))[0])), params=params, duration=duration,
-            step_size=step, controller_period=period, seed=realism.seed,
+            step_size=step, controller_period=period, controller_timing=timing,
+            seed=realism.seed,
             sensors=realism.sensors, actuator=realism.actuator,
             assessments=tuple(judged),
             description=str(data.get('description', '')), command_wait_timeout=wait,
             source=original, **extras, **inputs)
 
     def controller(self, data: dict, step: float,
-                   duration: Optional[float]) -> tuple[float, Optional[float]]:
-        """(period [s], command_wait_timeout [s] or None) of the `controller` key."""
+                   duration: Optional[float]) -> tuple[float, Optional[float], str]:
+        """(period [s], command_wait_timeout [s] or None, timing) of the `controller` key."""
         controller = self.mapping(data.get('controller', {}), 'controller',
-                                  ('period', 'command_wait_timeout'))
+                                  ('period', 'command_wait_timeout', 'timing'))
+        timing = controller.get('timing', 'lockstep')
+        if timing not in TIMINGS:
+            raise self.fail('controller.timing', f'must be one of {", ".join(TIMINGS)}, got '
+                            f'{_show(timing)}')
         wait = controller.get('command_wait_timeout')
         if wait is not None:
             wait = self.number(wait, 'controller.command_wait_timeout', 0.0, 60.0,
@@ -543,7 +558,7 @@ class _Parser(KeyedParser):
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
                             f'got {_show(period)}')
-        return period, wait
+        return period, wait, timing
 
     def sized(self, duration: float, step: float) -> None:
         """Refuse a run whose signals would not fit in MAX_SIGNAL_BYTES."""
@@ -794,7 +809,8 @@ class _Parser(KeyedParser):
                                     f'{_show(value[name])}')
                 options[name] = value[name]
             else:
-                low = 0.0 if name in ('tolerance', 'below', 'limit', 'hold') else -math.inf
+                low = 0.0 if name in ('tolerance', 'below', 'limit', 'hold', 'bound') \
+                    else -math.inf
                 options[name] = self.number(value[name], f'{key}.{name}', low)
         label = value.get('name') or kind + ''.join(
             f' {k}={options[k]}' for k in keys if k in ('signal', 't', 'after', 'by'))

@@ -176,6 +176,17 @@ def evaluate(a: Assessment, signals: dict[str, np.ndarray], log: Trajectory,
         return result(error <= o['tolerance'], mean, o['tolerance'], o['tolerance'] - error,
                       f'mean stick duration {mean:.6g} s over {len(durations)} phases, eq. 12: '
                       f'{cf[0]:.6g} s', (o['after'], t[-1]), cf[0])
+    if a.kind == 'deadline_misses':
+        lateness = signals.get('lateness')
+        if lateness is None or not np.isfinite(lateness).any():
+            return AssessmentResult(a.name, a.kind, None, math.nan, o['below'], math.nan,
+                                    'not evaluated: the run has no step timing (it needs '
+                                    '`controller.timing: realtime` against a ROS controller)')
+        timed = lateness[np.isfinite(lateness)]
+        fraction = float(np.mean(timed > o['bound']))
+        return result(fraction < o['below'], fraction, o['below'], o['below'] - fraction,
+                      f'{fraction:.4g} of {len(timed)} steps started more than {o["bound"]:g} s '
+                      f'late (worst {timed.max() * 1e3:.3g} ms)', (float(t[0]), float(t[-1])))
     end = float(t[-1]) if len(t) else 0.0
     if a.kind in ('stick_count', 'stick_time'):
         before = min(o['before'], end)

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from ..dynamics import Trajectory
-from ..logs import held_at, load_log, LogError, read_series
+from ..logs import channels, held_at, load_log, LogError, read_series
 from ..scenario import (
     default_guard,
     INCOMPLETE,
@@ -33,7 +33,7 @@ from ..scenario import (
     transitions,
 )
 from ..scenario.spec import read_yaml
-from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE
+from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE, role, TIMING
 from .processes import stop_group
 
 
@@ -61,6 +61,14 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
     signals['base_velocity'] = truth.belt_speed()
     signals.update(reference_signals(scenario, t, truth.x, truth.v))
     signals['bristle'] = truth.bristle if truth.bristle is not None else np.full(len(t), np.nan)
+    timing = [name for name in channels(path, []) if role(name) is TIMING]
+    if timing:  # a realtime run: step k's lateness, stamped with its grid time (step 0: none)
+        times, values = read_series(path, timing[0])
+        lateness = np.full(len(t), np.nan)
+        index = np.searchsorted(ns, times)
+        inside = (index < len(ns)) & (ns[np.minimum(index, len(ns) - 1)] == times)
+        lateness[index[inside]] = values[inside]
+        signals['lateness'] = lateness
     log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, transitions(signals),
                      scenario.params, truth.metadata, truth.warnings, truth.bristle,
                      truth.base_velocity)

@@ -108,10 +108,15 @@ COMMANDS = tuple(t for t in TOPICS if t.direction is Direction.IN)
 
 
 def active(*, lockstep: bool, actuator: bool, bristles: bool, reference: bool = False,
-           node: bool = True) -> tuple[Topic, ...]:
-    """The topics a plant with these features has (`node`: False for an in-process log)."""
+           node: bool = True, timed: Optional[bool] = None) -> tuple[Topic, ...]:
+    """The topics a plant with these features has (`node`: False for an in-process log).
+
+    `timed`: its steps keep wall-clock deadlines (default: not lockstep; a scenario with
+    realtime controller timing is both).
+    """
     present = {When.ALWAYS: True, When.LOCKSTEP: lockstep, When.ACTUATOR: actuator,
-               When.BRISTLES: bristles, When.REFERENCE: reference, When.REALTIME: not lockstep}
+               When.BRISTLES: bristles, When.REFERENCE: reference,
+               When.REALTIME: not lockstep if timed is None else timed}
     return tuple(t for t in TOPICS if present[t.when] and (node or not t.node_only))
 
 
