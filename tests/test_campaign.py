@@ -523,3 +523,27 @@ def test_a_worker_that_dies_ends_the_campaign_as_3_and_resume_completes_it(tmp_p
     assert resumed.returncode == clean.returncode in (0, 1), resumed.stderr
     assert without_wall_time(read_table(out)) == without_wall_time(
         read_table(str(tmp_path / 'clean')))
+
+
+def test_the_issues_example_campaign_loads_as_written(tmp_path, monkeypatch):
+    # The scenario path is relative to the working folder here (not to the campaign file), and
+    # a noise stddev varied on a scenario without sensors makes that noise gaussian.
+    path = tmp_path / 'campaign.yaml'
+    path.write_text("""
+scenario: config/scenarios/pid_hunting.yaml
+vary:
+  plant.params.mu_static:  {uniform: [0.8, 1.2]}
+  plant.params.mass:       {normal: {mean: 1.0, stddev: 0.05}, bounds: [0.8, 1.2]}
+  sensors.position.noise.stddev: {grid: [1.0e-5, 1.0e-4, 1.0e-3]}
+samples: 500
+sampling: sobol
+seeds: {per_run: true}
+seed: 7
+require: {pass_rate: 0.95}
+""")
+    monkeypatch.chdir(ROOT)
+    c = Campaign.load(str(path))
+    assert c.runs == 1500 and c.pass_rate == 0.95
+    noise = c.scenario_of(1499).sensors['position'].noise
+    assert (noise.type, noise.stddev) == ('gaussian', 1e-3)
+    assert 0.8 <= c.values(3)['plant.params.mass'] <= 1.2

@@ -8,7 +8,6 @@ scenario: ../scenarios/pid_hunting.yaml
 vary:
   plant.params.mu_static: {uniform: [0.8, 1.2]}
   plant.params.mass: {normal: {mean: 1.0, stddev: 0.05}, bounds: [0.8, 1.2]}
-  sensors.position.noise.type: {grid: [gaussian]}
   sensors.position.noise.stddev: {grid: [1.0e-5, 1.0e-3]}
 samples: 64
 sampling: sobol

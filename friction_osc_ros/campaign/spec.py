@@ -212,6 +212,7 @@ class _CampaignParser(KeyedParser):
         vary = self.mapping(data.get('vary', {}) or {}, 'vary', tuple(data.get('vary') or ()))
         variations = tuple(self.variation(path, spec) for path, spec in vary.items())
         fit = self.from_fit(data['from_fit'], set(vary)) if 'from_fit' in data else None
+        scenario = self.noisy(scenario, set(vary) | set(fit.paths if fit else ()))
         random_keys = sum(v.random for v in variations) + (len(fit.paths) if fit else 0)
         if 'samples' not in data and random_keys:
             raise self.fail('samples', 'is required when keys are drawn (uniform, normal, '
@@ -270,6 +271,25 @@ class _CampaignParser(KeyedParser):
         except ScenarioError as error:
             raise self.fail('scenario', f'is not a valid scenario: {error}') from None
 
+    def noisy(self, scenario: Scenario, paths: set[str]) -> Scenario:
+        """The base scenario, with gaussian noise on a sensor whose noise is varied untyped.
+
+        `sensors.position.noise.stddev` on a scenario without sensors: noisier encoders.
+        """
+        implied = {}
+        for path in sorted(paths):
+            parts = path.split('.')
+            if len(parts) == 4 and parts[0] == 'sensors' and parts[2] == 'noise' \
+                    and parts[3] != 'type':
+                typed = f'sensors.{parts[1]}.noise.type'
+                sensor = (scenario.source.get('sensors') or {}).get(parts[1]) or {}
+                if typed not in paths and 'type' not in (sensor.get('noise') or {}):
+                    implied[typed] = 'gaussian'
+        try:
+            return with_overrides(scenario, implied)
+        except ScenarioError as error:
+            raise self.fail('vary', str(error)) from None
+
     def variation(self, path: str, spec: Any) -> Variation:
         key = f'vary.{path}'
         try:
@@ -320,6 +340,8 @@ class _CampaignParser(KeyedParser):
         if not isinstance(value.get('file'), str):
             raise self.fail('from_fit.file', 'is required: the file friction_osc_identify wrote')
         file = os.path.join(os.path.dirname(os.path.abspath(self.path)), value['file'])
+        if not os.path.exists(file) and os.path.exists(value['file']):
+            file = value['file']  # relative to the working folder
         try:
             fit = read_uncertainty(file)
         except ScenarioError as error:
