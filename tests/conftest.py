@@ -78,3 +78,21 @@ def probe(rclpy_context):
     node = make_probe()
     yield node
     close(node)
+
+
+def chromium():
+    """Debian's chromium, or None (the headless-browser tests are skipped without it)."""
+    import shutil
+    return shutil.which('chromium') or shutil.which('chromium-browser')
+
+
+needs_chromium = pytest.mark.skipif(chromium() is None, reason='Debian chromium is not installed')
+
+
+def browser_dom(path):
+    """The DOM headless chromium builds from an HTML file (after its load handlers ran)."""
+    import subprocess
+    return subprocess.run([chromium(), '--headless', '--no-sandbox', '--disable-gpu',
+                           '--virtual-time-budget=5000', '--dump-dom', path.as_uri()],
+                          capture_output=True, text=True, timeout=120)
+

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+from conftest import browser_dom, needs_chromium
 import numpy as np
 import pytest
 from scipy import stats
@@ -228,6 +229,16 @@ class Integrating:
         return 20.0 * (0.5 - x) + 10.0 * self.integral - 5.0 * v
 
 
+def test_the_command_line_runs_on_a_dask_local_cluster(tmp_path):
+    pytest.importorskip('dask.distributed')
+    path = campaign_file(tmp_path, samples=2)
+    dasked = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'd'),
+                 '--executor', 'dask-local', '--workers', '2', '--failure-reports', '0')
+    serial = run_campaign(path, PID, SerialExecutor(), out=str(tmp_path / 's'))
+    assert dasked.returncode == serial.exit_code, dasked.stderr
+    assert without_wall_time(read_table(str(tmp_path / 'd'))) == without_wall_time(serial.rows)
+
+
 def test_a_stateful_controller_object_starts_every_run_afresh(tmp_path):
     campaign = Campaign.load(campaign_file(tmp_path, samples=4))
     controller = Integrating()
@@ -411,12 +422,8 @@ def test_the_fit_covariance_round_trips_into_draws(tmp_path):
         Campaign.load(twice)
 
 
-def _chromium():
-    import shutil
-    return shutil.which('chromium') or shutil.which('chromium-browser')
 
-
-@pytest.mark.skipif(_chromium() is None, reason='Debian chromium is not installed')
+@needs_chromium
 def test_the_report_opens_in_a_headless_browser_and_maps_the_boundary(tmp_path):
     path = tmp_path / 'belt.yaml'
     path.write_text(yaml.safe_dump({'name': 'belt', 'scenario': BELT, 'samples': 32, 'seed': 2,
@@ -430,9 +437,7 @@ def test_the_report_opens_in_a_headless_browser_and_maps_the_boundary(tmp_path):
     assert run.returncode == 1, run.stderr
     text = report.read_text()
     assert 'http' not in text.split('<body>')[1].split('<pre>')[0]  # self-contained
-    dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
-                          '--virtual-time-budget=5000', '--dump-dom', report.as_uri()],
-                         capture_output=True, text=True, timeout=120)
+    dom = browser_dom(report)
     figures = text.count('<img ')
     assert figures == 3 and f'data-figures="{figures}"' in dom.stdout, dom.stderr[-2000:]
     assert 'belt: REQUIREMENT NOT MET' in dom.stdout

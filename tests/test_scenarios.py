@@ -5,7 +5,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
-from conftest import REPO
+from conftest import browser_dom, needs_chromium, REPO
 import numpy as np
 import pytest
 import yaml
@@ -236,12 +236,8 @@ def test_cli_exit_codes_and_junit_counts(tmp_path):
     assert cli(str(bad), '--controller', 'python:no.such:thing').returncode == 2
 
 
-def _chromium():
-    import shutil
-    return shutil.which('chromium') or shutil.which('chromium-browser')
 
-
-@pytest.mark.skipif(_chromium() is None, reason='Debian chromium is not installed')
+@needs_chromium
 def test_the_report_opens_in_a_headless_browser_with_its_figures(tmp_path):
     from friction_osc_ros.testing.report import write_report
     s = Scenario.load(os.path.join(SCENARIOS, 'disturbance_rejection.yaml'))
@@ -250,9 +246,7 @@ def test_the_report_opens_in_a_headless_browser_with_its_figures(tmp_path):
     write_report(result, str(path))
     text = path.read_text()
     assert 'http' not in text.split('<body>')[1].split('<pre>')[0]  # self-contained
-    dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
-                          '--virtual-time-budget=5000', '--dump-dom', path.as_uri()],
-                         capture_output=True, text=True, timeout=120)
+    dom = browser_dom(path)
     figures = text.count('<img ')
     assert figures >= 2 + len(result.assessments)  # a zoomed panel per assessment, and more
     assert f'data-figures="{figures}"' in dom.stdout, dom.stderr[-2000:]
@@ -296,7 +290,7 @@ def test_recorded_belt_speed_is_replayed_from_a_log(tmp_path):
         scenario(tmp_path, inputs={'from_log': {'path': 'missing.mcap'}})
 
 
-@pytest.mark.skipif(_chromium() is None, reason='Debian chromium is not installed')
+@needs_chromium
 def test_the_report_zooms_each_panel_on_its_window_and_compare_overlays_two_runs(tmp_path):
     import re
 
@@ -335,9 +329,7 @@ def test_the_report_zooms_each_panel_on_its_window_and_compare_overlays_two_runs
     compared = tmp_path / 'compare.html'
     assert cli.main(['compare', str(tmp_path / 'good' / 'run.mcap'),
                      str(tmp_path / 'bad' / 'run.mcap'), '--report', str(compared)]) == 0
-    dom = subprocess.run([_chromium(), '--headless', '--no-sandbox', '--disable-gpu',
-                          '--virtual-time-budget=5000', '--dump-dom', compared.as_uri()],
-                         capture_output=True, text=True, timeout=120)
+    dom = browser_dom(compared)
     assert 'data-figures="1"' in dom.stdout, dom.stderr[-2000:]
     assert dom.stdout.count('class="assessments"') == 2  # the verdict tables side by side
     assert dom.stdout.count('<tr class="fail">') == 2 and 'exit 1' in dom.stdout

@@ -126,6 +126,14 @@ class CommandIntake:
             self._belt, self._force, self._force_time = (self._settings().base_velocity,
                                                          0.0, 0.0)
 
+    def matched_publishers(self) -> int:
+        """Publishers matched (at the DDS level) to force_command and joint_commands.
+
+        The graph may show a publisher before its match with our subscription completes: a
+        message sent in between is lost; the match is what a first answer needs.
+        """
+        return self._sub_force.get_publisher_count() + self._sub_joints.get_publisher_count()
+
     def subscription_name(self, topic: Topic) -> str:
         """The resolved name of a command subscription."""
         return self._outputs.names[topic]

@@ -240,12 +240,12 @@ class ScenarioLoop(PlantLoop):
         self.done = True
 
     def _controller_connected(self) -> bool:
-        """Wait for a controller on joint_states and force_command before state 0."""
+        """Wait for a controller matched on joint_states and a command topic before state 0."""
         deadline = time.monotonic() + CONTROLLER_DISCOVERY
         states = self._outputs.publishers[JOINT_STATES]
         commands = self.commands.subscription_name(FORCE_COMMAND)
         while self.running() and time.monotonic() < deadline:
-            if states.get_subscription_count() > 0 and self._node.count_publishers(commands):
+            if states.get_subscription_count() > 0 and self.commands.matched_publishers():
                 time.sleep(DISCOVERY_SETTLE)  # the other side of the match completes later
                 return True
             time.sleep(HOUSEKEEPING_PERIOD)

@@ -422,7 +422,7 @@ def _in_flight(executor: cf.Executor, workers: Optional[int]) -> int:
     return 2 * int(known or os.cpu_count() or 1)
 
 
-def run_campaign(campaign: Campaign, controller: CampaignController = None,
+def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignController = None,
                  executor: Optional[cf.Executor] = None, *, out: Optional[str] = None,
                  resume: bool = False, workers: Optional[int] = None,
                  guard: Optional[float] = None, failure_reports: int = 5,
@@ -431,8 +431,8 @@ def run_campaign(campaign: Campaign, controller: CampaignController = None,
 
     Parameters
     ----------
-    campaign : Campaign
-        The campaign (`Campaign.load`).
+    campaign : Campaign, str or dict
+        The campaign (`Campaign.load`), its file, or its parsed YAML.
     controller : str or callable, optional
         `python:MODULE:FACTORY(ARGS)` (built in the worker for every run), a ROS 2 command (one
         sim_node per run, each on a free ROS domain), or a picklable callable (copied for every
@@ -461,6 +461,10 @@ def run_campaign(campaign: Campaign, controller: CampaignController = None,
         (an executor failed, or it was interrupted: `resume=True` continues it).
     """
     began = time.monotonic()
+    if isinstance(campaign, str):
+        campaign = Campaign.load(campaign)
+    elif isinstance(campaign, dict):
+        campaign = Campaign.from_dict(campaign)
     out = out or tempfile.mkdtemp(prefix=f'campaign-{campaign.name}-')
     spec = controller_spec(controller)
     try:

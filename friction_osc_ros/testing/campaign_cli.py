@@ -17,7 +17,7 @@ from typing import Any, Callable, Optional
 
 from ..campaign import Campaign, CampaignError
 from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
-from .cli import check_arguments
+from .cli import check_arguments, write_outputs, write_text
 from .specs import python_controller, UsageError
 
 EXECUTORS = ('serial', 'process', 'dask-local')
@@ -137,19 +137,14 @@ def main(argv: Optional[list[str]] = None) -> int:
     for row in result.worst(3):
         print(f'  worst: run {row["index"]} exit {row["exit_code"]}: '
               f'{result.reproduce_command(row["index"])}')
-    try:
-        if args.junit:
-            from .junit import campaign_junit_xml
-            with open(args.junit, 'w', encoding='utf-8') as f:
-                f.write(campaign_junit_xml(result))
-        if args.report:
-            from .campaign_report import write_campaign_report
-            write_campaign_report(result, args.report)
-            print(f'  report: {args.report}')
-    except OSError as error:
-        print(f'friction_osc_campaign: writing the results failed: {error}', file=sys.stderr)
-        return INCOMPLETE
-    return result.exit_code
+    from .campaign_report import write_campaign_report
+    from .junit import campaign_junit_xml
+    failed = write_outputs('friction_osc_campaign', (
+        (args.junit, lambda path: write_text(path, campaign_junit_xml(result))),
+        (args.report, lambda path: write_campaign_report(result, path))))
+    if args.report and not failed:
+        print(f'  report: {args.report}')
+    return INCOMPLETE if failed else result.exit_code
 
 
 if __name__ == '__main__':

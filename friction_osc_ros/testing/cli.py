@@ -180,17 +180,32 @@ def main(argv: Optional[list[str]] = None) -> int:
                               log_path=args.log, guard=args.wall_timeout)
     wall = time.perf_counter() - start
     print_result(result, wall)
+    from .report import write_report
+    failed = write_outputs('friction_osc_test', (
+        (args.junit, lambda path: write_text(path, junit_xml(result))),
+        (args.report, lambda path: write_report(result, path))))
+    return INCOMPLETE if failed else result.exit_code
+
+
+def write_text(path: str, text: str) -> None:
+    """Write `text` to `path` (UTF-8)."""
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(text)
+
+
+def write_outputs(program: str, outputs: Any) -> bool:
+    """Write each (path or None, writer(path)); on a failing write one line: True if one failed.
+
+    The paths were checked before the run (`check_arguments`); a disk can still fill up.
+    """
     try:
-        if args.junit:
-            with open(args.junit, 'w', encoding='utf-8') as f:
-                f.write(junit_xml(result))
-        if args.report:
-            from .report import write_report
-            write_report(result, args.report)
-    except OSError as error:  # checked before the run; a disk can still fill up
-        print(f'friction_osc_test: writing the results failed: {error}', file=sys.stderr)
-        return INCOMPLETE
-    return result.exit_code
+        for path, write in outputs:
+            if path:
+                write(path)
+    except OSError as error:
+        print(f'{program}: writing the results failed: {error}', file=sys.stderr)
+        return True
+    return False
 
 
 if __name__ == '__main__':

@@ -41,9 +41,7 @@ class FrictionPlant:
         A dict is written as `run<N>/scenario.yaml` first, so that a ROS run's plant reads
         it; `options` go to `run_scenario` (guard, command_wait_timeout).
         """
-        self.runs += 1
-        folder = os.path.join(self.log_dir, f'run{self.runs}')
-        os.makedirs(folder, exist_ok=True)
+        folder = self._folder('run')
         if isinstance(scenario, str):
             scenario = Scenario.load(scenario)
         elif isinstance(scenario, dict):
@@ -69,9 +67,7 @@ class FrictionPlant:
         """
         from .campaign import run_campaign
         from .campaign_report import write_campaign_report
-        self.runs += 1
-        folder = os.path.join(self.log_dir, f'campaign{self.runs}')
-        os.makedirs(folder, exist_ok=True)
+        folder = self._folder('campaign')
         if isinstance(campaign, str):
             campaign = Campaign.load(campaign)
         elif isinstance(campaign, dict):
@@ -82,6 +78,13 @@ class FrictionPlant:
         if check and not result.met:
             pytest.fail(f'{result.summary()}\n  report: {folder}/report.html', pytrace=False)
         return result
+
+    def _folder(self, prefix: str) -> str:
+        """A new `<prefix><N>/` under the test's temporary directory."""
+        self.runs += 1
+        folder = os.path.join(self.log_dir, f'{prefix}{self.runs}')
+        os.makedirs(folder, exist_ok=True)
+        return folder
 
     @staticmethod
     def summary(result: ScenarioResult) -> str:
