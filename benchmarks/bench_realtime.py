@@ -14,6 +14,7 @@ whose friction answers it: the mass sticks, v0 = 0). BENCH_RT_SECONDS sets each 
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -136,11 +137,11 @@ def cyclictest() -> str:
 
 def hog() -> list[subprocess.Popen]:
     """A busy process per core (stress-ng's cpu stressor where installed)."""
-    if shutil.which('stress-ng'):
+    if shutil.which('stress-ng'):  # its own process group: its workers are stopped with it
         return [subprocess.Popen(['stress-ng', '--cpu', str(os.cpu_count()), '--timeout',
                                   f'{int(SECONDS * 10)}'], stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL)]
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                                 stderr=subprocess.DEVNULL, start_new_session=True)]
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
             for _ in range(os.cpu_count() or 1)]
 
 
@@ -164,8 +165,8 @@ def main() -> None:
             row('realtime', f'{load}, floor: cyclictest (SCHED_FIFO {PRIORITY}, core {CORE})',
                 cyclictest())
         finally:
-            for process in hogs:
-                process.kill()
+            for process in hogs:  # the whole group: stress-ng's workers outlive a killed parent
+                os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
 
 
