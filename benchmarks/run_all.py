@@ -1,8 +1,9 @@
 """Run every benchmark, print one table of figures and write it, dated, into the docs.
 
 `make bench` (not run by CI) writes docs/benchmarks/results.md with the date and the machine;
-`run_all.py NAME ...` runs some and only prints. Environment knobs: BENCH_WINDOW,
-BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs), BENCH_SWEEP_POINTS (sweep),
+`run_all.py NAME ...` runs some and prints them; with `--write` it also writes their own page,
+docs/benchmarks/NAME.md (dated the same way), for a benchmark re-run alone. Environment knobs:
+BENCH_WINDOW, BENCH_DRIFT_WINDOW (node, s), BENCH_LOG_MINUTES (logs), BENCH_SWEEP_POINTS (sweep),
 BENCH_CAMPAIGN_RUNS (campaign).
 """
 import datetime
@@ -35,10 +36,11 @@ def machine() -> str:
             f'Python {platform.python_version()}')
 
 
-def table(started: datetime.datetime) -> str:
+def table(started: datetime.datetime, title: str = 'Benchmark results',
+          by: str = '`make bench`') -> str:
     """The results page: when, where, and every row beside its target."""
-    lines = ['# Benchmark results', '',
-             f'Written by `make bench` (benchmarks/run_all.py), started '
+    lines = [f'# {title}', '',
+             f'Written by {by} (benchmarks/run_all.py), started '
              f'{started:%Y-%m-%d %H:%M} UTC and taking '
              f'{(datetime.datetime.now(datetime.timezone.utc) - started).total_seconds() / 60:.0f}'
              f' min, on {machine()}. Every figure is printed beside its peer of the same run;',
@@ -51,16 +53,22 @@ def table(started: datetime.datetime) -> str:
 
 def main() -> int:
     started = datetime.datetime.now(datetime.timezone.utc)
-    only = sys.argv[1:] or BENCHMARKS
+    args = [a for a in sys.argv[1:] if a != '--write']
+    only = args or BENCHMARKS
     for name in only:
         print(f'== {name}', flush=True)
         importlib.import_module(name).main()
-    page = table(started)
+    if not args:
+        page, path = table(started), RESULTS
+    else:
+        page = table(started, f'Benchmark results: {", ".join(args)}',
+                     f'`python benchmarks/run_all.py {" ".join(args)} --write`')
+        path = os.path.join(os.path.dirname(RESULTS), f'{"_".join(args)}.md')
     print('\n' + page)
-    if not sys.argv[1:]:
-        with open(RESULTS, 'w') as f:
+    if not args or '--write' in sys.argv[1:]:
+        with open(path, 'w') as f:
             f.write(page)
-        print(f'written to {os.path.relpath(RESULTS)}')
+        print(f'written to {os.path.relpath(path)}')
     return 0
 
 
