@@ -24,7 +24,6 @@ import math
 import os
 import shlex
 import tempfile
-import threading
 import time
 from typing import Any, Callable, Iterable, Optional, Union
 
@@ -530,7 +529,6 @@ def _run_pending(campaign: Campaign, controller: CampaignController, executor: c
                  progress: Optional[Callable[[int, int], None]]) -> None:
     pending = iter([i for i in range(campaign.runs) if i not in journal.rows])
     running: set[cf.Future] = set()
-    lock = threading.Lock()
 
     def submit() -> bool:
         index = next(pending, None)
@@ -547,8 +545,7 @@ def _run_pending(campaign: Campaign, controller: CampaignController, executor: c
             for future in done:
                 running.discard(future)
                 row, _ = future.result()
-                with lock:
-                    journal.add(row)
+                journal.add(row)
                 if progress is not None:
                     progress(len(journal.rows), campaign.runs)
                 submit()
