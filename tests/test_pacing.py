@@ -1,10 +1,12 @@
 """The loop's pacing without DDS: fake clocks, no waiting."""
 import threading
+import time
 
 import pytest
 
 from friction_osc_ros.ros.pacing import (
     CommandQueue,
+    LoopWindow,
     MAX_CATCH_UP,
     RealtimePacer,
     RecentCounter,
@@ -48,6 +50,69 @@ def test_realtime_pacer_deadlines_overruns_and_resync():
     pacer.wait()
     pacer.resync()  # reset / resume: what passed so far is not simulated...
     assert pacer.elapsed() == 0.0  # ...and the next elapsed time is never negative
+
+
+def test_the_pacer_opens_the_loop_window_only_while_it_sleeps():
+    clock = FakeClock()
+    window = LoopWindow(clock)
+    assert window.wait_for_slack(1.0, 0.0)  # no paced loop: always open
+    seen = []
+
+    def sleep(seconds):
+        # While the loop sleeps: room for work shorter than the sleep, none for longer.
+        seen.append((window.wait_for_slack(0.9 * seconds, 0.0),
+                     window.wait_for_slack(1.1 * seconds, 0.0)))
+        clock.sleep(seconds)
+
+    pacer = RealtimePacer(0.001, clock=clock, sleep=sleep, window=window)
+    pacer.wait()
+    clock.now += 0.0004  # the loop works 0.4 ms
+    pacer.wait()
+    assert seen == [(True, False), (True, False)]
+    assert not window.wait_for_slack(0.0, 0.0)  # awake: the loop needs the GIL
+    assert window.work == pytest.approx(0.0004)
+    window.release()
+    assert window.wait_for_slack(1.0, 0.0)
+
+
+def _helper(window, need, patience):
+    """Call wait_for_slack in a thread; (its answer, when it returned) once it does."""
+    result = {}
+
+    def run():
+        result['fits'] = window.wait_for_slack(need, patience)
+        result['at'] = time.monotonic()
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    return thread, result
+
+
+def test_a_helper_waits_for_the_loops_next_sleep_not_for_its_deadline():
+    window = LoopWindow()
+    window.working()
+    thread, result = _helper(window, 0.005, patience=10.0)
+    time.sleep(0.05)
+    assert 'at' not in result  # the loop works: the helper waits
+    # The loop sleeps, but too close to its deadline for the helper's 5 ms of work...
+    window.sleeping_until(time.monotonic() + 0.002)
+    time.sleep(0.002)
+    window.working()  # ...and works after it:
+    time.sleep(0.05)
+    assert 'at' not in result  # the helper does not take the GIL at the deadline
+    slept = time.monotonic()
+    window.sleeping_until(slept + 0.1)  # the next sleep has room
+    thread.join(5.0)
+    assert result['fits'] and slept <= result['at'] < slept + 0.05
+
+
+def test_a_loop_that_never_leaves_room_delays_a_helper_by_its_patience_only():
+    window = LoopWindow()
+    window.working()
+    started = time.monotonic()
+    thread, result = _helper(window, 0.001, patience=0.05)
+    thread.join(5.0)
+    assert result['fits'] is False and 0.05 <= result['at'] - started < 1.0
 
 
 def test_step_grid_stamps_are_exact_multiples():

@@ -1,13 +1,17 @@
 """The recorder on its own: a failing disk, a full queue, close after failure (no DDS)."""
 import errno
+import time
 
+from mcap.opcode import Opcode
 import numpy as np
+import pytest
 from std_msgs.msg import Float64
 
 from friction_osc_ros.logs import load_log
 from friction_osc_ros.ros import recorder as recorder_module
 from friction_osc_ros.ros.qos import topic_qos
 from friction_osc_ros.ros.recorder import McapRecorder
+from friction_osc_ros.wire.mcap import MESSAGE_RECORD
 
 
 class FailingStream:
@@ -65,6 +69,49 @@ def _record_states(path, n, metadata=None):
         rec.write('/joint_states', msg, k * 1000)
     rec.close()
     return rec
+
+
+def test_the_writer_writes_while_the_loop_sleeps_and_never_starves(tmp_path, monkeypatch):
+    """Beside a working loop nothing is written (within the patience); its next sleep lets the
+    writer go; a loop that never sleeps long enough still gets everything recorded."""
+    from friction_osc_ros.ros.pacing import LoopWindow
+    monkeypatch.setattr(recorder_module, 'PATIENCE', 30.0)
+    window = LoopWindow()
+    window.working()
+    rec = McapRecorder(str(tmp_path / 'w.mcap'), window=window)
+    rec.add_topic('/x', Float64, topic_qos())
+    for k in range(100):
+        rec.write('/x', Float64(data=float(k)), k)
+    time.sleep(0.3)
+    assert len(rec._pending) == 100  # the loop works: nothing written
+    window.sleeping_until(time.monotonic() + 1.0)
+    deadline = time.monotonic() + 5.0
+    while rec._pending and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not rec._pending
+    rec.close()
+    assert rec.recorded == 100 and rec.dropped == 0
+    # A loop that works all the time: each batch waits PATIENCE at most, then goes.
+    monkeypatch.setattr(recorder_module, 'PATIENCE', 0.01)
+    window.working()
+    rec = McapRecorder(str(tmp_path / 'starved.mcap'), window=window)
+    rec.add_topic('/x', Float64, topic_qos())
+    for k in range(20_000):
+        rec.write('/x', Float64(data=float(k)), k)
+    rec.close()
+    assert rec.recorded == 20_000 and rec.dropped == 0
+
+
+def test_work_cost_follows_the_long_pieces_and_forgets_a_stall():
+    cost = recorder_module.WorkCost()
+    for duration in (1e-4, 2e-4, 1e-4, 1e-4):
+        cost.add(duration)
+    assert cost.estimate == pytest.approx(2e-4 * 0.98 ** 2)  # the peak, decaying
+    cost.add(1.0)  # a VM stall counts as twice the estimate at most
+    assert cost.estimate == pytest.approx(2 * 2e-4 * 0.98 ** 2)
+    for _ in range(200):
+        cost.add(1e-4)
+    assert cost.estimate == pytest.approx(1e-4)
 
 
 def test_a_finalised_file_reads_back(tmp_path):
@@ -143,6 +190,22 @@ def test_the_fast_mcap_writer_writes_what_the_mcap_library_writes(tmp_path):
     with open(fast, 'rb') as f:
         times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=True)]
     assert times == sorted(t for _, t, _ in messages)
+    # Each message index, as the library parses it, points at its messages in the chunk before.
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+    import zstandard
+    checked = 0
+    with open(fast, 'rb') as f:
+        for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+            if isinstance(record, Chunk):
+                chunk = zstandard.decompress(record.data)
+            elif isinstance(record, MessageIndex):
+                for log_time, offset in record.records:
+                    opcode, _, channel, _, stamp, _ = MESSAGE_RECORD.unpack_from(chunk, offset)
+                    assert (opcode, channel, stamp) == (Opcode.MESSAGE, record.channel_id,
+                                                        log_time)
+                    checked += 1
+    assert checked == len(messages)
 
 
 def test_a_damaged_metadata_record_is_reported_and_the_states_still_load(tmp_path):

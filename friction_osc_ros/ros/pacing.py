@@ -45,6 +45,67 @@ class RecentCounter:
         return sum(n for _, n in self._times)
 
 
+class LoopWindow:
+    """When the loop thread sleeps to its deadline: the time other threads may hold the GIL.
+
+    A thread holding the GIL when the loop's sleep ends delays the step until it lets go (up to
+    Python's switch interval, whatever the loop's priority). A helper with Python work (the
+    recorder) does it in pieces, each after `wait_for_slack`: while the loop sleeps and the
+    piece ends before the loop's deadline. A helper never wakes at the deadline itself: it waits
+    for the loop's next sleep. Without a paced loop (lockstep, after `release`) the window is
+    always open.
+
+    Parameters
+    ----------
+    clock : callable
+        Steady clock [s] (time.monotonic by default): the loop's.
+    """
+
+    def __init__(self, clock: Clock = time.monotonic) -> None:
+        self._clock = clock
+        self._until = math.inf  # the loop's deadline while it sleeps; -inf while it works
+        self._woke: Optional[float] = None
+        #: How long the loop worked between its last two sleeps [s].
+        self.work = 0.0
+        self._asleep = threading.Event()
+        self._asleep.set()
+
+    def sleeping_until(self, deadline: float) -> None:
+        """The loop thread is about to sleep until `deadline` [s]."""
+        if self._woke is not None:
+            self.work = self._clock() - self._woke
+        self._until = deadline
+        self._asleep.set()
+
+    def working(self) -> None:
+        """The loop thread woke up: it needs the GIL until its next sleep."""
+        self._asleep.clear()
+        self._until = -math.inf
+        self._woke = self._clock()
+
+    def release(self) -> None:
+        """No more deadlines (the loop ended): the window stays open."""
+        self._until = math.inf
+        self._asleep.set()
+
+    def wait_for_slack(self, need: float, patience: float) -> bool:
+        """Wait until the loop sleeps for at least `need` s more; False after `patience` s.
+
+        (Then the caller goes ahead anyway: a loop that never sleeps long enough must not
+        starve it.)
+        """
+        give_up = self._clock() + patience
+        while True:
+            now, until = self._clock(), self._until
+            if until - now >= need:
+                return True
+            if now >= give_up:
+                return False
+            if until > now:  # asleep, but too close to its deadline: past it, and its work
+                time.sleep(min(until + 1.5 * self.work, give_up) - now)
+            self._asleep.wait(max(give_up - self._clock(), 0.0))
+
+
 class RealtimePacer:
     """Deadlines every `period` seconds on a steady clock; elapsed wall time per tick.
 
@@ -54,14 +115,17 @@ class RealtimePacer:
         Loop period [s].
     clock, sleep : callable
         Steady clock [s] and sleep function (time.monotonic and time.sleep by default).
+    window : LoopWindow, optional
+        Told when the loop sleeps to its deadline and when it works (for the helper threads).
     """
 
     def __init__(self, period: float, clock: Clock = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 window: Optional[LoopWindow] = None) -> None:
         if not period > 0:
             raise ValueError(f'`period` must be positive, got {period!r}.')
         self.period = period
-        self._clock, self._sleep = clock, sleep
+        self._clock, self._sleep, self._window = clock, sleep, window
         self._deadline = self._last = clock()
         #: How late the tick last started [s]: its start against its deadline (>= 0).
         self.lateness = 0.0
@@ -74,8 +138,12 @@ class RealtimePacer:
         self._deadline += self.period
         delay = self._deadline - self._clock()
         if delay > 0:
+            if self._window is not None:
+                self._window.sleeping_until(self._deadline)
             self._sleep(delay)
         late = self._clock() - self._deadline
+        if self._window is not None:
+            self._window.working()
         self.lateness = max(late, 0.0)
         if late > MAX_CATCH_UP:
             self._deadline = self._clock()

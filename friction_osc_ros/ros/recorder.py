@@ -7,6 +7,11 @@ objects with rclpy's own CDR serializer and writes them with `mcapwriter.FastMca
 `FLUSH_PERIOD` seconds of wall time, so a killed process (SIGKILL) loses at most that much;
 `close()` drains the queue and writes the summary, statistics and rosbag2's metadata record.
 
+Beside a realtime loop the writer holds the GIL only while the loop sleeps (`pacing.LoopWindow`):
+it writes in pieces of PIECE messages, each started when it ends before the loop's next deadline
+by its measured cost, so the loop does not wake up into a writer holding the GIL (bench_realtime
+shows the effect). A loop that never leaves it room delays a piece by at most PATIENCE.
+
 A write that fails (a full disk) stops the recording, not the plant: `error` says why, every
 message from then on is counted in `dropped`, and the file keeps every chunk written before
 (readable by a forward scan; `friction_osc_ros.logs.load_log` does that).
@@ -28,6 +33,7 @@ from ..scenario import Realism, Scenario
 from ..wire.mcapwriter import FastMcapWriter
 from . import parameters
 from .msgdefs import message_definition, type_hash, type_name_of
+from .pacing import LoopWindow
 from .parameters import Settings
 from .qos import offered_qos_yaml
 
@@ -42,6 +48,11 @@ CHUNK_SIZE = 1 << 20
 WRITER_POLL = 0.02
 #: Most messages written under one hold of the lock (between two looks at the flush time).
 WRITE_BATCH = 1000
+#: Messages written between two looks at the loop's window, the most a piece may wait for one
+#: [s], and the margin [s] kept before the loop's deadline (its wake-up, the GIL's hand-over).
+PIECE = 16
+PATIENCE = 0.01
+GUARD = 50e-6
 ROSBAG2_LIBRARY = 'friction_osc_ros (mcap python, rosbag2 storage layout)'
 
 
@@ -63,9 +74,12 @@ class McapRecorder:
         File to create; an existing file is never overwritten.
     metadata : dict of str to dict of str to str
         MCAP metadata records written at the start (e.g. the simulation parameters).
+    window : LoopWindow, optional
+        The realtime loop's sleeps: the writer's Python work goes in them.
     """
 
-    def __init__(self, path: str, metadata: Optional[dict[str, dict[str, str]]] = None) -> None:
+    def __init__(self, path: str, metadata: Optional[dict[str, dict[str, str]]] = None,
+                 window: Optional[LoopWindow] = None) -> None:
         directory = os.path.dirname(os.path.abspath(path))
         os.makedirs(directory, exist_ok=True)
         self.path = path
@@ -91,6 +105,9 @@ class McapRecorder:
         #: Why recording stopped (a failed write), or None while it works.
         self.error: Optional[str] = None
         self._closed = False
+        self._window = window or LoopWindow()
+        self._message_cost = WorkCost()  # [s] a message
+        self._flush_cost = WorkCost()  # [s] a chunk
         self._thread = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
         self._thread.start()
 
@@ -175,17 +192,40 @@ class McapRecorder:
             try:
                 if not idle:
                     self._write_queued(pending)
-                now = time.monotonic()
-                if now >= next_flush:
+                if time.monotonic() >= next_flush:
+                    self._wait_for_slack(self._flush_cost.estimate)
+                    started = time.perf_counter()
                     with self._lock:
                         self._writer.flush()  # closes the chunk and flushes the file
                         self.recorded, self._unflushed = self.recorded + self._unflushed, 0
-                    next_flush = now + FLUSH_PERIOD
+                    self._flush_cost.add(time.perf_counter() - started)
+                    next_flush = time.monotonic() + FLUSH_PERIOD
             except OSError as error:  # ENOSPC, EIO...: stop recording, keep the plant running
                 self._fail(error)
 
+    def _wait_for_slack(self, cost: float) -> bool:
+        """Wait for the loop's window to hold work of `cost` s (not when draining at close)."""
+        return self._stop or self._window.wait_for_slack(cost + GUARD, PATIENCE)
+
     def _write_queued(self, pending: deque) -> None:
-        """Write up to WRITE_BATCH queued messages, holding the lock once.
+        """Write up to WRITE_BATCH queued messages in pieces, each in the loop's window.
+
+        A piece that found no window writes the rest of the batch at once (a loop that never
+        sleeps long enough does not make the queue overflow).
+        """
+        gated, left = True, min(len(pending), WRITE_BATCH)
+        while left > 0:
+            n = min(left, PIECE) if gated else left
+            if gated:
+                gated = self._wait_for_slack(n * self._message_cost.estimate)
+                n = n if gated else left
+            started = time.perf_counter()
+            self._write_piece(pending, n)
+            self._message_cost.add((time.perf_counter() - started) / n)
+            left -= n
+
+    def _write_piece(self, pending: deque, n: int) -> None:
+        """Write `n` queued messages, holding the lock once.
 
         (`add_topic` may register a channel from another thread meanwhile.)
         """
@@ -193,7 +233,7 @@ class McapRecorder:
         first, last = self._first_ns, self._last_ns
         try:
             with self._lock:
-                for _ in range(min(len(pending), WRITE_BATCH)):
+                for _ in range(n):
                     topic, message, stamp_ns = pending.popleft()
                     channel = channels.get(topic)
                     if channel is None:
@@ -237,6 +277,28 @@ class McapRecorder:
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
         return {c.topic: c.count for c in self._channels.values()}
+
+
+class WorkCost:
+    """A running estimate [s] of a piece of work's duration: a decaying peak of the measured.
+
+    A window is judged against the long pieces, not the mean one. Each duration counts at most
+    CAP times the estimate (a piece the loop preempted, a VM stall, do not make the next pieces
+    look too big for any window); the peak decays by DECAY a piece.
+    """
+
+    DECAY, CAP = 0.02, 2.0
+
+    def __init__(self) -> None:
+        self.estimate = 0.0
+
+    def add(self, duration: float) -> None:
+        """One measured duration [s]."""
+        if self.estimate <= 0.0:
+            self.estimate = duration
+            return
+        self.estimate = max(min(duration, self.CAP * self.estimate),
+                            self.estimate * (1.0 - self.DECAY))
 
 
 def plant_metadata(s: Settings, *, origin_ns: int, node: str,

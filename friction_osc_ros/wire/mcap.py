@@ -34,7 +34,7 @@ _UINT32 = struct.Struct('<I')
 MAX_COMPRESSION_RATIO = 200
 MIN_CHUNK_ALLOWANCE = 1 << 20
 #: A message index record's head: opcode, length, channel id, length of its entries.
-_MESSAGE_INDEX_HEAD = struct.Struct('<BQHI')
+MESSAGE_INDEX_HEAD = struct.Struct('<BQHI')
 MESSAGE_INDEX_ENTRY = np.dtype([('log_time', '<u8'), ('offset', '<u8')])
 
 
@@ -104,8 +104,8 @@ def channel_offsets(f: BinaryIO, index: Any, wanted: dict
         if channel_id not in wanted:
             continue
         f.seek(position)
-        head = f.read(_MESSAGE_INDEX_HEAD.size)
-        opcode, _, cid, length = _MESSAGE_INDEX_HEAD.unpack(head)
+        head = f.read(MESSAGE_INDEX_HEAD.size)
+        opcode, _, cid, length = MESSAGE_INDEX_HEAD.unpack(head)
         if opcode != Opcode.MESSAGE_INDEX or cid != channel_id:
             raise McapError(f'bad message index at byte {position}')
         entries = np.frombuffer(f.read(length), dtype=MESSAGE_INDEX_ENTRY)

@@ -4,8 +4,10 @@
 `RecordBuilder` (4.5-5.8 us a message here against this writer's 1.4-2.9 us, bench_logs); at 1 kHz
 with six topics that was most of the recording's CPU and, in lockstep, GIL time the plant loop
 waits for. This writer packs a message record's header with one `struct.Struct` into the open chunk
-(a bytearray) and keeps the chunk's message index as lists; every other record (header, schema,
-channel, metadata, chunk, message index, chunk index, statistics, summary offsets, footer) is
+(a bytearray) and keeps the chunk's message index as arrays of (log time, offset), written as
+one pack of the entries (0.02 against the library's 0.23 ms for a 100 ms chunk at 1 kHz); every
+other record (header, schema,
+channel, metadata, chunk, chunk index, statistics, summary offsets, footer) is
 written by the `mcap` library's own record classes, so the file layout is the library's (zstd
 chunks, CRCs of the uncompressed chunks and of the summary, repeated schemas and channels,
 statistics and chunk, metadata and message indexes, summary offsets). Held to `mcap.writer.Writer`
@@ -14,8 +16,10 @@ by tests/test_recorder.py: the same calls give a file the library reads back ide
 Schema and channel records are written to the data section as they are registered (outside
 chunks), so a forward scan of a file cut short finds them before any message.
 """
+import array
 from collections import defaultdict
 import struct
+import sys
 from typing import BinaryIO, Sequence
 import zlib
 
@@ -29,7 +33,6 @@ from mcap.records import (
     Footer,
     Header,
     McapRecord,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -39,7 +42,7 @@ from mcap.records import (
 from mcap.writer import MCAP0_MAGIC as MAGIC
 import zstandard
 
-from .mcap import MESSAGE_FIELDS, MESSAGE_RECORD
+from .mcap import MESSAGE_FIELDS, MESSAGE_INDEX_HEAD, MESSAGE_RECORD
 
 _FOOTER_PREFIX = struct.Struct('<BQQQ')
 
@@ -55,7 +58,7 @@ class FastMcapWriter:
 
     # The open chunk: its bytes, message index per channel, message count and time span.
     _chunk: bytearray
-    _index: dict[int, list[tuple[int, int]]]
+    _index: dict[int, array.array]  # per channel: log time, offset, log time, offset...
     _chunk_messages: int
     _chunk_start: int
     _chunk_end: int
@@ -122,8 +125,9 @@ class FastMcapWriter:
         chunk = self._chunk
         records = self._index.get(channel_id)
         if records is None:
-            records = self._index[channel_id] = []
-        records.append((log_time, len(chunk)))
+            records = self._index[channel_id] = array.array('Q')
+        records.append(log_time)
+        records.append(len(chunk))
         chunk += MESSAGE_RECORD.pack(Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id,
                                sequence, log_time, publish_time)
         chunk += data
@@ -159,11 +163,15 @@ class FastMcapWriter:
                                         uncompressed_crc=zlib.crc32(data),
                                         uncompressed_size=len(data)))
         index_start = self._stream.tell()
-        offsets = {}
+        offsets, indexes = {}, bytearray()
         for channel_id, records in self._index.items():
-            offsets[channel_id] = index_start + self._builder.count
-            MessageIndex(channel_id=channel_id, records=records).write(self._builder)
-        self._stream.write(self._builder.end())
+            offsets[channel_id] = index_start + len(indexes)
+            if sys.byteorder != 'little':
+                records.byteswap()
+            size = 8 * len(records)
+            indexes += MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, size + 6, channel_id, size)
+            indexes += records
+        self._stream.write(indexes)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end,
             chunk_start_offset=chunk_start, chunk_length=index_start - chunk_start,
