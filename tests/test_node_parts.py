@@ -197,3 +197,32 @@ def test_warnings_are_throttled_per_key():
         health.warn('a', 'first')
         health.warn('b', 'second')
     assert logger.lines == ['first', 'second']
+
+
+
+def test_diagnostics_come_in_stages_and_go_out_after_the_last():
+    """A realtime loop runs one stage a tick (together they would overrun a 1 ms period): the
+    message is published once, after the last stage, with the values of the first's instant."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from friction_osc_ros.analysis.cycles import CycleTracker
+    from friction_osc_ros.ros.pacing import LatenessLog
+    health = Health(_Logger(), '/plant', lambda: 1)
+    health.lateness = LatenessLog(5000)
+    for k in range(1000):
+        health.lateness.add(k * 1e-6)
+    published = []
+    outputs = SimpleNamespace(recorder=None, has=lambda topic: False,
+                              publish=lambda topic, msg, ns: published.append((topic, msg)))
+    engine = SimpleNamespace(t=1.5, x=0.25, v=-0.5)
+    tracker = CycleTracker(parameters.physics(parameters.defaults()))
+    stages = health.diagnostics(outputs, engine, tracker, 7, None, False)  # type: ignore
+    next(stages)
+    engine.t, engine.x = 9.0, 9.0  # the loop steps on between two stages
+    ran = 1 + sum(1 for _ in stages)
+    assert ran >= 3 and len(published) == 1
+    topic, msg = published[0]
+    assert topic is topics.DIAGNOSTICS and isinstance(msg, DiagnosticArray)
+    loop = {v.key: v.value for v in msg.status[0].values}
+    assert float(loop['sim_time_s']) == 1.5  # the first stage's instant
+    assert float(loop['lateness_max_ms']) == pytest.approx(0.999)

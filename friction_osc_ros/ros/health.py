@@ -5,7 +5,7 @@ last `pacing.STATUS_WINDOW` seconds, the totals stay in the report.
 """
 import math
 import time
-from typing import Any, Optional
+from typing import Any, Iterator, Optional
 
 from ..analysis.cycles import CycleTracker
 from ..dynamics import HybridEngine
@@ -97,10 +97,17 @@ class Health:
             return messages.WARN, self.model_warning
         return messages.OK, 'paused' if paused else 'running'
 
-    def publish(self, outputs: PlantOutputs, engine: HybridEngine, tracker: CycleTracker,
-                stamp_ns: int, halted: Optional[str], paused: bool) -> None:
-        """Publish /diagnostics: the loop's status and rates, and the cycle analytics."""
+    def diagnostics(self, outputs: PlantOutputs, engine: HybridEngine, tracker: CycleTracker,
+                    stamp_ns: int, halted: Optional[str], paused: bool) -> Iterator[None]:
+        """Publish /diagnostics (the loop's status and rates, the cycle analytics) in stages.
+
+        Each stage costs 0.1-0.5 ms here; the message goes out after the last.
+
+        A realtime loop runs one stage a tick: together they would overrun a 1 ms period. The
+        values are those of the first stage's instant.
+        """
         now, steps, sim_t = time.monotonic(), self.stats['steps'], engine.t
+        x, v = engine.x, engine.v
         t0, steps0, sim0 = self._window
         self._window = (now, steps, sim_t)
         wall = max(now - t0, 1e-9)
@@ -112,8 +119,6 @@ class Health:
                 'lagging_steps': self.lagging.total,
                 'command_wait_timeouts': self.wait_timeouts.total,
                 'model_warning': self.model_warning or '', **self.realtime}
-        if self.lateness is not None:  # over the last STATUS_WINDOW seconds
-            loop.update(self.lateness.summary(recent=True))
         recorder = outputs.recorder
         if recorder is not None:
             loop['record_dropped'] = recorder.dropped
@@ -122,7 +127,12 @@ class Health:
                 self._recording_error_reported = True
                 self._logger.error(f'recording stopped: {recorder.error}; the plant keeps '
                                    'running, messages are counted as dropped')
-        analytics = tracker.report(engine.x, engine.v)
+        if self.lateness is not None:  # over the last STATUS_WINDOW seconds
+            yield
+            loop.update(self.lateness.summary(recent=True))
+        yield
+        analytics = tracker.report(x, v)
+        yield
         msg = messages.diagnostics(stamp_ns, [
             messages.status(f'{self._prefix}: loop', level, text, loop),
             messages.status(f'{self._prefix}: cycle analytics', messages.OK,

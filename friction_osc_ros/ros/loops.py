@@ -8,7 +8,7 @@ against a controller and stops at its end.
 """
 import os
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterator, Optional
 
 from ..dynamics import Event
 from ..scenario import Scenario, ScenarioPlant
@@ -17,7 +17,7 @@ from ..wire.topics import FORCE_COMMAND, JOINT_STATES, TIMING
 from .commands import CommandIntake, Rejected
 from .health import Health
 from .outputs import PlantOutputs
-from .pacing import LatenessLog, RealtimePacer, RequestQueue, STATUS_WINDOW
+from .pacing import LatenessLog, LoopWindow, RealtimePacer, RequestQueue, STATUS_WINDOW
 from .realtime import RealtimeSetup
 from .settings import SettingsIntake
 from .stepping import SteppingCore
@@ -43,9 +43,10 @@ class Housekeeping:
     def __init__(self, core: SteppingCore, outputs: PlantOutputs, health: Health) -> None:
         self._core, self._outputs, self._health = core, outputs, health
         self._next_heartbeat = 0.0
+        self._diagnostics: Optional[Iterator[None]] = None  # the stages left to run
 
-    def __call__(self) -> None:
-        """Do what is due now."""
+    def __call__(self, spread: bool = False) -> None:
+        """Do what is due now; `spread`: one stage of the diagnostics a call (paced loops)."""
         core = self._core
         now = time.monotonic()
         if (core.paused or core.halted) and now >= self._next_heartbeat:
@@ -53,9 +54,15 @@ class Housekeeping:
             # state is republished, not recorded (the log holds each state once).
             self._next_heartbeat = now + HEARTBEAT_PERIOD
             core.publish_state([], record=False)
-        if self._health.due():
-            self._health.publish(self._outputs, core.engine, core.tracker,
-                                 core.state_stamp_ns(), core.halted, core.paused)
+        if self._diagnostics is None and self._health.due():
+            self._diagnostics = self._health.diagnostics(
+                self._outputs, core.engine, core.tracker, core.state_stamp_ns(), core.halted,
+                core.paused)
+        if self._diagnostics is not None:
+            for _ in self._diagnostics:
+                if spread:
+                    return
+            self._diagnostics = None
 
 
 class PlantLoop:
@@ -64,10 +71,13 @@ class PlantLoop:
     def __init__(self, core: SteppingCore, commands: CommandIntake, requests: RequestQueue,
                  housekeeping: Housekeeping, health: Health, settings: SettingsIntake,
                  running: Callable[[], bool], outputs: PlantOutputs,
-                 setup: Optional[RealtimeSetup] = None) -> None:
+                 setup: Optional[RealtimeSetup] = None,
+                 window: Optional[LoopWindow] = None) -> None:
         self.core, self.commands, self.requests = core, commands, requests
         self.housekeeping, self.health, self.settings = housekeeping, health, settings
         self.running, self.outputs, self.setup = running, outputs, setup
+        #: Told when a paced loop sleeps (the recorder writes then), or None.
+        self.window = window
         #: Why the plant must stop (the runner exits with it), or None.
         self.fatal: Optional[str] = None
         #: True once a scenario has played to its end.
@@ -86,7 +96,7 @@ class RealtimeLoop(PlantLoop):
 
     def run(self) -> None:  # noqa: D102
         s, core = self.settings.current, self.core
-        core.pacer = pacer = RealtimePacer(1.0 / s.rate)
+        core.pacer = pacer = RealtimePacer(1.0 / s.rate, window=self.window)
         budget = max(MIN_REALTIME_PIECES, int(0.5 / (s.rate * PIECE_COST)))
         waiter = self.commands.waiter
         self.health.lateness = lateness = LatenessLog(int(STATUS_WINDOW * s.rate))
@@ -101,10 +111,9 @@ class RealtimeLoop(PlantLoop):
                 waiter.poll()  # the commands that arrived during the wait
             self.requests.serve()  # before reading the elapsed time: reset/resume resync it
             elapsed = pacer.elapsed()
-            self.housekeeping()
-            if core.paused or core.halted:
-                continue
-            core.step_by(elapsed * self.settings.current.real_time_factor, budget)
+            if not (core.paused or core.halted):  # the state first, then the housekeeping
+                core.step_by(elapsed * self.settings.current.real_time_factor, budget)
+            self.housekeeping(spread=True)
             if setup is not None:
                 setup.collect_if(pacer.slack(), pacer.period)
 
@@ -168,7 +177,7 @@ class ScenarioLoop(PlantLoop):
         answers, waiter = self.commands.answers, self.commands.waiter
         events: list[Event] = []
         realtime = sc.controller_timing == 'realtime'
-        pacer = RealtimePacer(dt) if realtime else None
+        pacer = RealtimePacer(dt, window=self.window) if realtime else None
         lateness = LatenessLog(int(STATUS_WINDOW / dt))
         if pacer is not None:
             self.health.lateness = lateness
@@ -183,7 +192,7 @@ class ScenarioLoop(PlantLoop):
                 self._outputs.publish(TIMING, cdr.float64(pacer.lateness),
                                       core.grid.stamp_ns(k))
             self.requests.serve()
-            self.housekeeping()
+            self.housekeeping(spread=pacer is not None)
             t = k * dt
             core.grid.index = k
             ns = core.grid.stamp_ns(k)
