@@ -298,6 +298,28 @@ def test_a_stop_signal_lost_in_an_import_still_stops_the_executable():
     assert result.returncode == 0 and 'stopped' in result.stdout, result.stdout + result.stderr
 
 
+def test_a_stop_signal_wakes_an_idle_executor_at_once():
+    """The executor of an idle node waits in rcl for SPIN_PERIOD (its idle passes would hold the
+    GIL at random instants of the plant's deadlines); a stop signal still ends it at once."""
+    script = ('import rclpy\n'
+              'from friction_osc_ros.ros import runner\n'
+              'runner.SPIN_PERIOD = 600.0\n'  # nothing but the signal can end the wait
+              "runner.spin(lambda: rclpy.create_node('idle_probe'), [], 'probe')\n"
+              "print('stopped', flush=True)\n")
+    proc = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, cwd=REPO)
+    try:
+        time.sleep(3.0 + _interpreter_start_up())  # rclpy up and spinning
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=30)
+        took = time.monotonic() - sent
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and 'stopped' in out, out
+    assert took < 10.0, f'{took:.2f} s: the signal did not wake the executor'
+
+
 def test_force_commands_in_big_endian_cdr_apply_and_bytes_that_are_no_float64_are_rejected(
         launch, probe, tmp_path):
     """The plant takes force_command raw: little-endian CDR is decoded by hand, any other

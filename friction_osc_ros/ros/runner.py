@@ -3,10 +3,14 @@
 SIGINT, SIGTERM and SIGHUP (a closed terminal) are handled here rather than by rclpy's default
 handlers, which shut the context down at once: the node first stops its loop (finishing the step
 in progress, so every topic has the same messages) and finalises its recording, then the context
-goes down. A bad start-up (a parameter out of range or of the wrong type, a params file that is
+goes down. The executor sleeps until it has work: a signal wakes it through a guard condition
+(`signal.set_wakeup_fd`), and a supervised node's threads trigger their own when they end; each
+idle pass of the executor would hold the GIL at a random instant of the plant's deadlines. A bad
+start-up (a parameter out of range or of the wrong type, a params file that is
 missing or not YAML, a node that refuses its configuration) prints one line and exits 1.
 """
 import signal
+import socket
 import sys
 import threading
 from typing import Callable, Optional, Protocol, runtime_checkable
@@ -20,10 +24,13 @@ import yaml
 
 from .. import startup
 
-#: Longest wait of the executor between checks of the stop request and the node's `fatal`
-#: [s]: how late a stop is noticed. Each pass of the executor over an idle node costs CPU
-#: (a rebuild of its wait set in Python): 4 passes a second, not 20.
-SPIN_PERIOD = 0.25
+#: Longest wait of the executor between two checks of the stop request and the node's `fatal`
+#: [s]: a safety net, the stop signals and the node's threads wake it. Each pass over an idle
+#: node rebuilds its wait set in Python, holding the GIL for ~0.5 ms: 4 passes a second made
+#: 0.1 % of a 1 kHz plant's steps 0.2-0.3 ms late (bench_realtime).
+SPIN_PERIOD = 5.0
+#: The same for an executor without guard conditions (rclpy's C++ EventsExecutor): it polls.
+POLL_PERIOD = 0.25
 #: The signals that stop an executable cleanly.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -94,6 +101,44 @@ class Supervised(Protocol):
         ...
 
 
+class SignalWake:
+    """Wakes the executor when a stop signal arrives: it may be waiting in rcl (in C).
+
+    Python runs a signal's handler only once the main thread is back in Python; the signal's
+    byte on a wake-up socket (`signal.set_wakeup_fd`, written by the C-level handler) wakes a
+    thread, which sets `stop` and triggers a guard condition of the node.
+    """
+
+    def __init__(self, node: Node, stop: threading.Event) -> None:
+        self._stop = stop
+        self._guard = node.create_guard_condition(lambda: None)
+        self._reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        self._writer = writer
+        self._previous = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._run, name='signal-wake', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            try:
+                data = self._reader.recv(64)
+            except OSError:
+                return
+            if not data:  # closed
+                return
+            if any(signum in STOP_SIGNALS for signum in data):
+                self._stop.set()
+                self._guard.trigger()
+
+    def close(self) -> None:
+        """Restore the previous wake-up fd; end the thread."""
+        signal.set_wakeup_fd(self._previous)
+        self._writer.close()  # the reader gets its end of file
+        self._thread.join(timeout=1.0)
+        self._reader.close()
+
+
 def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
          fatal: tuple[type[BaseException], ...] = (), exit_code: int = 1,
          executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
@@ -112,7 +157,7 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         signal.signal(sig, lambda signum, frame: stop.set())
     if startup.stop_signal is not None:  # it came before these handlers and was not raised
         stop.set()
-    node = None
+    node, wake_on_signals = None, None
     code = 0
     bad_arguments = ros_arguments_error(sys.argv if args is None else args)
     if bad_arguments:
@@ -124,8 +169,11 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         spinner = executor()
         spinner.add_node(node)
         supervised = node if isinstance(node, Supervised) else None
+        if isinstance(spinner, Executor):  # rclpy's Python executors (not EventsExecutor)
+            wake_on_signals = SignalWake(node, stop)
+        period = POLL_PERIOD if wake_on_signals is None else SPIN_PERIOD
         while not stop.is_set() and rclpy.ok():
-            spinner.spin_once(timeout_sec=SPIN_PERIOD)
+            spinner.spin_once(timeout_sec=period)
             if supervised is None:
                 continue
             if supervised.done:
@@ -149,6 +197,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         print(f'{program}: {startup_message(error)}', flush=True)
         code = 1
     finally:
+        if wake_on_signals is not None:
+            wake_on_signals.close()
         if node is not None:
             if isinstance(node, Supervised):
                 node.shutdown()

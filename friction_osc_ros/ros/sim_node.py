@@ -29,7 +29,7 @@ from .loops import (
     ScenarioLoop,
 )
 from .outputs import default_bag_path, PlantOutputs
-from .pacing import RequestQueue
+from .pacing import LoopWindow, RequestQueue
 from .realtime import parse_cores, RealtimeSetup
 from .recorder import McapRecorder, plant_metadata
 from .settings import SettingsIntake, StartupError
@@ -64,9 +64,10 @@ class FrictionOscillatorNode(Node):
         self._health = health = Health(self.get_logger(), self.get_fully_qualified_name(),
                                        lambda: self.count_publishers('/clock'))
         origin_ns = 0 if lockstep else self.get_clock().now().nanoseconds
+        self._window = LoopWindow()  # a paced loop's sleeps: when the recorder may write
         recorder = McapRecorder(s.record_path or default_bag_path(), plant_metadata(
             s, origin_ns=origin_ns, node=self.get_fully_qualified_name(), realism=realism,
-            scenario=scenario)) if s.record else None
+            scenario=scenario), self._window) if s.record else None
         self._outputs = outputs = PlantOutputs(self, active, s.joint_name, recorder)
         outputs.origin_ns = origin_ns
         core: Optional[SteppingCore] = None  # received commands are stamped from it
@@ -83,12 +84,14 @@ class FrictionOscillatorNode(Node):
         if s.foxglove_port:
             outputs.foxglove = self._open_foxglove(s)
         args = (core, commands, self._requests, Housekeeping(core, outputs, health), health,
-                settings, lambda: self._running, outputs, self._realtime)
+                settings, lambda: self._running, outputs, self._realtime, self._window)
         self._plant_loop: PlantLoop = (
             ScenarioLoop(*args, scenario=scenario, node=self, logger=self.get_logger())
             if scenario is not None
             else LockstepLoop(*args) if lockstep else RealtimeLoop(*args))
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
+        #: Triggered when the loop ends (done or fatal): the runner's executor wakes to see it.
+        self._loop_ended = self.create_guard_condition(lambda: None)
         self.get_logger().info(
             f'{s.time_mode} plant, {s.engine} engine, {s.friction_law} friction'
             + (f', {s.rate:g} Hz' if not lockstep else f', step {s.step_size:g} s')
@@ -201,8 +204,11 @@ class FrictionOscillatorNode(Node):
             self.get_logger().fatal(f'plant loop stopped: {error!r}')
             loop.fatal = f'plant loop stopped: {error!r}'
         finally:
+            self._window.release()
             if self._commands.waiter is not None:
                 self._commands.waiter.close()  # before the node's subscriptions are destroyed
+            if self._running:  # (not when shutting down: the runner is not waiting then)
+                self._loop_ended.trigger()
 
     def shutdown(self) -> None:
         """Stop the loop and finalise the recording (everything published is in it)."""
