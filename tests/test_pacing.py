@@ -48,8 +48,14 @@ def test_realtime_pacer_deadlines_overruns_and_resync():
     pacer.wait()
     assert pacer.elapsed() == MAX_CATCH_UP
     pacer.wait()
+    clock.now += 0.0003  # work before the loop reads the elapsed time
     pacer.resync()  # reset / resume: what passed so far is not simulated...
     assert pacer.elapsed() == 0.0  # ...and the next elapsed time is never negative
+    pacer.wait()  # the next tick counts from the resync
+    assert pacer.elapsed() == pytest.approx(0.0007)
+    assert pacer.wait() is False
+    clock.now += 0.0004  # work before the loop reads the elapsed time: not in its time base
+    assert pacer.elapsed() == pytest.approx(0.001)  # wake-up to wake-up
 
 
 def test_the_pacer_opens_the_loop_window_only_while_it_sleeps():

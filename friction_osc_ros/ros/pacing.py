@@ -126,7 +126,7 @@ class RealtimePacer:
             raise ValueError(f'`period` must be positive, got {period!r}.')
         self.period = period
         self._clock, self._sleep, self._window = clock, sleep, window
-        self._deadline = self._last = clock()
+        self._deadline = self._last = self._started = clock()
         #: How late the tick last started [s]: its start against its deadline (>= 0).
         self.lateness = 0.0
 
@@ -141,7 +141,8 @@ class RealtimePacer:
             if self._window is not None:
                 self._window.sleeping_until(self._deadline)
             self._sleep(delay)
-        late = self._clock() - self._deadline
+        self._started = self._clock()
+        late = self._started - self._deadline
         if self._window is not None:
             self._window.working()
         self.lateness = max(late, 0.0)
@@ -154,9 +155,13 @@ class RealtimePacer:
         return self._deadline + self.period - self._clock()
 
     def elapsed(self) -> float:
-        """Wall time [s] since the last call (or `resync`), at most `MAX_CATCH_UP`, never < 0."""
-        now = self._clock()
-        elapsed, self._last = now - self._last, now
+        """Wall time [s] from the last tick's start (or `resync`) to this one's.
+
+        At most `MAX_CATCH_UP`, never < 0. Taken at the wake-up, not when the loop gets to it:
+        the steps' time base does not jitter with the work done before them.
+        """
+        elapsed = self._started - self._last
+        self._last = max(self._started, self._last)  # (a resync after the wake-up counts)
         return min(max(elapsed, 0.0), MAX_CATCH_UP)
 
     def resync(self) -> None:
