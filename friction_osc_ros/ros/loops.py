@@ -162,9 +162,9 @@ class ScenarioLoop(PlantLoop):
     carry the exact state and the forces.
     """
 
-    def __init__(self, *args: Any, scenario: Scenario, node: Any, logger: Any) -> None:
+    def __init__(self, *args: Any, scenario: Scenario, logger: Any) -> None:
         super().__init__(*args)
-        self._scenario, self._node, self._logger = scenario, node, logger
+        self._scenario, self._logger = scenario, logger
         self._outputs = self.outputs
 
     def run(self) -> None:  # noqa: D102

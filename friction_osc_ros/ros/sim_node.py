@@ -86,7 +86,7 @@ class FrictionOscillatorNode(Node):
         args = (core, commands, self._requests, Housekeeping(core, outputs, health), health,
                 settings, lambda: self._running, outputs, self._realtime, self._window)
         self._plant_loop: PlantLoop = (
-            ScenarioLoop(*args, scenario=scenario, node=self, logger=self.get_logger())
+            ScenarioLoop(*args, scenario=scenario, logger=self.get_logger())
             if scenario is not None
             else LockstepLoop(*args) if lockstep else RealtimeLoop(*args))
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
