@@ -88,6 +88,10 @@ class LoopWindow:
         self._until = math.inf
         self._asleep.set()
 
+    def room(self) -> float:
+        """Seconds the loop sleeps on (inf without a paced loop; negative while it works)."""
+        return self._until - self._clock()
+
     def wait_for_slack(self, need: float, patience: float) -> bool:
         """Wait until the loop sleeps for at least `need` s more; False after `patience` s.
 

@@ -8,9 +8,9 @@ objects with rclpy's own CDR serializer and writes them with `mcapwriter.FastMca
 `close()` drains the queue and writes the summary, statistics and rosbag2's metadata record.
 
 Beside a realtime loop the writer holds the GIL only while the loop sleeps (`pacing.LoopWindow`):
-it writes in pieces of PIECE messages, each started when it ends before the loop's next deadline
-by its measured cost, so the loop does not wake up into a writer holding the GIL (bench_realtime
-shows the effect). A loop that never leaves it room delays a piece by at most PATIENCE.
+it writes in pieces that end before the loop's next deadline by their measured cost, so the loop
+does not wake up into a writer holding the GIL (bench_realtime shows the effect). A loop that
+never leaves it room delays a piece by at most PATIENCE.
 
 A write that fails (a full disk) stops the recording, not the plant: `error` says why, every
 message from then on is counted in `dropped`, and the file keeps every chunk written before
@@ -19,6 +19,7 @@ message from then on is counted in `dropped`, and the file keeps every chunk wri
 from collections import deque
 from dataclasses import dataclass
 import json
+import math
 import os
 import threading
 import time
@@ -48,7 +49,7 @@ CHUNK_SIZE = 1 << 20
 WRITER_POLL = 0.02
 #: Most messages written under one hold of the lock (between two looks at the flush time).
 WRITE_BATCH = 1000
-#: Messages written between two looks at the loop's window, the most a piece may wait for one
+#: The fewest messages a piece waits a window for, the most a piece may wait for one
 #: [s], and the margin [s] kept before the loop's deadline (its wake-up, the GIL's hand-over).
 PIECE = 16
 PATIENCE = 0.01
@@ -210,15 +211,19 @@ class McapRecorder:
     def _write_queued(self, pending: deque) -> None:
         """Write up to WRITE_BATCH queued messages in pieces, each in the loop's window.
 
-        A piece that found no window writes the rest of the batch at once (a loop that never
-        sleeps long enough does not make the queue overflow).
+        A piece is what fits in the window (at least PIECE messages): few holds of the GIL,
+        each a chance for the load to preempt its holder. A piece that found no window writes
+        the rest of the batch at once (a loop that never sleeps long enough does not make the
+        queue overflow).
         """
         gated, left = True, min(len(pending), WRITE_BATCH)
         while left > 0:
-            n = min(left, PIECE) if gated else left
+            cost, n = self._message_cost.estimate, left
             if gated:
-                gated = self._wait_for_slack(n * self._message_cost.estimate)
-                n = n if gated else left
+                gated = self._wait_for_slack(min(left, PIECE) * cost)
+                room = self._window.room()  # (inf: no paced loop; <= 0: closing)
+                if gated and 0.0 < room < math.inf:
+                    n = min(left, max(PIECE, int((room - GUARD) / cost) if cost > 0 else 0))
             started = time.perf_counter()
             self._write_piece(pending, n)
             self._message_cost.add((time.perf_counter() - started) / n)
