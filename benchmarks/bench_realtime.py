@@ -39,14 +39,15 @@ CONFIGURATIONS = (('without options', {}), ('with the real-time options', OPTION
 FLOOR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'floor.py')
 
 
-def figures(lateness: np.ndarray, periods: np.ndarray) -> str:
-    """'p50/p99/p99.9/max' of |period error| [ms], overruns [% of steps], rate [/nominal]."""
+def figures(lateness: np.ndarray, periods: np.ndarray) -> tuple[str, float]:
+    """'p50/p99/p99.9/max' of |period error| [ms], overruns [% of steps], rate [/nominal];
+    and the p99 [ms]."""
     error = np.abs(periods - 1.0 / RATE) * 1e3
     p = np.percentile(error, (50, 99, 99.9))
     overruns = float(np.mean(lateness > 1.0 / RATE)) * 100
     rate = (len(periods) / periods.sum()) / RATE if periods.sum() > 0 else float('nan')
     return (f'{p[0]:.3f}/{p[1]:.3f}/{p[2]:.3f}/{error.max():.2f} ms; overruns {overruns:.3f} %; '
-            f'rate {rate:.4f}')
+            f'rate {rate:.4f}'), float(p[1])
 
 
 class LatencyProbe:
@@ -95,8 +96,8 @@ class LatencyProbe:
         return f'{np.percentile(lat, 50):.2f}/{np.percentile(lat, 99):.2f} ms ({len(lat)})'
 
 
-def plant(options: dict, folder: str, probe: LatencyProbe) -> tuple[str, str]:
-    """(period figures, command-to-state latency) of a 1 kHz plant with `options`."""
+def plant(options: dict, folder: str, probe: LatencyProbe) -> tuple[tuple[str, float], str]:
+    """(period figures and p99, command-to-state latency) of a 1 kHz plant with `options`."""
     from friction_osc_ros.logs import load_log, step_lateness
     path = os.path.join(folder, f'rt_{len(options)}_{time.monotonic_ns()}.mcap')
     params = {'rate': RATE, 'record': True, 'record_path': path, 'command_timeout': 0.0,
@@ -110,7 +111,7 @@ def plant(options: dict, folder: str, probe: LatencyProbe) -> tuple[str, str]:
     return figures(lateness, np.diff(stamps)), latency
 
 
-def floor(options: bool) -> str:
+def floor(options: bool) -> tuple[str, float]:
     extra = [str(CORE), str(PRIORITY)] if options else []
     out = subprocess.run([sys.executable, FLOOR, str(SECONDS), str(RATE), *extra],
                          capture_output=True, text=True, check=True, timeout=SECONDS + 60)
@@ -153,13 +154,17 @@ def main() -> None:
         try:
             floors = {False: floor(False), True: floor(True)}
             for what, options in CONFIGURATIONS:
-                periods, latency = plant(options, folder, probe)
+                (periods, p99), latency = plant(options, folder, probe)
                 row('realtime', f'{load}, sim_node {what}: |period error| p50/p99/p99.9/max',
-                    periods, '<= 0.25 ms p99, <= 0.1 % overruns, >= 0.999; p99 <= 2x floor'
+                    periods, '<= 0.25 ms p99, <= 0.1 % overruns, >= 0.999'
                     if options is GIL_MEASURES and hogs else '')
                 row('realtime', f'{load}, sim_node {what}: command-to-state latency p50/p99',
                     latency)
-            for options, text in floors.items():
+                if options:  # beside the floor under the same options and load
+                    row('realtime', f"{load}, sim_node {what}: p99 against the floor's",
+                        f'{p99 / floors[True][1]:.2f}x ({p99:.3f} / {floors[True][1]:.3f} ms)',
+                        '<= 2x' if options is GIL_MEASURES and hogs else '')
+            for options, (text, _) in floors.items():
                 what = 'with the real-time options' if options else 'without options'
                 row('realtime', f'{load}, floor: Python sleep loop {what}', text)
             row('realtime', f'{load}, floor: cyclictest (SCHED_FIFO {PRIORITY}, core {CORE})',
