@@ -157,7 +157,7 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
         signal.signal(sig, lambda signum, frame: stop.set())
     if startup.stop_signal is not None:  # it came before these handlers and was not raised
         stop.set()
-    node, wake_on_signals = None, None
+    node, spinner, wake_on_signals = None, None, None
     code = 0
     bad_arguments = ros_arguments_error(sys.argv if args is None else args)
     if bad_arguments:
@@ -199,6 +199,8 @@ def spin(make_node: Callable[[], Node], args: Optional[list[str]], program: str,
     finally:
         if wake_on_signals is not None:
             wake_on_signals.close()
+        if spinner is not None:
+            spinner.shutdown()  # its guard conditions go before the context
         if node is not None:
             if isinstance(node, Supervised):
                 node.shutdown()
