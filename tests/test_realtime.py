@@ -140,6 +140,10 @@ def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe
             fields = f.read().rsplit(')', 1)[1].split()
         policies[tid] = (int(fields[38]), int(fields[37]))  # (policy, rt_priority)
     assert sorted(set(policies.values())) == [(1, 40), (1, 50)], policies
+    if len(cores) > 1:  # the loop alone on its core, Fast DDS's threads (started first) too
+        placement = {tid: os.sched_getaffinity(int(tid)) for tid in policies}
+        assert all((cores[-1] in placement[tid]) == (policies[tid] == (1, 50))
+                   for tid in policies), placement
     assert float(plant.diagnostic(loop, 'lateness_p50_ms')) >= 0.0
     assert node.stop() == 0, node.output()
     lateness = step_lateness(str(path))

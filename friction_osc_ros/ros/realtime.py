@@ -99,6 +99,8 @@ class RealtimeSetup:
                 self.in_effect['loop_cores'] = ','.join(map(str, self.cores))
             except OSError as error:
                 self._refused('cpu_affinity', error)
+            else:
+                self._move_others_off()
         if self.priority > 0:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
@@ -122,15 +124,27 @@ class RealtimeSetup:
             gc.disable()
             self.in_effect['gc_policy'] = 'deadline (frozen, collected between steps)'
 
+    def _move_others_off(self) -> None:
+        """The threads already running (Fast DDS's start with the node) off the loop's cores.
+
+        (Where they have others; threads they create later inherit theirs.)
+        """
+        loop = set(self.cores)
+        for tid in _other_threads():
+            try:
+                allowed = os.sched_getaffinity(tid) - loop
+                if allowed:
+                    os.sched_setaffinity(tid, allowed)
+            except OSError:  # the thread ended meanwhile
+                continue
+
     def _raise_helpers(self) -> None:
         """Every other thread of the process to SCHED_FIFO `helper_priority`.
 
         Threads they create later inherit it.
         """
-        me, refused = threading.get_native_id(), None
-        for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
-            if tid == me:
-                continue
+        refused = None
+        for tid in _other_threads():
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.helper_priority))
             except ProcessLookupError:  # the thread ended meanwhile
@@ -152,6 +166,12 @@ class RealtimeSetup:
         what = f' (it needs {needs})' if needs else ''
         self._logger.warning(f'`{name}` could not be applied: {error.strerror or error}{what}; '
                              'the loop runs without it')
+
+
+def _other_threads() -> list[int]:
+    """The native ids of this process's threads but the calling one."""
+    me = threading.get_native_id()
+    return [tid for tid in sorted(int(t) for t in os.listdir('/proc/self/task')) if tid != me]
 
 
 def _mlockall() -> Optional[OSError]:
