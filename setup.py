@@ -14,7 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))
-         + ['config/scenario.schema.json']),
+         + ['config/scenario.schema.json', 'config/fastdds_hil.xml']),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + PACKAGE + '/config/campaigns', sorted(glob('config/campaigns/*.yaml'))),
         ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
