@@ -98,6 +98,10 @@ def test_the_writer_writes_while_the_loop_sleeps_and_never_starves(tmp_path, mon
     rec.add_topic('/x', Float64, topic_qos())
     for k in range(20_000):
         rec.write('/x', Float64(data=float(k)), k)
+    deadline = time.monotonic() + 5.0  # written beside the loop, not only by close's drain
+    while rec._pending and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not rec._pending
     rec.close()
     assert rec.recorded == 20_000 and rec.dropped == 0
 

@@ -101,7 +101,7 @@ class Health:
                     stamp_ns: int, halted: Optional[str], paused: bool) -> Iterator[None]:
         """Publish /diagnostics (the loop's status and rates, the cycle analytics) in stages.
 
-        Each stage costs 0.1-0.5 ms here; the message goes out after the last.
+        Each stage is a fraction of a period; the message goes out after the last.
 
         A realtime loop runs one stage a tick: together they would overrun a 1 ms period. The
         values are those of the first stage's instant.

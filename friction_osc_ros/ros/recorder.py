@@ -9,7 +9,7 @@ objects with rclpy's own CDR serializer and writes them with `mcapwriter.FastMca
 
 Beside a realtime loop the writer holds the GIL only while the loop sleeps (`pacing.LoopWindow`):
 it writes in pieces that end before the loop's next deadline by their measured cost, so the loop
-does not wake up into a writer holding the GIL (bench_realtime shows the effect). A loop that
+does not wake up into a writer holding the GIL (measured in-process: docs/hil.md). A loop that
 never leaves it room delays a piece by at most PATIENCE.
 
 A write that fails (a full disk) stops the recording, not the plant: `error` says why, every

@@ -26,8 +26,8 @@ from .. import startup
 
 #: Longest wait of the executor between two checks of the stop request and the node's `fatal`
 #: [s]: a safety net, the stop signals and the node's threads wake it. Each pass over an idle
-#: node rebuilds its wait set in Python, holding the GIL for ~0.5 ms: 4 passes a second made
-#: 0.1 % of a 1 kHz plant's steps 0.2-0.3 ms late (bench_realtime).
+#: node rebuilds its wait set in Python, holding the GIL: 4 passes a second made some of a
+#: 1 kHz plant's steps late (measured in-process: docs/hil.md).
 SPIN_PERIOD = 5.0
 #: The same for an executor without guard conditions (rclpy's C++ EventsExecutor): it polls.
 POLL_PERIOD = 0.25

@@ -4,10 +4,9 @@
 `RecordBuilder` (4.5-5.8 us a message here against this writer's 1.4-2.9 us, bench_logs); at 1 kHz
 with six topics that was most of the recording's CPU and, in lockstep, GIL time the plant loop
 waits for. This writer packs a message record's header with one `struct.Struct` into the open chunk
-(a bytearray) and keeps the chunk's message index as arrays of (log time, offset), written as
-one pack of the entries (0.02 against the library's 0.23 ms for a 100 ms chunk at 1 kHz); every
-other record (header, schema,
-channel, metadata, chunk, chunk index, statistics, summary offsets, footer) is
+(a bytearray) and keeps the chunk's message index as arrays of (log time, offset), written as one
+pack of the entries (the library writes each entry by two calls in Python); every other record
+(header, schema, channel, metadata, chunk, chunk index, statistics, summary offsets, footer) is
 written by the `mcap` library's own record classes, so the file layout is the library's (zstd
 chunks, CRCs of the uncompressed chunks and of the summary, repeated schemas and channels,
 statistics and chunk, metadata and message indexes, summary offsets). Held to `mcap.writer.Writer`
