@@ -18,6 +18,8 @@ import zlib
 
 import numpy as np
 
+from .yamlfile import FieldError, show
+
 NOISE_TYPES = ('none', 'gaussian', 'gaussian_quantized')
 #: Samples are due when their time + delay is within this of the step time [s] (stamps are ns).
 DUE_TOLERANCE = 1e-12
@@ -31,7 +33,7 @@ def stream(seed: int, name: str) -> np.random.Generator:
 
 def _check(condition: bool, name: str, message: str, value: Any) -> None:
     if not condition:
-        raise ValueError(f'`{name}` {message}, got {value!r}.')
+        raise FieldError(name, f'{message}, got {show(value)}')
 
 
 @dataclass(frozen=True)

@@ -301,7 +301,7 @@ def test_the_table_is_readable_while_the_campaign_runs(tmp_path):
         table = os.path.join(out, 'runs.parquet')
         if os.path.exists(table):
             seen.append(pq.read_table(table).num_rows)
-    import friction_osc_ros.testing.campaign as module
+    import friction_osc_ros.testing.journal as module
     interval, module.TABLE_INTERVAL = module.TABLE_INTERVAL, 0.0
     try:
         run_campaign(Campaign.load(campaign_file(tmp_path, samples=3)), PID, SerialExecutor(),

@@ -9,6 +9,7 @@ import yaml
 
 from friction_osc_ros.scenario import Scenario, ScenarioError
 from friction_osc_ros.testing import cli, run_scenario
+from friction_osc_ros.testing.specs import parse_controller
 
 SCENARIO = os.path.join(REPO, 'config', 'scenarios', 'belt_speed_steps.yaml')
 BASE = {'plant': {'preset': 'moving_base_coulomb'}, 'duration': 1.0,
@@ -127,7 +128,8 @@ def test_a_controller_from_a_file_with_keyword_arguments(tmp_path, capsys):
     path = tmp_path / 'mine.py'
     path.write_text('def make(gain, *, offset=0.0):\n'
                     '    return lambda t, x, v: -gain * v + offset\n')
-    assert cli.python_controller(f'python:{path}:make(0.5, offset=0.25)')(0.0, 0.0, 2.0) == -0.75
+    made = parse_controller(f'python:{path}:make(0.5, offset=0.25)').instance()
+    assert made is not None and made(0.0, 0.0, 2.0) == -0.75
     code, err = _main(capsys, SCENARIO, '--controller', f'python:{path}:make(gain=open)')
     assert code == 2 and 'literals' in err
     code, err = _main(capsys, SCENARIO, '--controller', f'python:{tmp_path}/none.py:make()')

@@ -15,7 +15,7 @@ PACKAGE = 'friction_osc_ros'
 ROOT = Path(REPO) / PACKAGE
 #: The layers, bottom first; a unit is a subpackage or a top-level module.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ('__init__', 'startup', 'dynamics'),
+    ('__init__', 'startup', 'yamlfile', 'dynamics'),
     ('analysis', 'realism', 'presets', 'wire'),
     ('logs',),
     ('scenario',),

@@ -81,44 +81,54 @@ def test_the_pacer_opens_the_loop_window_only_while_it_sleeps():
     assert window.wait_for_slack(1.0, 0.0)
 
 
-def _helper(window, need, patience):
-    """Call wait_for_slack in a thread; (its answer, when it returned) once it does."""
-    result = {}
-
-    def run():
-        result['fits'] = window.wait_for_slack(need, patience)
-        result['at'] = time.monotonic()
-
-    thread = threading.Thread(target=run)
-    thread.start()
-    return thread, result
-
-
 def test_a_helper_waits_for_the_loops_next_sleep_not_for_its_deadline():
-    window = LoopWindow()
+    clock = FakeClock()
+    seen = []  # (what happened, when)
+
+    def loop_sleeps_too_briefly():  # the loop works 50 ms, then sleeps only 2 ms
+        clock.now += 0.05
+        window.sleeping_until(clock.now + 0.002)
+        seen.append(('loop sleeps 2 ms', clock.now))
+
+    def loop_sleeps_long_enough():
+        clock.now += 0.01
+        window.sleeping_until(clock.now + 0.1)
+        seen.append(('loop sleeps 100 ms', clock.now))
+
+    loop = iter([loop_sleeps_too_briefly, loop_sleeps_long_enough])
+
+    def wait(event, timeout):  # the helper waits for the loop's next sleep: the loop runs on
+        if not event.is_set():
+            next(loop)()
+        return event.is_set()
+
+    def sleep(seconds):  # the helper sleeps past the deadline; the loop wakes there and works
+        deadline = clock.now + 0.002
+        clock.now += seconds
+        assert clock.now >= deadline
+        window.working()
+        seen.append(('loop woke', deadline))
+
+    window = LoopWindow(clock, sleep, wait)
     window.working()
-    thread, result = _helper(window, 0.005, patience=10.0)
-    time.sleep(0.05)
-    assert 'at' not in result  # the loop works: the helper waits
-    # The loop sleeps, but too close to its deadline for the helper's 5 ms of work...
-    window.sleeping_until(time.monotonic() + 0.002)
-    time.sleep(0.002)
-    window.working()  # ...and works after it:
-    time.sleep(0.05)
-    assert 'at' not in result  # the helper does not take the GIL at the deadline
-    slept = time.monotonic()
-    window.sleeping_until(slept + 0.1)  # the next sleep has room
-    thread.join(5.0)
-    assert result['fits'] and slept <= result['at'] < slept + 0.05
+    assert window.wait_for_slack(0.005, patience=10.0)  # 5 ms of work
+    assert [what for what, _ in seen] == ['loop sleeps 2 ms', 'loop woke', 'loop sleeps 100 ms']
+    # it went ahead in the long sleep, at its start: not at the short sleep's deadline
+    assert clock.now == seen[-1][1]
 
 
-def test_a_loop_that_never_leaves_room_delays_a_helper_by_its_patience_only():
-    window = LoopWindow()
+def test_a_helper_gives_up_waiting_after_its_patience():
+    clock = FakeClock()
+
+    def wait(event, timeout):  # a loop that never sleeps: the whole patience passes
+        clock.now += timeout
+        return event.is_set()
+
+    window = LoopWindow(clock, clock.sleep, wait)
     window.working()
-    started = time.monotonic()
-    thread, result = _helper(window, 0.001, patience=0.05)
-    thread.join(5.0)
-    assert result['fits'] is False and 0.05 <= result['at'] - started < 1.0
+    started = clock.now
+    assert not window.wait_for_slack(0.001, patience=0.01)
+    assert clock.now == pytest.approx(started + 0.01)
 
 
 def test_step_grid_stamps_are_exact_multiples():
@@ -141,7 +151,6 @@ def test_command_queue_is_fifo_and_wait_times_out():
 
 
 def test_idle_sleeps_even_with_answers_queued_and_wakes_on_request():
-    import time
     queue = CommandQueue()
     queue.put(1.0)
     start = time.monotonic()

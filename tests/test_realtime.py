@@ -125,9 +125,11 @@ def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe
                   lock_memory=True, gc_policy='deadline', record=True, record_path=str(path),
                   helper_priority=40, gil_switch_interval=2e-4)
     plant = Plant(probe)
-    plant.wait_ready()
+    plant.wait_ready(timeout=60.0)  # a loaded machine takes seconds to start a plant
     loop = 'friction_oscillator: loop'
-    assert plant.wait(lambda: plant.diagnostic(loop, 'lateness_p99_ms') is not None, 10.0)
+    assert plant.wait(lambda: plant.diagnostic(loop, 'lateness_p99_ms') is not None, 60.0)
+    # A count, not a time: at least a second of steps seen before the plant is stopped.
+    assert plant.wait(lambda: len(plant.states) > 500, 60.0), len(plant.states)
     assert plant.diagnostic(loop, 'scheduling') == 'SCHED_FIFO 50'
     assert plant.diagnostic(loop, 'loop_cores') == str(cores[-1])
     assert plant.diagnostic(loop, 'memory_locked') == 'yes'

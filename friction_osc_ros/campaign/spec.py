@@ -32,10 +32,10 @@ from scipy import stats
 from scipy.stats import qmc
 
 from ..dynamics.params import FIELD_NAMES
-from ..identification.uncertainty import read_uncertainty
+from ..identification.uncertainty import FitFileError, read_uncertainty
 from ..scenario import Scenario, ScenarioError
 from ..scenario.overrides import path_tokens, with_overrides
-from ..scenario.spec import KeyedParser, read_yaml
+from ..yamlfile import FileError, KeyedParser, read_yaml
 
 #: Top-level keys of a campaign file.
 KEYS = ('name', 'description', 'scenario', 'vary', 'from_fit', 'samples', 'sampling', 'seeds',
@@ -48,7 +48,7 @@ MAX_RUNS = 1_000_000
 FIT_PATHS = {'delay': 'actuator.force.delay'}
 
 
-class CampaignError(ScenarioError):
+class CampaignError(FileError):
     """A bad campaign file: one line per problem, naming the key and the file (exit 2)."""
 
 
@@ -187,10 +187,7 @@ class Campaign:
     @classmethod
     def load(cls, path: str) -> 'Campaign':
         """Read and check a campaign file (CampaignError: one line per problem)."""
-        try:
-            data, lines = read_yaml(path)
-        except ScenarioError as error:
-            raise CampaignError(str(error)) from None
+        data, lines = read_yaml(path, CampaignError)
         return _CampaignParser(path, lines).campaign(data)
 
     @classmethod
@@ -200,9 +197,9 @@ class Campaign:
 
 
 class _CampaignParser(KeyedParser):
+    """The campaign file's parser."""
 
-    def fail(self, key: str, message: str) -> CampaignError:
-        return CampaignError(str(super().fail(key, message)))
+    error = CampaignError
 
     def campaign(self, data: Any) -> Campaign:
         data = self.mapping(data, '', KEYS)
@@ -344,7 +341,7 @@ class _CampaignParser(KeyedParser):
             file = value['file']  # relative to the working folder
         try:
             fit = read_uncertainty(file)
-        except ScenarioError as error:
+        except FitFileError as error:
             raise self.fail('from_fit', str(error)) from None
         wanted = value.get('parameters', [n for n in fit.names if n in FIELD_NAMES])
         if not isinstance(wanted, list) or not wanted or any(n not in fit.names

@@ -17,10 +17,11 @@ from .lugre import dissipativity_violation, DissipativityWarning, LuGreEngine
 from .params import FRICTION_LAWS, OscillatorParams, UNITS
 from .simulate import continue_engine, ENGINES, make_engine, simulate
 from .switch import SwitchEngine
+from .vocabulary import EngineMethod, ExitCode, Verdict
 
 __all__ = [
     'Advance', 'closed_form', 'continue_engine', 'CoulombLaw', 'dissipativity_violation',
-    'DissipativityWarning',
+    'DissipativityWarning', 'EngineMethod', 'ExitCode', 'Verdict',
     'ENGINES', 'Event', 'EventEngine', 'ExponentialLaw', 'FRICTION_LAWS', 'FrictionLaw',
     'HybridEngine', 'LAW_TRAITS', 'LawKind', 'LawTraits', 'LuGreEngine', 'make_engine',
     'make_law', 'Mode', 'OscillatorParams', 'Samples', 'simulate', 'SlipCurve', 'Status',

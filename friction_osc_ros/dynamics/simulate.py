@@ -9,8 +9,9 @@ from .event import EventEngine
 from .lugre import LuGreEngine
 from .params import OscillatorParams
 from .switch import SwitchEngine
+from .vocabulary import EngineMethod
 
-ENGINES = {'switch': SwitchEngine, 'event': EventEngine}
+ENGINES = {EngineMethod.SWITCH: SwitchEngine, EngineMethod.EVENT: EventEngine}
 
 
 def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
@@ -28,9 +29,10 @@ def make_engine(params: OscillatorParams, x0: float = 0.0, xdot0: float = 0.0,
     tests; True requires it; False takes the pure-Python reference.
     """
     try:
-        engine_class: Callable[..., HybridEngine] = ENGINES[method]
-    except KeyError:
-        raise ValueError(f'`method` must be one of {sorted(ENGINES)}, got {method!r}.') from None
+        engine_class: Callable[..., HybridEngine] = ENGINES[EngineMethod(method)]
+    except ValueError:
+        raise ValueError(f'`method` must be one of {", ".join(EngineMethod)}, '
+                         f'got {method!r}.') from None
     if params.law_traits.bristles:
         if compiled:
             raise ValueError('the lugre law has no compiled engine (`compiled=True`)')

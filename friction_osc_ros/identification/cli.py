@@ -6,8 +6,14 @@ from typing import Optional
 
 import numpy as np
 
+from ..dynamics import EngineMethod
 from ..dynamics.params import FIELD_NAMES
-from .data import DEFAULT_BASE_VELOCITY_TOPIC, IdentificationError
+from .data import (
+    DEFAULT_BASE_VELOCITY_TOPIC,
+    DEFAULT_COMMAND_TOPIC,
+    DEFAULT_STATE_TOPIC,
+    IdentificationError,
+)
 from .fit import identify, LAW_PARAMETERS
 
 
@@ -35,9 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('log', help='rosbag2 MCAP file (any producer)')
     parser.add_argument('--law', choices=tuple(LAW_PARAMETERS), default='coulomb')
     parser.add_argument('--joint', help='joint name in the JointState (default: its only one)')
-    parser.add_argument('--state-topic', default='/joint_states',
+    parser.add_argument('--state-topic', default=DEFAULT_STATE_TOPIC,
                         help='sensor_msgs/JointState topic')
-    parser.add_argument('--command-topic', default='/force_command',
+    parser.add_argument('--command-topic', default=DEFAULT_COMMAND_TOPIC,
                         help="force input [N]: TOPIC (Float64, or a JointState's effort) or "
                         "TOPIC:FIELD (e.g. /cmd:wrench.force.x); '' = none")
     parser.add_argument('--base-velocity-topic', default=DEFAULT_BASE_VELOCITY_TOPIC,
@@ -48,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--to', dest='end', type=float, help='window end [s]')
     parser.add_argument('--fix', type=_fixed, default={},
                         help=f'NAME=VALUE,... held fixed ({", ".join(FIELD_NAMES)}, delay)')
-    parser.add_argument('--method', choices=('switch', 'event'), default='switch',
+    parser.add_argument('--method', choices=[str(m) for m in EngineMethod], default='switch',
                         help='engine of the rollouts')
     parser.add_argument('--max-delay', type=float, default=0.05, help='input delay bound [s]')
     parser.add_argument('--validation', type=float, default=0.25,

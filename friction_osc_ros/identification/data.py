@@ -17,13 +17,15 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 
 from ..logs import iter_messages, LogError, params_from_metadata, read_metadata
-from ..wire.topics import BELT_SPEED
+from ..wire.topics import BASE_VELOCITY, BELT_SPEED, FORCE_COMMAND, JOINT_STATES
 from ..wire.topics import role as topic_role
 
 _FIELD = re.compile(r'^([A-Za-z_]\w*)(?:\[(\d+)\])?$')
 #: The belt-speed input taken when none is named (the plant's command topic); a log that
 #: carries the belt speed in effect (`base_velocity/state`) gives that instead.
-DEFAULT_BASE_VELOCITY_TOPIC = '/base_velocity'
+DEFAULT_BASE_VELOCITY_TOPIC = BASE_VELOCITY.resolved()
+DEFAULT_STATE_TOPIC = JOINT_STATES.resolved()
+DEFAULT_COMMAND_TOPIC = FORCE_COMMAND.resolved()
 #: Larger positions [m] or speeds [m/s] than this are no rig's (a unit or a decoding error).
 MAX_STATE = 1e6
 
@@ -182,8 +184,8 @@ def _joint_field(msg: Any, joint: Optional[str], name: str) -> float:
 
 
 def read_recording(path: str, joint: Optional[str] = None,
-                   state_topic: str = '/joint_states',
-                   command_topic: Optional[str] = '/force_command',
+                   state_topic: str = DEFAULT_STATE_TOPIC,
+                   command_topic: Optional[str] = DEFAULT_COMMAND_TOPIC,
                    base_velocity_topic: Optional[str] = DEFAULT_BASE_VELOCITY_TOPIC,
                    start: Optional[float] = None, end: Optional[float] = None) -> Recording:
     """Read one joint's states and the inputs of a bag.

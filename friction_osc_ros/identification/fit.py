@@ -33,6 +33,8 @@ from ..dynamics.lugre import dissipativity_bound
 from ..dynamics.params import FIELD_NAMES
 from .data import (
     DEFAULT_BASE_VELOCITY_TOPIC,
+    DEFAULT_COMMAND_TOPIC,
+    DEFAULT_STATE_TOPIC,
     IdentificationError,
     read_recording,
     recorded_params,
@@ -435,8 +437,8 @@ def _initial_guess(rec: Recording, base: OscillatorParams, feats: _Features, nam
 
 # ----------------------------------------------------------------- identify
 def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
-             state_topic: str = '/joint_states',
-             command_topic: Optional[str] = '/force_command',
+             state_topic: str = DEFAULT_STATE_TOPIC,
+             command_topic: Optional[str] = DEFAULT_COMMAND_TOPIC,
              base_velocity_topic: Optional[str] = DEFAULT_BASE_VELOCITY_TOPIC,
              start: Optional[float] = None, end: Optional[float] = None,
              fix: Optional[dict[str, float]] = None, initial: Optional[OscillatorParams] = None,

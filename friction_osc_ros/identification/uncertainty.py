@@ -16,7 +16,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from ..scenario.spec import read_yaml, ScenarioError
+from ..yamlfile import FileError, read_yaml
 
 #: The node key of the uncertainty block.
 FIT_NODE = 'friction_osc_identify'
@@ -48,36 +48,44 @@ def uncertainty_yaml(names: tuple[str, ...], values: Mapping[str, float],
         f'    fit.covariance: [{", ".join(repr(float(c)) for c in covariance.ravel())}]', ''])
 
 
+class FitFileError(FileError):
+    """A fit file (friction_osc_identify's output) that is wrong: file, key, line as fields."""
+
+
 def read_uncertainty(path: str) -> Uncertainty:
     """The uncertainty block of a `friction_osc_identify` output file.
 
     Raises
     ------
-    ScenarioError
-        No block, or one whose sizes or values do not make a covariance matrix.
+    FitFileError
+        No block, a parameter listed twice, or sizes or values that make no covariance matrix.
     """
-    data, _ = read_yaml(path)
+    data, _ = read_yaml(path, FitFileError)
     block = data.get(FIT_NODE) if isinstance(data, dict) else None
     params = block.get('ros__parameters') if isinstance(block, dict) else None
     if not isinstance(params, dict):
-        raise ScenarioError(f'{path}: no `{FIT_NODE}.ros__parameters` block (write the file '
-                            'with friction_osc_identify of this version)')
+        raise FitFileError(path, f'no `{FIT_NODE}.ros__parameters` block (write the file with '
+                           'friction_osc_identify of this version)')
     names, mean, flat = (params.get(k) for k in ('fit.parameters', 'fit.mean',
                                                   'fit.covariance'))
     if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
-        raise ScenarioError(f'{path}: `{FIT_NODE}.fit.parameters` must be a list of names')
+        raise FitFileError(path, 'must be a list of names', f'{FIT_NODE}.fit.parameters')
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise FitFileError(path, f'lists {twice[0]!r} more than once',
+                           f'{FIT_NODE}.fit.parameters')
     k = len(names)
     try:
         mean_array = np.asarray(mean, dtype=float).reshape(k)
         covariance = np.asarray(flat, dtype=float).reshape(k, k)
     except (TypeError, ValueError):
-        raise ScenarioError(f'{path}: `{FIT_NODE}.fit.mean` needs {k} numbers and '
-                            f'`fit.covariance` {k * k}') from None
+        raise FitFileError(path, f'needs {k} numbers and `fit.covariance` {k * k}',
+                           f'{FIT_NODE}.fit.mean') from None
     if not (np.isfinite(mean_array).all() and np.isfinite(covariance).all()):
-        raise ScenarioError(f'{path}: `{FIT_NODE}` has a non-finite mean or covariance')
+        raise FitFileError(path, 'has a non-finite mean or covariance', FIT_NODE)
     if not np.allclose(covariance, covariance.T, rtol=1e-9, atol=0.0) \
             or (k and np.linalg.eigvalsh(covariance).min() < -1e-9 * max(1e-300,
                                                                          np.abs(covariance).max())):
-        raise ScenarioError(f'{path}: `{FIT_NODE}.fit.covariance` is not a symmetric positive '
-                            'semi-definite matrix')
+        raise FitFileError(path, 'is not a symmetric positive semi-definite matrix',
+                           f'{FIT_NODE}.fit.covariance')
     return Uncertainty(tuple(names), mean_array, covariance)

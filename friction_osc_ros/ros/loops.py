@@ -10,10 +10,10 @@ import os
 import time
 from typing import Any, Callable, Iterator, Optional
 
-from ..dynamics import Event
-from ..scenario import Scenario, ScenarioPlant
+from ..scenario import ControllerError, ControllerPort, Scenario, ScenarioStepper
+from ..scenario.stepper import StepView
 from ..wire import cdr
-from ..wire.topics import FORCE_COMMAND, JOINT_STATES, TIMING
+from ..wire.topics import CLOCK, FORCE_COMMAND, JOINT_STATES, TIMING
 from .commands import CommandIntake, Rejected
 from .health import Health
 from .outputs import PlantOutputs
@@ -150,99 +150,121 @@ class LockstepLoop(PlantLoop):
             core.step_lockstep(LOCKSTEP_PIECES)
 
 
+class LockstepPort:
+    """The controller port of a lockstep scenario: publish the state, wait for its answer.
+
+    Each state the controller is asked at takes exactly one force_command (or joint_commands)
+    within command_wait_timeout of wall time; a rejected command, a second answer or silence
+    ends the run (a verdict on an open loop would be false).
+    """
+
+    def __init__(self, core: SteppingCore, commands: CommandIntake,
+                 timeout: Callable[[], float], running: Callable[[], bool]) -> None:
+        self._core, self._answers, self._waiter = core, commands.answers, commands.waiter
+        self._timeout, self._running = timeout, running
+
+    def __call__(self, view: StepView) -> Optional[float]:  # noqa: D102
+        self._core.publish_scenario_state(view)
+        if not view.asked:
+            return None
+        answers, t, timeout = self._answers, view.t, self._timeout()
+        if not answers.wait(timeout, lambda: not self._running()):
+            raise ControllerError(f'the controller did not answer the state at t = {t:.6g} s '
+                                    f'within {timeout:g} s of wall time')
+        answer = answers.pop()
+        if isinstance(answer, Rejected):
+            raise ControllerError(
+                f"the controller's answer to the state at t = {t:.6g} s was rejected "
+                f'({answer.kind}): {answer.reason}; the run stops at the first rejected '
+                f'command (1 rejected, {answer.kind})')
+        if self._waiter is not None:
+            self._waiter.poll()  # take what else arrived: an honest controller sent nothing
+        if answers.pending():  # a second answer to this state came before the next
+            raise ControllerError(f'the controller answered the state at t = {t:.6g} s more '
+                                    'than once: each state takes exactly one force_command '
+                                    '(or joint_commands) message')
+        return answer
+
+
+class RealtimePort:
+    """The controller port of a realtime scenario: publish the state, take the latest answer.
+
+    The plant never waits (hardware-in-the-loop timing); a rejected command ends the run.
+    """
+
+    def __init__(self, core: SteppingCore, commands: CommandIntake) -> None:
+        self._core, self._answers, self._waiter = core, commands.answers, commands.waiter
+
+    def __call__(self, view: StepView) -> Optional[float]:  # noqa: D102
+        self._core.publish_scenario_state(view)
+        if view.final:
+            return None
+        if self._waiter is not None:
+            self._waiter.poll()  # what arrived since the last step; never waits
+        command: Optional[float] = None
+        while self._answers.pending():  # the latest accepted answer holds
+            answer = self._answers.pop()
+            if isinstance(answer, Rejected):
+                raise ControllerError(
+                    f'a command rejected at t = {view.t:.6g} s ({answer.kind}): '
+                    f'{answer.reason}; the run stops at the first rejected command (1 '
+                    f'rejected, {answer.kind})')
+            if answer is not None:
+                command = answer
+        return command
+
+
 class ScenarioLoop(PlantLoop):
     """Play the scenario against the controller on joint_states/force_command, then stop.
 
-    Lockstep timing (the default): each controller period the plant publishes what the sensors
-    deliver and waits for one force_command (at most command_wait_timeout of wall time: a
-    controller that does not answer ends the run). Realtime timing (`controller.timing:
-    realtime`): the steps start on the wall clock, one a step_size, each timed on `~/timing`;
-    the plant never waits and holds the latest answer (hardware-in-the-loop). The actuator
-    shapes the command; `ground_truth/joint_states`, `actuator/command` and `actuator/force`
+    A pacer around the scenario stepper (`scenario.ScenarioStepper`, the same per-step protocol
+    as the in-process runner). Lockstep timing (the default): each controller period the plant
+    publishes what the sensors deliver and waits for one force_command (`LockstepPort`).
+    Realtime timing (`controller.timing: realtime`): the steps start on the wall clock, one a
+    step_size, each timed on `~/timing`; the plant never waits and holds the latest answer
+    (`RealtimePort`). `ground_truth/joint_states`, `actuator/command` and `actuator/force`
     carry the exact state and the forces.
     """
 
     def __init__(self, *args: Any, scenario: Scenario, logger: Any) -> None:
         super().__init__(*args)
         self._scenario, self._logger = scenario, logger
-        self._outputs = self.outputs
 
     def run(self) -> None:  # noqa: D102
-        sc, core = self._scenario, self.core
-        seed = sc.seed if self.settings.current.seed < 0 else self.settings.current.seed
-        core.plant = plant = ScenarioPlant(sc, seed)
+        sc, core, outputs = self._scenario, self.core, self.outputs
+        assert core.plant is not None
         if not self._controller_connected():
             return
-        every, dt, command, steps = sc.steps_per_command, sc.step_size, 0.0, sc.steps
-        answers, waiter = self.commands.answers, self.commands.waiter
-        events: list[Event] = []
         realtime = sc.controller_timing == 'realtime'
-        pacer = RealtimePacer(dt, window=self.window) if realtime else None
-        lateness = LatenessLog(int(STATUS_WINDOW / dt))
+        port: ControllerPort = (RealtimePort(core, self.commands) if realtime else LockstepPort(
+            core, self.commands, lambda: self.settings.current.command_wait_timeout,
+            self.running))
+        stepper = ScenarioStepper(core.plant, port)
+        pacer = RealtimePacer(sc.step_size, window=self.window) if realtime else None
+        lateness = LatenessLog(int(STATUS_WINDOW / sc.step_size))
         if pacer is not None:
             self.health.lateness = lateness
         started = time.monotonic()
-        for k in range(steps + 1):
+        while not stepper.done:
             if not self.running():
                 return
-            if pacer is not None and k > 0:
+            if pacer is not None and stepper.k > 0:
                 if pacer.wait():
                     self.health.overruns.add()
                 lateness.add(pacer.lateness)
-                self._outputs.publish(TIMING, cdr.float64(pacer.lateness),
-                                      core.grid.stamp_ns(k))
+                outputs.publish(TIMING, cdr.float64(pacer.lateness),
+                                core.grid.stamp_ns(stepper.k))
             self.requests.serve()
             self.housekeeping(spread=pacer is not None)
-            t = k * dt
-            core.grid.index = k
-            ns = core.grid.stamp_ns(k)
-            measured = plant.measure(t)  # (every step: the sensors' streams advance alike)
-            sampled = measured if k % every == 0 else None  # the controller samples its period
-            core.publish_state(events, measured=sampled)
-            if k == steps:
-                break
-            if pacer is not None:
-                if waiter is not None:
-                    waiter.poll()  # what arrived since the last step; never waits
-                while answers.pending():  # the latest accepted answer holds
-                    answer = answers.pop()
-                    if isinstance(answer, Rejected):
-                        self.fatal = (f'a command rejected at t = {t:.6g} s ({answer.kind}): '
-                                      f'{answer.reason}; the run stops at the first rejected '
-                                      f'command (1 rejected, {answer.kind})')
-                        return
-                    if answer is not None:
-                        command = answer
-            elif sampled is not None:
-                timeout = self.settings.current.command_wait_timeout
-                if not answers.wait(timeout, lambda: not self.running()):
-                    if self.running():
-                        self.fatal = (f'the controller did not answer the state at '
-                                      f't = {t:.6g} s within {timeout:g} s of wall time')
-                    return
-                answer = answers.pop()
-                if isinstance(answer, Rejected):  # a verdict on an open loop would be false
-                    self.fatal = (f"the controller's answer to the state at t = {t:.6g} s was "
-                                  f'rejected ({answer.kind}): {answer.reason}; the run stops '
-                                  f'at the first rejected command (1 rejected, '
-                                  f'{answer.kind})')
-                    return
-                if waiter is not None:
-                    waiter.poll()  # take what else arrived: an honest controller sent nothing
-                if answers.pending():  # a second answer to this state came before the next
-                    self.fatal = (f'the controller answered the state at t = {t:.6g} s more '
-                                  'than once: each state takes exactly one force_command (or '
-                                  'joint_commands) message')
-                    return
-                if answer is not None:
-                    command = answer
-            applied = plant.actuator.apply(t, dt, command)
-            self._outputs.forces(ns, command, applied)
-            events, failure = plant.advance(t, (k + 1) * dt, applied)  # as run_scenario
-            self.health.stats['steps'] += 1
-            if failure is not None:
-                self.fatal = f'the plant failed at t = {t:.6g} s: {failure}'
+            record = stepper.step()
+            if record.failure is not None:
+                if self.running():
+                    self.fatal = record.failure
                 return
+            if not record.view.final:
+                outputs.forces(core.grid.stamp_ns(record.view.k), record.command,
+                               record.applied)
+                self.health.stats['steps'] += 1
         wall = max(time.monotonic() - started, 1e-9)
         self._logger.info(f'scenario {sc.name} done: {sc.duration:g} s simulated in '
                           f'{wall:.2f} s of wall time ({sc.duration / wall:.2f}x real time)')
@@ -251,7 +273,7 @@ class ScenarioLoop(PlantLoop):
     def _controller_connected(self) -> bool:
         """Wait for a controller matched on joint_states and a command topic before state 0."""
         deadline = time.monotonic() + CONTROLLER_DISCOVERY
-        states = self._outputs.publishers[JOINT_STATES]
+        states = self.outputs.publishers[JOINT_STATES]
         commands = self.commands.subscription_name(FORCE_COMMAND)
         while self.running() and time.monotonic() < deadline:
             if states.get_subscription_count() > 0 and self.commands.matched_publishers():
@@ -271,9 +293,9 @@ def other_clock(node: Any, timeout: float, running: Callable[[], bool]) -> Optio
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and running():
-        if node.count_publishers('/clock') > 1:
+        if node.count_publishers(CLOCK.name) > 1:
             others = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                      for i in node.get_publishers_info_by_topic('/clock')
+                      for i in node.get_publishers_info_by_topic(CLOCK.name)
                       if not (i.node_name == node.get_name()
                               and i.node_namespace == node.get_namespace())
                       and 'UNKNOWN' not in i.node_name]

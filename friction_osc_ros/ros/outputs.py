@@ -4,7 +4,6 @@ Every publication is serialised once (or arrives as the CDR bytes of `wire.cdr`)
 bytes go to DDS, to the log and to Foxglove. What the node publishes is `wire.topics`.
 """
 import datetime
-import math
 import os
 from typing import Any, Optional, Union
 
@@ -12,23 +11,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 
-from ..dynamics import Event, HybridEngine
-from ..wire import cdr
-from ..wire.topics import (
-    ACTUATOR_COMMAND,
-    ACTUATOR_FORCE,
-    BELT_SPEED,
-    BRISTLE_DEFLECTION,
-    CLOCK,
-    Direction,
-    EVENTS,
-    FRICTION,
-    GROUND_TRUTH,
-    JOINT_STATES,
-    REFERENCE,
-    STICK,
-    Topic,
-)
+from ..dynamics import Event
+from ..wire.sequence import actuation_messages, PlantState, state_messages
+from ..wire.topics import Direction, GROUND_TRUTH, Topic
 from .msgdefs import message_class
 from .qos import clock_qos, topic_qos
 from .recorder import McapRecorder
@@ -125,39 +110,22 @@ class PlantOutputs:
         if self.recorder is not None:
             self.recorder.write(self.names[topic], msg, stamp_ns)
 
-    def state(self, ns: int, engine: HybridEngine, events: list[Event],
-              measured: Optional[bytes], belt_speed: float, record: bool = True,
+    def state(self, ns: int, engine: PlantState, events: list[Event],
+              measured: Optional[tuple[float, float]], belt_speed: float, record: bool = True,
               reference: Optional[tuple[float, float]] = None) -> None:
-        """The per-step publications, stamped `ns`.
+        """The per-step publications, stamped `ns` (`wire.sequence.state_messages`).
 
-        /clock, the reference (a scenario's), events, the exact and the measured state,
-        friction, stick, the belt speed in effect and (LuGre) the bristle deflection.
-        `measured` is the joint_states message (None: the sensors delivered no sample).
+        `measured` is what the sensors delivered (None: no sample, no joint_states).
         """
-        name, friction = self.joint_name, engine.friction
-        if CLOCK in self.publishers:
-            self.publish(CLOCK, cdr.clock(ns), ns, record)
-        if reference is not None and REFERENCE in self.publishers:  # before the state
-            self.publish(REFERENCE, cdr.joint_state(ns, name, reference[0], reference[1],
-                                                    math.nan), ns, record)
-        for event in events:
-            event_ns = self.origin_ns + round(event.t * 1e9)
-            self.publish(EVENTS, cdr.joint_state(event_ns, event.kind, event.x, event.v,
-                                                 friction, frame_id=name), event_ns, record)
-        self.publish(GROUND_TRUTH, cdr.joint_state(ns, name, engine.x, engine.v, friction), ns,
-                     record)
-        if measured is not None:
-            self.publish(JOINT_STATES, measured, ns, record)
-        self.publish(FRICTION, cdr.wrench_x(ns, name, friction), ns, record)
-        self.publish(STICK, cdr.boolean(engine.stick), ns, record)
-        self.publish(BELT_SPEED, cdr.float64(belt_speed), ns, record)
-        if engine.bristle is not None and BRISTLE_DEFLECTION in self.publishers:
-            self.publish(BRISTLE_DEFLECTION, cdr.float64(engine.bristle), ns, record)
+        for topic, data, stamp in state_messages(ns, self.joint_name, engine, events, measured,
+                                                 belt_speed, reference, self.publishers,
+                                                 self.origin_ns):
+            self.publish(topic, data, stamp, record)
 
     def forces(self, ns: int, command: float, applied: float) -> None:
         """The actuator model's command in effect and the force it applies."""
-        self.publish(ACTUATOR_COMMAND, cdr.wrench_x(ns, self.joint_name, command), ns)
-        self.publish(ACTUATOR_FORCE, cdr.wrench_x(ns, self.joint_name, applied), ns)
+        for topic, data, stamp in actuation_messages(ns, self.joint_name, command, applied):
+            self.publish(topic, data, stamp)
 
     def close(self, metadata: Optional[dict[str, dict[str, str]]] = None) -> Optional[str]:
         """Stop publishing; close Foxglove and the recorder; the recording's summary.

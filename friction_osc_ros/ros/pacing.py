@@ -57,12 +57,19 @@ class LoopWindow:
 
     Parameters
     ----------
-    clock : callable
-        Steady clock [s] (time.monotonic by default): the loop's.
+    clock, sleep : callable
+        Steady clock [s] (the loop's) and sleep function (time.monotonic and time.sleep by
+        default), as `RealtimePacer` takes them.
+    wait : callable, optional
+        wait(event, timeout [s]) -> bool, how a helper waits for the loop's next sleep (the
+        event's own wait by default).
     """
 
-    def __init__(self, clock: Clock = time.monotonic) -> None:
-        self._clock = clock
+    def __init__(self, clock: Clock = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep,
+                 wait: Optional[Callable[[threading.Event, float], bool]] = None) -> None:
+        self._clock, self._sleep = clock, sleep
+        self._wait = wait or (lambda event, timeout: event.wait(timeout))
         self._until = math.inf  # the loop's deadline while it sleeps; -inf while it works
         self._woke: Optional[float] = None
         #: How long the loop worked between its last two sleeps [s].
@@ -106,8 +113,8 @@ class LoopWindow:
             if now >= give_up:
                 return False
             if until > now:  # asleep, but too close to its deadline: past it, and its work
-                time.sleep(min(until + 1.5 * self.work, give_up) - now)
-            self._asleep.wait(max(give_up - self._clock(), 0.0))
+                self._sleep(min(until + 1.5 * self.work, give_up) - now)
+            self._wait(self._asleep, max(give_up - self._clock(), 0.0))
 
 
 class RealtimePacer:

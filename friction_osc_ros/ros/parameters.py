@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-from ..dynamics import dissipativity_violation, OscillatorParams
+from ..dynamics import dissipativity_violation, EngineMethod, OscillatorParams
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, step_resolution_violation, UNITS
 from ..scenario import Scenario
 from .realtime import GC_POLICIES, parse_cores
@@ -131,7 +131,7 @@ class Settings:
         -1e3, 1e3)
     engine: str = _param(
         'switch', "Engine: 'switch' (switch model) or 'event' (band-free)",
-        choices=('switch', 'event'), read_only=True)
+        choices=tuple(str(m) for m in EngineMethod), read_only=True)
     rate: float = _param(
         1000.0, 'State publication rate in realtime mode', 'Hz', 1.0, 10000.0,
         read_only=True)

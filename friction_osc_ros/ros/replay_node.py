@@ -29,6 +29,7 @@ from rclpy.validate_topic_name import validate_topic_name
 
 from .. import logs
 from ..logs import LogError
+from ..wire.topics import BASE_VELOCITY, CLOCK, FORCE_COMMAND
 from . import messages
 from .msgdefs import message_class
 from .qos import clock_qos, topic_qos
@@ -62,8 +63,8 @@ class ReplayNode(Node):
         self.declare_parameter('foxglove_port', 0)  # the Foxglove WebSocket server; 0 = off
         self.declare_parameter('foxglove_address', '127.0.0.1')
         self.declare_parameter('answer_states', '')  # a lockstep plant's state topic
-        self.declare_parameter('command_topic', '/force_command')
-        self.declare_parameter('base_velocity_topic', '/base_velocity')
+        self.declare_parameter('command_topic', FORCE_COMMAND.resolved())
+        self.declare_parameter('base_velocity_topic', BASE_VELOCITY.resolved())
         value = {name: self.get_parameter(name).value for name in (
             'bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'publish_clock',
             'clock_rate', 'wait_for_subscribers', 'foxglove_port', 'foxglove_address')}
@@ -117,7 +118,7 @@ class ReplayNode(Node):
         if not self._outputs:
             raise LogError(f'{path}: none of its topics can be replayed '
                            f'({"; ".join(self.warnings[-3:])})')
-        self._clock_pub = (self.create_publisher(messages.Clock, '/clock', clock_qos())
+        self._clock_pub = (self.create_publisher(messages.Clock, CLOCK.name, clock_qos())
                            if value['publish_clock'] else None)
         #: True once the bag has been played to the end without `loop` (the runner exits 0).
         self._wait_until = (self.get_clock().now().nanoseconds
@@ -188,7 +189,7 @@ class ReplayNode(Node):
         if topic in self._outputs or topic in self._skipped:
             return self._outputs.get(topic)
         if (self._wanted is not None and topic not in self._wanted) or (
-                topic == '/clock' and self._publish_clock_enabled):
+                topic == CLOCK.name and self._publish_clock_enabled):
             self._skipped.add(topic)  # with publish_clock, /clock comes from the playback time
             return None
         name = self._remap.get(topic, topic)

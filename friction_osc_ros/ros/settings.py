@@ -83,6 +83,11 @@ class SettingsIntake:
                 for spec in parameters.SPECS}
 
     def _check(self, changed: list) -> SetParametersResult:
+        if self.scenario is not None:
+            return SetParametersResult(successful=False, reason=(
+                f'sim_node plays the scenario {self.scenario.name!r}: its parameters are the '
+                f"scenario's for the whole run (not `{changed[0].name}` now); change them in "
+                'the scenario file (inputs.parameters changes the plant during a run)'))
         values = self._read()
         values.update({p.name: p.value for p in changed})
         reason = parameters.check(values)

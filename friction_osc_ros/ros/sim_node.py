@@ -14,7 +14,7 @@ from typing import Any, Optional
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
-from ..scenario import load_realism, Realism, ScenarioError
+from ..scenario import load_realism, Realism, ScenarioError, ScenarioPlant
 from ..wire import topics
 from . import parameters
 from .commands import CommandIntake
@@ -75,8 +75,10 @@ class FrictionOscillatorNode(Node):
             self, lambda: settings.current, outputs, health,
             stamp=lambda: core.state_stamp_ns() if core is not None else origin_ns,
             now=lambda: core.engine.t if core is not None else 0.0, lockstep=lockstep)
+        plant = None if scenario is None else ScenarioPlant(
+            scenario, scenario.seed if s.seed < 0 else s.seed)
         self._core = core = SteppingCore(settings, commands, outputs, health, self.get_logger(),
-                                  realism, lockstep)
+                                         realism, lockstep, plant)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
         self.create_service(Trigger, '~/step', self._srv_step)
@@ -146,7 +148,25 @@ class FrictionOscillatorNode(Node):
             raise StartupError(f'parameter `foxglove_port`: {error}') from None
 
     # ------------------------------------------------------------------ services
+    def _scenario_refusal(self, service: str) -> Optional[str]:
+        """Why `service` is refused in scenario mode (None outside it).
+
+        A scenario is judged as one run from t = 0 on its own timing: a reset, a pause or a
+        step taken by hand would change what the verdicts judge.
+        """
+        scenario = self._settings.scenario
+        if scenario is None:
+            return None
+        return (f'{service} is refused in scenario mode: the scenario {scenario.name!r} is '
+                'played once from t = 0 on its own timing and judged as a whole (restart '
+                'sim_node to run it again)')
+
     def _srv_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        refusal = self._scenario_refusal('~/reset')
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
+
         def action() -> tuple[bool, str]:
             self._core.reset(self._outputs.origin_ns if self._core.lockstep
                              else self.get_clock().now().nanoseconds)
@@ -156,6 +176,11 @@ class FrictionOscillatorNode(Node):
         return response
 
     def _srv_pause(self, request: SetBool.Request, response: SetBool.Response) -> Any:
+        refusal = self._scenario_refusal('~/pause')
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
+
         def action() -> tuple[bool, str]:
             self._core.paused = bool(request.data)
             self._core.resync()
@@ -166,6 +191,10 @@ class FrictionOscillatorNode(Node):
 
     def _srv_step(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         core = self._core
+        refusal = self._scenario_refusal('~/step')
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
 
         def action() -> tuple[bool, str]:
             if not core.paused:

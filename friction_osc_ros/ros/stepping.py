@@ -1,10 +1,11 @@
 """The stepping core the realtime, lockstep and scenario loops share: one owner of the engine.
 
-It takes the commands in effect, lets the actuator model shape the force, advances the engine
-within a work budget, publishes the state on the step grid (lockstep) or at the engine's time
-(realtime), halts on an engine failure and swaps in validated settings between steps. In
-scenario mode the `ScenarioPlant` owns the engine and the core reads it from there. No physics
-here: `friction_osc_ros.dynamics`.
+It holds one plant. Free (realtime or lockstep): it takes the commands in effect, lets the
+actuator model shape the force, advances the engine within a work budget, publishes the state on
+the step grid (lockstep) or at the engine's time (realtime), halts on an engine failure and swaps
+in validated settings between steps. In scenario mode the plant is the `ScenarioPlant`, stepped
+only by the scenario stepper (`scenario.ScenarioStepper`); the core publishes its states. No
+physics here: `friction_osc_ros.dynamics`.
 """
 from typing import Any, Optional
 
@@ -12,7 +13,7 @@ from ..analysis.cycles import CycleTracker
 from ..dynamics import continue_engine, Event, HybridEngine, make_engine, Status
 from ..realism import Actuator, StateSensors
 from ..scenario import Realism, ScenarioPlant
-from ..wire import cdr
+from ..scenario.stepper import StepView
 from . import parameters
 from .commands import CommandIntake
 from .health import Health
@@ -41,11 +42,14 @@ class SteppingCore:
         Sensor and actuator models (the `realism` parameter).
     lockstep : bool
         States on the grid k * step_size (else at the engine's time).
+    plant : ScenarioPlant, optional
+        The scenario's plant (scenario mode): then the core holds no engine of its own.
     """
 
     def __init__(self, settings: SettingsIntake, commands: CommandIntake,
                  outputs: PlantOutputs, health: Health, logger: Any,
-                 realism: Optional[Realism], lockstep: bool) -> None:
+                 realism: Optional[Realism], lockstep: bool,
+                 plant: Optional[ScenarioPlant] = None) -> None:
         self._settings, self._commands, self._outputs = settings, commands, outputs
         self._health, self._logger, self._realism = health, logger, realism
         self.lockstep = lockstep
@@ -57,9 +61,9 @@ class SteppingCore:
         #: The realtime loop's pacer (reset and resume resynchronise it), or None.
         self.pacer: Optional[RealtimePacer] = None
         #: The scenario's plant, which then owns the engine; None outside scenario mode.
-        self.plant: Optional[ScenarioPlant] = None
-        self._engine = self._new_engine(s)
-        self.tracker = CycleTracker(self._engine.params)
+        self.plant = plant
+        self._engine = self._new_engine(s) if plant is None else None
+        self.tracker = CycleTracker(self.engine.params)
         self._in_step = False  # a lockstep step stopped by its work budget, to be continued
         self._step_inputs = (s.base_velocity, 0.0)
         self._step_events: list[Event] = []
@@ -69,7 +73,10 @@ class SteppingCore:
     @property
     def engine(self) -> HybridEngine:
         """The engine in effect (the scenario plant's in scenario mode)."""
-        return self.plant.engine if self.plant is not None else self._engine
+        if self.plant is not None:
+            return self.plant.engine
+        assert self._engine is not None
+        return self._engine
 
     @property
     def in_step(self) -> bool:
@@ -84,7 +91,7 @@ class SteppingCore:
         """Fresh sensor and actuator models (start, reset): the same seed, the same noise."""
         self._sensors: Optional[StateSensors] = None
         self._actuator: Optional[Actuator] = None
-        self._last_measured: Optional[bytes] = None
+        self._last_measured: Optional[tuple[float, float]] = None
         #: False when the sensors delivered no sample of the last state (nothing to answer).
         self.state_sent = True
         r = self._realism
@@ -118,34 +125,31 @@ class SteppingCore:
             return self.grid.stamp_ns(self.grid.index)
         return self._outputs.origin_ns + round(self.engine.t * 1e9)
 
-    def joint_state(self, ns: int, x: float, v: float) -> bytes:
-        """joint_states bytes of (x, v) with the friction in effect."""
-        return cdr.joint_state(ns, self._outputs.joint_name, x, v, self.engine.friction)
+    def publish_state(self, events: list[Event], record: bool = True) -> None:
+        """Publish the free plant's current state (`record` false: a heartbeat, not logged).
 
-    def publish_state(self, events: list[Event], record: bool = True,
-                      measured: Optional[tuple[float, float]] = None) -> None:
-        """Publish the current state (`record` false: a heartbeat, not logged again).
-
-        `measured` is what a scenario's sensors delivered; otherwise the realism's sensors
-        measure here (a heartbeat repeats the last sample), or the exact state is published.
+        The realism's sensors measure here (a heartbeat repeats the last sample), or the exact
+        state is published.
         """
         engine, ns = self.engine, self.state_stamp_ns()
-        data: Optional[bytes]
-        if self.plant is not None:
-            data = None if measured is None else self.joint_state(ns, *measured)
-        elif self._sensors is None:
-            data = self.joint_state(ns, engine.x, engine.v)
+        measured: Optional[tuple[float, float]]
+        if self._sensors is None:
+            measured = (engine.x, engine.v)
         elif not record:
-            data = self._last_measured
+            measured = self._last_measured
         else:
-            sample = self._sensors.measure(engine.t, engine.x, engine.v)
-            data = None if sample is None else self.joint_state(ns, *sample)
-            self._last_measured = data if data is not None else self._last_measured
-        self.state_sent = data is not None
-        plant = self.plant
-        belt = plant.belt_speed(engine.t) if plant is not None else self._commands.belt_speed
-        reference = plant.reference(engine.t) if plant is not None else None
-        self._outputs.state(ns, engine, events, data, belt, record, reference)
+            measured = self._sensors.measure(engine.t, engine.x, engine.v)
+            self._last_measured = measured if measured is not None else self._last_measured
+        self.state_sent = measured is not None
+        self._outputs.state(ns, engine, events, measured, self._commands.belt_speed, record)
+
+    def publish_scenario_state(self, view: StepView) -> None:
+        """Publish a scenario step's state, on the grid point k (what the stepper shows)."""
+        self.grid.index = view.k
+        o = view.observation
+        self._outputs.state(self.grid.stamp_ns(view.k), self.engine, view.events,
+                            view.sampled, o.base_velocity,
+                            reference=(o.reference_position, o.reference_velocity))
 
     # ----------------------------------------------------------------- steps
     def step_lockstep(self, budget: int) -> bool:
@@ -221,7 +225,7 @@ class SteppingCore:
 
     def _apply_pending_settings(self) -> None:
         pending = self._settings.take()
-        if pending is None:
+        if pending is None or self._engine is None:
             return
         old = self._settings.swap(pending)
         self._health.check_model(pending)

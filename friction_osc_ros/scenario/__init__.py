@@ -1,12 +1,23 @@
-"""The pure scenario layer: spec and parser, realism files, the plant, the verdicts.
+"""The pure scenario layer: spec and parser, assessment kinds, the plant, the stepper, verdicts.
 
-The scenario plant is the one that sim_node's scenario mode and the in-process runner both step.
+The scenario stepper (`stepper.ScenarioStepper`) is the one per-step protocol that the
+in-process runner and sim_node's scenario mode both drive.
 
 No ROS: the runners that start and record the plant are `friction_osc_ros.testing`.
 """
-from .plant import reference_at, reference_signals, RunRecord, ScenarioPlant
-from .spec import (
+from .assessments import (
     Assessment,
+    AssessmentKind,
+    AssessmentResult,
+    ASSESSMENTS,
+    closed_form_margin,
+    Drawing,
+    evaluate,
+    reference_of,
+    register,
+)
+from .plant import reference_at, reference_signals, ScenarioPlant
+from .spec import (
     default_guard,
     load_realism,
     Profile,
@@ -15,11 +26,9 @@ from .spec import (
     ScenarioError,
     Segment,
 )
+from .stepper import ControllerError, ControllerPort, Observation, ScenarioStepper, StepRecord
 from .verdicts import (
-    AssessmentResult,
     BAD_SCENARIO,
-    closed_form_margin,
-    evaluate,
     FAILED,
     INCOMPLETE,
     judge,
@@ -29,8 +38,10 @@ from .verdicts import (
     transitions,
 )
 
-__all__ = ['Assessment', 'AssessmentResult', 'BAD_SCENARIO', 'closed_form_margin',
-           'default_guard', 'evaluate',
-           'FAILED', 'INCOMPLETE', 'judge', 'load_realism', 'not_evaluated', 'PASSED', 'Profile',
-           'reference_at', 'reference_signals', 'Realism', 'RunRecord', 'Scenario',
-           'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'Segment', 'transitions']
+__all__ = ['Assessment', 'ASSESSMENTS', 'AssessmentKind', 'AssessmentResult', 'BAD_SCENARIO',
+           'closed_form_margin', 'ControllerError', 'ControllerPort', 'default_guard',
+           'Drawing', 'evaluate', 'FAILED', 'INCOMPLETE', 'judge', 'load_realism',
+           'not_evaluated', 'Observation', 'PASSED', 'Profile', 'reference_at',
+           'reference_of', 'reference_signals', 'Realism', 'register', 'Scenario',
+           'ScenarioError', 'ScenarioPlant', 'ScenarioResult', 'ScenarioStepper', 'Segment',
+           'StepRecord', 'transitions']

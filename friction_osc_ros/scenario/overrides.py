@@ -75,14 +75,15 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any], where: str 
         try:
             set_path(data, path, value)
         except ValueError as error:
-            raise ScenarioError(f'{scenario.path}: {error}{" (" + where + ")" if where else ""}'
+            raise ScenarioError(scenario.path, f'{error}{" (" + where + ")" if where else ""}'
                                 ) from None
     try:
         return Scenario.from_dict(data, scenario.path)
     except ScenarioError as error:
         if not where:
             raise
-        raise ScenarioError(f'{error} ({where})') from None
+        raise ScenarioError.together([type(e)(e.path, f'{e.reason} ({where})', e.key, e.line)
+                                      for e in error.errors]) from None
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:

@@ -9,9 +9,11 @@ import json
 import math
 from typing import Any
 
+from ..dynamics import EngineMethod
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
-from .spec import ASSESSMENTS, MAX_DEPTH, PLANT_EXTRAS, PRESETS, SIGNALS, TIMINGS
+from .assessments import ASSESSMENTS, NON_NEGATIVE_KEYS
+from .spec import MAX_DEPTH, PLANT_EXTRAS, PRESETS, SIGNALS, TIMINGS
 
 NUMBER = {'type': 'number'}
 #: Every key of a scenario outside the assessments: (dotted key, type, unit, default, meaning).
@@ -91,7 +93,7 @@ def _assessment(kind: str) -> dict[str, Any]:
             properties[key] = {'enum': list(SIGNALS)}
         elif key in choices:
             properties[key] = {'enum': list(choices[key])}
-        elif key in ('tolerance', 'below', 'limit', 'hold', 'bound'):
+        elif key in NON_NEGATIVE_KEYS:
             properties[key] = {'type': 'number', 'minimum': 0}
         else:
             properties[key] = NUMBER
@@ -105,7 +107,7 @@ def json_schema() -> dict[str, Any]:
     params: dict[str, Any] = {name: NUMBER for name in FIELD_NAMES}
     params['friction_law'] = {'enum': list(FRICTION_LAWS)}
     params.update({name: NUMBER for name in PLANT_EXTRAS})
-    params['engine'] = {'enum': ['switch', 'event']}
+    params['engine'] = {'enum': [str(m) for m in EngineMethod]}
     noise = _strict(_numbers_of(NoiseSpec, type={
         'enum': ['none', 'gaussian', 'gaussian_quantized']}), ('type',))
     sensor = _strict(dict(_numbers_of(SensorSpec), noise=noise))

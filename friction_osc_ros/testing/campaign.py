@@ -17,21 +17,20 @@ rewritten atomically from the journal as runs finish, so it is always a complete
 reports of the worst failed runs, re-run from their index).
 """
 import concurrent.futures as cf
-import copy
 from dataclasses import dataclass, field
-import json
 import math
 import os
 import shlex
 import tempfile
 import time
-from typing import Any, Callable, Iterable, Optional, Union
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 import yaml
 
 from ..campaign import Campaign, CampaignError, requirement_met, wilson_interval
 from ..campaign.stats import worst_first
+from ..dynamics import ExitCode
 from ..scenario import (
     BAD_SCENARIO,
     FAILED,
@@ -42,17 +41,13 @@ from ..scenario import (
     ScenarioResult,
 )
 from ..scenario.overrides import format_assignment
-from .run import describe, run_scenario
+from .journal import assessment_columns, Journal, sorted_rows
+from .run import run_scenario
+from .specs import ControlKind, ControllerSpec, parse_controller
 
-#: A controller for a campaign: a `python:MODULE:FACTORY(ARGS)` spec or a ROS 2 command
-#: (constructed or started for every run), a picklable callable (copied for every run), or None.
-CampaignController = Union[None, str, Callable[..., float]]
-#: The journal's format version.
-JOURNAL_FORMAT = 1
-#: Seconds between two rewrites of runs.parquet while runs finish.
-TABLE_INTERVAL = 1.0
-#: The fixed columns of a row, before the varied keys and the assessments.
-FIXED = ('index', 'seed', 'exit_code', 'message', 'wall_time')
+#: A controller for a campaign: what `specs.parse_controller` reads. A `python:` spec or a ROS 2
+#: command is constructed or started for every run, a picklable callable copied for every run.
+CampaignController = Union[None, str, Sequence[str], Callable[..., float], ControllerSpec]
 
 
 class SerialExecutor(cf.Executor):
@@ -74,47 +69,27 @@ class RunTask:
 
     campaign: Campaign
     index: int
-    controller: CampaignController
+    controller: ControllerSpec
     guard: Optional[float] = None
     report: bool = False
 
 
-def controller_spec(controller: CampaignController) -> str:
-    """The `--controller` text of a controller ('none', a spec or command, a callable's name)."""
-    if controller is None:
-        return 'none'
-    if isinstance(controller, str):
-        return controller
-    return describe(controller)
-
-
-def _run_one(scenario: Scenario, controller: CampaignController, seed: int,
+def _run_one(scenario: Scenario, controller: ControllerSpec, seed: int,
              guard: Optional[float]) -> ScenarioResult:
     """One run with a fresh controller.
 
     A spec is constructed, an object copied, a ROS command started against its own plant on a
     free ROS domain (never a shared ROS_DOMAIN_ID).
     """
-    if isinstance(controller, str) and controller not in ('', 'none') \
-            and not controller.startswith('python:'):
+    if controller.kind is ControlKind.ROS_COMMAND:
         from .ros_run import free_domain, run_ros_scenario
         domain, lock = free_domain()
         try:
-            return run_ros_scenario(scenario, controller, seed=seed, domain=domain, guard=guard,
-                                    verbose=False)
+            return run_ros_scenario(scenario, controller.command, seed=seed, domain=domain,
+                                    guard=guard, verbose=False)
         finally:
             lock.close()
-    if isinstance(controller, str):
-        from .specs import python_controller
-        fresh = None if controller in ('', 'none') else python_controller(controller)
-    else:
-        fresh = copy.deepcopy(controller)
-    return run_scenario(scenario, controller=fresh, seed=seed, guard=guard)
-
-
-def assessment_columns(name: str) -> tuple[str, str, str, str]:
-    """The columns of one assessment: value, limit, margin, passed."""
-    return f'{name}.value', f'{name}.limit', f'{name}.margin', f'{name}.passed'
+    return run_scenario(scenario, controller=controller.fresh(), seed=seed, guard=guard)
 
 
 def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
@@ -166,124 +141,6 @@ def worker_peak_memory(_: object = None) -> int:
     """The peak resident memory of the calling process [bytes] (a probe task for workers)."""
     import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-
-class Journal:
-    """runs.jsonl (append-only, one line per finished run) and runs.parquet (from it)."""
-
-    def __init__(self, folder: str, campaign: Campaign, controller: str, resume: bool) -> None:
-        self.folder = folder
-        self.path = os.path.join(folder, 'runs.jsonl')
-        self.table_path = os.path.join(folder, 'runs.parquet')
-        self.campaign = campaign
-        self.rows: dict[int, dict[str, Any]] = {}
-        self.written = 0.0
-        header = {'format': JOURNAL_FORMAT, 'campaign': campaign.fingerprint(),
-                  'controller': controller, 'runs': campaign.runs, 'file': campaign.path}
-        os.makedirs(folder, exist_ok=True)
-        if os.path.exists(self.path) and os.path.getsize(self.path) > 0:
-            if not resume:
-                raise CampaignError(f'{folder}: holds the results of a campaign (runs.jsonl): '
-                                    'continue it with --resume, or give another --out')
-            self._read(header)
-        else:
-            with open(self.path, 'w', encoding='utf-8') as f:
-                f.write(json.dumps(header) + '\n')
-        self.file = open(self.path, 'a', encoding='utf-8')
-
-    def _read(self, header: dict) -> None:
-        with open(self.path, 'rb') as f:
-            data = f.read()
-        lines = data.split(b'\n')
-        try:
-            found = json.loads(lines[0])
-        except ValueError:
-            raise CampaignError(f'{self.path}: not a campaign journal') from None
-        for key in ('format', 'campaign', 'controller'):
-            if found.get(key) != header[key]:
-                raise CampaignError(f'{self.path}: is the journal of another campaign or '
-                                    f'controller ({key} {found.get(key)!r:.60} here, '
-                                    f'{header[key]!r:.60} now): give another --out')
-        good = len(lines[0]) + 1
-        for line in lines[1:]:
-            try:
-                row = json.loads(line)
-                index = int(row['index'])
-            except (ValueError, KeyError, TypeError):
-                break  # the line a kill cut short, and anything after it
-            if 0 <= index < self.campaign.runs:
-                self.rows[index] = row
-            good += len(line) + 1
-        with open(self.path, 'r+b') as f:  # drop the cut line: appends start on a clean line
-            f.truncate(min(good, len(data)))
-
-    def add(self, row: dict[str, Any]) -> None:
-        """Journal one finished run (flushed: a SIGKILL after this keeps it)."""
-        self.rows[int(row['index'])] = row
-        self.file.write(json.dumps(row) + '\n')
-        self.file.flush()
-        if time.monotonic() - self.written >= TABLE_INTERVAL:
-            self.write_table()
-
-    def close(self) -> None:
-        """Write the table and close the journal (fsync'd)."""
-        self.write_table()
-        self.file.flush()
-        os.fsync(self.file.fileno())
-        self.file.close()
-
-    def write_table(self) -> None:
-        """runs.parquet from the journal's rows, by index (temporary file + rename)."""
-        write_table(sorted_rows(self.rows), self.campaign, self.table_path)
-        self.written = time.monotonic()
-
-
-def sorted_rows(rows: dict[int, dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows in index order."""
-    return [rows[i] for i in sorted(rows)]
-
-
-def table_schema(campaign: Campaign, rows: Iterable[dict[str, Any]]) -> Any:
-    """The Parquet schema of a campaign's table (fixed, so every run of it writes the same)."""
-    import pyarrow as pa
-    fields = [('index', pa.int64()), ('seed', pa.int64()), ('exit_code', pa.int64()),
-              ('message', pa.string()), ('wall_time', pa.float64())]
-    rows = list(rows)
-    for v in campaign.variations:
-        if v.random:
-            fields.append((v.path, pa.float64()))
-            continue
-        kinds = {type(x) for x in v.values}
-        fields.append((v.path, pa.bool_() if kinds == {bool} else pa.int64() if kinds == {int}
-                       else pa.float64() if kinds <= {int, float} else pa.string()))
-    fields += [(p, pa.float64()) for p in (campaign.fit.paths if campaign.fit else ())]
-    for a in campaign.scenario.assessments:
-        value, limit, margin, passed = assessment_columns(a.name)
-        fields += [(value, pa.float64()), (limit, pa.float64()), (margin, pa.float64()),
-                   (passed, pa.bool_())]
-    return pa.schema(fields)
-
-
-def write_table(rows: list[dict[str, Any]], campaign: Campaign, path: str) -> None:
-    """Write `rows` as a Parquet file at `path`, atomically."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-    schema = table_schema(campaign, rows)
-    columns = {name: [_cell(row.get(name), schema.field(name).type) for row in rows]
-               for name in schema.names}
-    table = pa.table(columns, schema=schema)
-    temporary = f'{path}.{os.getpid()}.tmp'
-    pq.write_table(table, temporary)
-    os.replace(temporary, path)
-
-
-def _cell(value: Any, kind: Any) -> Any:
-    import pyarrow as pa
-    if kind == pa.string() and value is not None and not isinstance(value, str):
-        return str(value)
-    if kind == pa.float64() and value is None:
-        return math.nan
-    return value
 
 
 @dataclass
@@ -383,7 +240,7 @@ class CampaignResult:
         need = (f'>= {self.campaign.pass_rate:g}' if self.campaign.confidence is None else
                 f'>= {self.campaign.pass_rate:g} at {self.campaign.confidence:g} confidence')
         verdict = {PASSED: 'requirement met', FAILED: 'requirement NOT met',
-                   INCOMPLETE: 'incomplete'}[self.exit_code]
+                   INCOMPLETE: 'incomplete'}[ExitCode(self.exit_code)]
         lines = [f'{self.campaign.name}: {verdict}: {self.passed} of {len(self.judged)} runs '
                  f'passed, pass rate {self.pass_rate:.4g} (95 % Wilson [{low:.4g}, {high:.4g}]), '
                  f'required {need}; {len(self.rows)} of {self.campaign.runs} runs in '
@@ -465,22 +322,17 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
     elif isinstance(campaign, dict):
         campaign = Campaign.from_dict(campaign)
     out = out or tempfile.mkdtemp(prefix=f'campaign-{campaign.name}-')
-    spec = controller_spec(controller)
-    try:
-        journal = Journal(out, campaign, spec, resume)
-        _write_scenario(campaign, out)
-    except OSError as error:
-        raise CampaignError(f'{out}: cannot write the results there ({error.strerror or error})'
-                            ) from None
+    control = parse_controller(controller)
+    spec = control.describe()
+    journal = _open_journal(out, campaign, spec, resume)
     owned = executor is None
     if executor is None:
-        executor = _default_executor(controller, workers)
-    result = CampaignResult(campaign, [], out, spec,
-                            spec_given=controller is None or isinstance(controller, str))
+        executor = _default_executor(control, workers)
+    result = CampaignResult(campaign, [], out, spec, spec_given=control.named)
     try:
-        _run_pending(campaign, controller, executor, journal, guard, workers, progress)
+        _run_pending(campaign, control, executor, journal, guard, workers, progress)
         result.rows = sorted_rows(journal.rows)
-        _failure_reports(result, controller, executor, guard, failure_reports)
+        _failure_reports(result, control, executor, guard, failure_reports)
     except KeyboardInterrupt:
         result.complete, result.message = False, (
             f'interrupted; {len(journal.rows)} of {campaign.runs} runs are journaled: --resume '
@@ -504,7 +356,18 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
     return result
 
 
-def _default_executor(controller: CampaignController, workers: Optional[int]) -> cf.Executor:
+def _open_journal(out: str, campaign: Campaign, controller: str, resume: bool) -> Journal:
+    """The results folder's journal, with the base scenario written beside it."""
+    try:
+        journal = Journal(out, campaign, controller, resume)
+        _write_scenario(campaign, out)
+    except OSError as error:
+        raise CampaignError(out, f'cannot write the results there ({error.strerror or error})'
+                            ) from None
+    return journal
+
+
+def _default_executor(controller: ControllerSpec, workers: Optional[int]) -> cf.Executor:
     import pickle
     try:
         pickle.dumps(controller)
@@ -524,7 +387,7 @@ def _write_scenario(campaign: Campaign, out: str) -> None:
     os.replace(path + '.tmp', path)
 
 
-def _run_pending(campaign: Campaign, controller: CampaignController, executor: cf.Executor,
+def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Executor,
                  journal: Journal, guard: Optional[float], workers: Optional[int],
                  progress: Optional[Callable[[int, int], None]]) -> None:
     pending = iter([i for i in range(campaign.runs) if i not in journal.rows])
@@ -554,7 +417,7 @@ def _run_pending(campaign: Campaign, controller: CampaignController, executor: c
             future.cancel()
 
 
-def _failure_reports(result: CampaignResult, controller: CampaignController,
+def _failure_reports(result: CampaignResult, controller: ControllerSpec,
                      executor: cf.Executor, guard: Optional[float], count: int) -> None:
     """Re-run the worst failed runs with their reports; check their verdicts are the rows'."""
     worst = result.worst(count) if count > 0 else []

@@ -18,7 +18,7 @@ from typing import Any, Callable, Optional
 from ..campaign import Campaign, CampaignError
 from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
 from .cli import check_arguments, write_outputs, write_text
-from .specs import python_controller, UsageError
+from .specs import parse_controller, UsageError
 
 EXECUTORS = ('serial', 'process', 'dask-local')
 
@@ -88,10 +88,9 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError(f'--workers {args.workers}: must be in [1, 1024]')
     if args.failure_reports < 0:
         raise UsageError('--failure-reports: must be >= 0')
-    if args.controller.startswith('python:'):
-        python_controller(args.controller)  # a bad spec is a bad command line, before any run
-    elif not args.controller.strip():
-        raise UsageError('--controller: an empty command')
+    # A bad spec is a bad command line, before any run: a python: spec is built once here.
+    args.controller = parse_controller(args.controller)
+    args.controller.instance()
     try:
         import pyarrow  # noqa: F401
     except ImportError:
@@ -122,7 +121,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             bar.refresh()
 
     try:
-        result = run_campaign(campaign, None if args.controller == 'none' else args.controller,
+        result = run_campaign(campaign, args.controller,
                               executor, out=out, resume=args.resume, workers=args.workers,
                               guard=args.wall_timeout, failure_reports=args.failure_reports,
                               progress=progress)

@@ -15,15 +15,13 @@ from typing import Any, Optional
 import numpy as np
 
 from ..campaign import logistic_boundary, sensitivity, separating_pair, wilson_interval
-from ..scenario import closed_form_margin, PASSED, ScenarioError
+from ..scenario import ASSESSMENTS, closed_form_margin, PASSED, ScenarioError
 from ..scenario.overrides import with_overrides
 from .campaign import assessment_columns, CampaignResult
 from .report import _STYLE, _versions, COLOURS, Panel
 
 #: Points per axis of the closed-form boundary's grid.
 CLOSED_FORM_GRID = 40
-#: Assessment kinds a closed form may decide (`scenario.closed_form_margin`).
-CLOSED_FORM_KINDS = ('stick_fraction', 'no_stick_after', 'stick_count', 'stick_time')
 
 
 def numeric_columns(result: CampaignResult) -> dict[str, np.ndarray]:
@@ -77,7 +75,7 @@ def closed_form_boundaries(result: CampaignResult, axes: tuple[str, str],
     xs = np.linspace(columns[axes[0]].min(), columns[axes[0]].max(), CLOSED_FORM_GRID)
     ys = np.linspace(columns[axes[1]].min(), columns[axes[1]].max(), CLOSED_FORM_GRID)
     decided = [i for i, a in enumerate(campaign.scenario.assessments)
-               if a.kind in CLOSED_FORM_KINDS]
+               if ASSESSMENTS[a.kind].closed_form is not None]
     if not decided:
         return []
     grid = [[_at(campaign, {**fixed, axes[0]: float(x), axes[1]: float(y)}) for x in xs]

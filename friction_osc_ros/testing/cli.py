@@ -19,11 +19,12 @@ import sys
 import time
 from typing import Any, Optional
 
+from ..dynamics import Verdict
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
 from ..scenario.overrides import parse_assignment, with_overrides
 from .junit import junit_xml
 from .run import run_scenario
-from .specs import python_controller, UsageError
+from .specs import ControlKind, parse_controller, UsageError
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -82,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
 def print_result(result: ScenarioResult, wall: float) -> None:
     """One line per assessment, then the verdict."""
     for a in result.assessments:
-        verdict = {True: 'PASS', False: 'FAIL', None: 'ERROR'}[a.passed]
+        verdict = Verdict.of(a.passed)
         expected = '' if a.expected is None else f' (closed form {a.expected:.6g})'
         print(f'{verdict:5} {a.name}: value {a.value:.6g}, limit {a.limit:.6g}, margin '
               f'{a.margin:.6g}{expected} - {a.message}')
@@ -137,12 +138,9 @@ def compare_main(argv: list[str]) -> int:
     write_comparison(results[0], results[1], labels, args.report)
     for label, result in zip(labels, results, strict=True):
         print(f'{label}: exit {result.exit_code}, '
-              + ', '.join(f'{a.name} {WORD[a.passed]}' for a in result.assessments))
+              + ', '.join(f'{a.name} {Verdict.of(a.passed)}' for a in result.assessments))
     print(f'wrote {args.report}')
     return 0
-
-
-WORD = {True: 'PASS', False: 'FAIL', None: 'ERROR'}
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -151,16 +149,14 @@ def main(argv: Optional[list[str]] = None) -> int:
     if argv[:1] == ['compare']:
         return compare_main(argv[1:])
     args = build_parser().parse_args(argv)
-    ros = args.controller != 'none' and not args.controller.startswith('python:')
     try:
         check_arguments(args)
         scenario = Scenario.load(args.scenario)
         overrides = dict(_assignment(text) for text in args.set)
         scenario = with_overrides(scenario, overrides, 'from --set')
-        controller = None if args.controller == 'none' or ros else python_controller(
-            args.controller)
-        if ros and not args.controller.strip():
-            raise UsageError('--controller: an empty command')
+        spec = parse_controller(args.controller)
+        ros = spec.kind is ControlKind.ROS_COMMAND
+        controller = spec.instance()  # a python: spec is built (a bad one is exit 2)
     except (ScenarioError, UsageError) as error:
         print(f'friction_osc_test: {error}', file=sys.stderr)
         return BAD_SCENARIO
@@ -168,7 +164,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     if ros:
         from .ros_run import run_ros_scenario
         try:
-            result = run_ros_scenario(scenario, args.controller, seed=args.seed,
+            result = run_ros_scenario(scenario, spec.command, seed=args.seed,
                                       log_path=args.log, domain=args.domain,
                                       guard=args.wall_timeout,
                                       command_wait_timeout=args.command_wait_timeout)

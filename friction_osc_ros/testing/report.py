@@ -16,15 +16,11 @@ from typing import Any, Optional
 import numpy as np
 
 from .. import __version__
+from ..dynamics import ExitCode, Verdict
 from ..plotting.plots import plot_phase_portrait
-from ..scenario import AssessmentResult, ScenarioResult
-from ..scenario.verdicts import reference_of
+from ..scenario import AssessmentResult, ASSESSMENTS, reference_of, ScenarioResult
 
 COLOURS = {True: '#1a7f37', False: '#cf222e', None: '#6e7781'}
-WORDS = {True: 'PASS', False: 'FAIL', None: 'ERROR'}
-#: The signal an assessment kind without one is drawn with.
-_DRAWN = {'no_stick_after': 'stick', 'stick_fraction': 'stick', 'stick_duration': 'stick',
-          'stick_count': 'stick', 'stick_time': 'stick', 'control_effort': 'force_applied'}
 
 
 class Panel:
@@ -67,7 +63,8 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     if window is None:
         return None
     o = next(x.options for x in result.scenario.assessments if x.name == a.name)
-    name = o.get('signal') or _DRAWN.get(a.kind, 'x')
+    drawing = ASSESSMENTS[a.kind].drawing
+    name = o.get('signal') or drawing.signal
     y = sig[name].astype(float)
     m = (t >= window[0]) & (t <= window[1])
     fig = Figure(figsize=(7, 2.6), layout='constrained', edgecolor=COLOURS[a.passed],
@@ -77,26 +74,26 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     reference = reference_of(name, sig, result.scenario)
     if reference is not None and np.isfinite(reference[m]).any():
         ax.plot(t[m], reference[m], lw=1.0, ls='--', color='k', label='reference')
-    band = o.get('tolerance') if a.kind in ('settles', 'settling_time') else None
+    band = o.get('tolerance') if drawing.band else None
     target = o.get('target', reference[m][-1] if reference is not None and m.any() else None)
     if target is not None and math.isfinite(target):
-        if a.kind == 'settles':
+        if drawing.target:
             ax.axhline(target, color='k', ls='--', lw=0.8, label='target')
         if band is not None:
             ax.axhspan(target - band, target + band, color='#d0d7de', alpha=0.6, lw=0,
                        label=f'+-{band:g}')
-    if a.kind == 'max_abs':
+    if drawing.limit:
         for sign in (1, -1):
             ax.axhline(sign * o['limit'], color=COLOURS[False], ls=':', lw=1.0)
-    if a.kind in ('settles', 'settling_time', 'rise_time') and math.isfinite(a.value):
-        at = a.value if a.kind == 'settles' else window[0] + a.value
+    if drawing.mark is not None and math.isfinite(a.value):
+        at = a.value if drawing.mark == 'time' else window[0] + a.value
         ax.axvline(at, color=COLOURS[a.passed], lw=1.5, label=f'value {a.value:.4g} s')
     ax.set_xlim(*window)
     ax.set_xlabel('t [s]')
-    ax.set_title(f'{a.name}: {WORDS[a.passed]}  (value {a.value:.6g}, limit {a.limit:.6g})',
+    ax.set_title(f'{a.name}: {Verdict.of(a.passed)}  (value {a.value:.6g}, limit {a.limit:.6g})',
                  color=COLOURS[a.passed], fontsize='medium', loc='left')
     ax.legend(loc='best', fontsize='x-small')
-    return Panel(f'{a.name}: {WORDS[a.passed]} - {a.message}', fig, window)
+    return Panel(f'{a.name}: {Verdict.of(a.passed)} - {a.message}', fig, window)
 
 
 def figures(result: ScenarioResult) -> list[Panel]:
@@ -202,7 +199,7 @@ def write_report(result: ScenarioResult, path: str) -> None:
             source = f.read()
     except OSError:
         source = ''
-    status = {0: 'PASSED', 1: 'FAILED', 3: 'INCOMPLETE'}.get(result.exit_code, 'ERROR')
+    status = ExitCode(result.exit_code).name
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(s.name)}: {status}</title>
 <style>{_STYLE}</style></head><body>

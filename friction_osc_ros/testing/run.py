@@ -1,51 +1,43 @@
 """Running a scenario against a controller: in-process, or over DDS for a ROS command.
 
-A Python callable runs in this process, a ROS command against sim_node (`ros_run`); both step
-the same plant (`scenario.plant`) and judge with the same verdicts (`scenario.verdicts`). The
-same scenario, seed and controller give identical arrays.
+A Python callable runs in this process as a loop around the scenario stepper
+(`scenario.ScenarioStepper`); a ROS command runs against sim_node (`ros_run`), whose scenario
+mode paces the same stepper. Both judge with the same verdicts: the same scenario, seed and
+controller give identical arrays.
 """
 import inspect
 import math
-import shlex
+import numbers
 import time
-from typing import Any, Callable, NamedTuple, Optional, Sequence, Union
-
-import numpy as np
+from typing import Any, Callable, Optional, Sequence, Union
 
 from ..dynamics import Trajectory
 from ..scenario import (
+    ControllerError,
     default_guard,
     INCOMPLETE,
     judge,
     not_evaluated,
-    PASSED,
-    reference_signals,
-    RunRecord,
+    Observation,
     Scenario,
     ScenarioPlant,
     ScenarioResult,
+    ScenarioStepper,
     transitions,
 )
+from ..scenario.stepper import StepView, Trace
+from ..yamlfile import show
 from .ros_run import run_ros_scenario
+from .specs import ControlKind, ControllerSpec, parse_controller
 
 Controller = Callable[..., float]
 
+__all__ = ['CallablePort', 'Controller', 'describe', 'force_of', 'Observation', 'run_scenario']
+
 
 def describe(controller: Any) -> str:
-    """A controller's name for reports: a callable's qualified name, 'none'."""
-    if controller is None:
-        return 'none'
-    name = getattr(controller, '__qualname__', None) or type(controller).__name__
-    module = getattr(controller, '__module__', '') or ''
-    return f'{module}.{name}'.lstrip('.') + ' (in-process)'
-
-
-class Observation(NamedTuple):
-    """What a controller with a fourth parameter sees besides (t, x, v)."""
-
-    reference_position: float  # [m], NaN if the scenario gives none
-    reference_velocity: float  # [m/s], NaN if the scenario gives none
-    base_velocity: float  # [m/s], the belt speed in effect
+    """A controller's name for reports (`specs.ControllerSpec.describe`)."""
+    return parse_controller(controller).describe()
 
 
 def _with_observation(controller: Controller) -> Callable[[float, float, float, Observation],
@@ -62,8 +54,38 @@ def _with_observation(controller: Controller) -> Callable[[float, float, float, 
     return lambda t, x, v, obs: controller(t, x, v)
 
 
+def force_of(answer: Any, t: float) -> float:
+    """A controller's answer as a force [N]: a finite real number (not a bool, not text)."""
+    if isinstance(answer, bool) or not isinstance(answer, numbers.Real):
+        raise ControllerError(f'controller returned {type(answer).__name__} {show(answer)} '
+                                f'at t = {t:.6g} s: a force is a real number [N]')
+    force = float(answer)
+    if not math.isfinite(force):
+        raise ControllerError(f'controller returned a non-finite force {force!r} at '
+                                f't = {t:.6g} s')
+    return force
+
+
+class CallablePort:
+    """The controller port of an in-process run: a Python callable asked at its period."""
+
+    def __init__(self, controller: Optional[Controller]) -> None:
+        self._control = None if controller is None else _with_observation(controller)
+
+    def __call__(self, view: StepView) -> Optional[float]:
+        """The callable's force for a step it is asked at (None: hold, or no control)."""
+        if self._control is None or not view.asked or view.sampled is None:
+            return None
+        try:
+            answer = self._control(view.t, view.sampled[0], view.sampled[1], view.observation)
+        except Exception as error:  # the controller under test failed: the run stops
+            raise ControllerError(f'controller raised {error.__class__.__name__} at '
+                                    f't = {view.t:.6g} s: {error}') from None
+        return force_of(answer, view.t)
+
+
 def run_scenario(scenario: Scenario,
-                 controller: Union[None, Controller, Sequence[str], str] = None,
+                 controller: Union[None, Controller, Sequence[str], str, ControllerSpec] = None,
                  seed: Optional[int] = None, log_path: Optional[str] = None,
                  guard: Optional[float] = None,
                  command_wait_timeout: Optional[float] = None) -> ScenarioResult:
@@ -73,12 +95,13 @@ def run_scenario(scenario: Scenario,
     ----------
     scenario : Scenario
         The test.
-    controller : callable, list of str or str, optional
-        A callable `(t, x_measured, v_measured) -> force [N]`, or `(t, x, v, obs)` where `obs`
-        (an `Observation`) has the reference and the belt speed, called every controller
-        period at which a measurement is delivered, its command held until the next call; or the
-        command (argv list, or one string) of a ROS 2 controller node, run over DDS against
-        sim_node in scenario mode (`testing.ros_run`); None: no control (zero command).
+    controller : callable, str, list of str or ControllerSpec, optional
+        Anything `specs.parse_controller` reads: a callable `(t, x_measured, v_measured) ->
+        force [N]`, or `(t, x, v, obs)` where `obs` (an `Observation`) has the reference and
+        the belt speed, called every controller period at which a measurement is delivered,
+        its command held until the next call; `python:MODULE:FACTORY(ARGS)`; the command (argv
+        list, or one string) of a ROS 2 controller node, run over DDS against sim_node in
+        scenario mode (`testing.ros_run`); None or 'none': no control (zero command).
     guard : float, optional
         Wall-clock guard [s] (default: 60 s + 5 s per simulated second): a run that takes
         longer ends as incomplete (3).
@@ -94,86 +117,41 @@ def run_scenario(scenario: Scenario,
     -------
     ScenarioResult
         `exit_code` 0 (every assessment passed), 1 (one failed), 3 (the run could not
-        complete: the controller raised, returned a non-finite force, crashed or did not
+        complete: the controller raised, returned no finite force, crashed or did not
         answer, the plant failed, or the guard ran out; the arrays hold what ran).
     """
-    if isinstance(controller, (str, list, tuple)):
-        line = controller if isinstance(controller, str) else shlex.join(controller)
-        return run_ros_scenario(scenario, line, seed=seed, log_path=log_path, guard=guard,
-                                verbose=False, command_wait_timeout=command_wait_timeout)
-    control = _with_observation(controller) if callable(controller) else None
+    spec = parse_controller(controller)
+    if spec.kind is ControlKind.ROS_COMMAND:
+        return run_ros_scenario(scenario, spec.command, seed=seed, log_path=log_path,
+                                guard=guard, verbose=False,
+                                command_wait_timeout=command_wait_timeout)
     began = time.monotonic()
     guard = default_guard(scenario) if guard is None else guard
-    deadline = time.monotonic() + guard
     seed = scenario.seed if seed is None else seed
-    plant = ScenarioPlant(scenario, seed)
-    text = ''
-
-    n, dt, every = scenario.steps, scenario.step_size, scenario.steps_per_command
-    names = ('t', 'x', 'v', 'friction', 'stick', 'force_command', 'force_applied',
-             'x_measured', 'v_measured', 'base_velocity', 'bristle')
-    rows = {name: np.full(n + 1, np.nan) for name in names}
-    rows['stick'] = np.zeros(n + 1, dtype=bool)
-    record = RunRecord()
-    command, measured = 0.0, [math.nan, math.nan]
-    code, k = PASSED, 0
-    for k in range(n + 1):
-        t = k * dt
-        engine = plant.engine
-        sample = plant.measure(t)  # (every step: the sensors' streams advance alike)
-        sampled = sample if k % every == 0 else None  # the controller samples its period
-        if sampled is not None:
-            measured = list(sampled)
-        asked = control is not None and sampled is not None and k < n
-        record.delivered.append(sampled is not None)
-        record.asked.append(asked)
-        if asked and control is not None:
-            try:
-                reference = plant.reference(t)
-                command = float(control(t, measured[0], measured[1], Observation(
-                    reference[0], reference[1], plant.belt_speed(t))))
-            except Exception as error:  # the controller under test failed: the run stops
-                text, code = (f'controller raised {error.__class__.__name__} at t = {t:.6g} s: '
-                              f'{error}', INCOMPLETE)
-                break
-            if not math.isfinite(command):
-                text, code = (f'controller returned a non-finite force {command!r} at '
-                              f't = {t:.6g} s', INCOMPLETE)
-                break
-        applied = plant.actuator.apply(t, dt, command)
-        for name, value in (('t', t), ('x', engine.x), ('v', engine.v),
-                            ('friction', engine.friction), ('force_command', command),
-                            ('force_applied', applied), ('x_measured', measured[0]),
-                            ('v_measured', measured[1]), ('base_velocity', plant.belt_speed(t)),
-                            ('bristle', math.nan if engine.bristle is None else engine.bristle)):
-            rows[name][k] = value
-        rows['stick'][k] = engine.stick
-        if k == n:
-            break
+    stepper = ScenarioStepper(ScenarioPlant(scenario, seed), CallablePort(spec.instance()))
+    trace, text = Trace(scenario), ''
+    deadline = time.monotonic() + guard
+    while not stepper.done:
         if time.monotonic() > deadline:  # every step: one slow step must not outlast it
-            text, code = (f'the wall-clock guard of {guard:g} s ran out at t = {t:.6g} s '
-                          'simulated', INCOMPLETE)
+            text = (f'the wall-clock guard of {guard:g} s ran out at t = '
+                    f'{stepper.k * scenario.step_size:.6g} s simulated')
             break
-        events, failure = plant.advance(t, (k + 1) * dt, applied)
-        record.events += events
-        if failure is not None:
-            text, code = f'plant failed: {failure}', INCOMPLETE
+        record = stepper.step()
+        if record.failure is not None:
+            text = record.failure
             break
-    completed = code == PASSED
-    end = k + 1 if completed else k
-    signals = {name: values[:end] for name, values in rows.items()}
-    signals.update(reference_signals(scenario, signals['t'], signals['x'], signals['v']))
+        trace.add(record)
+    signals = trace.signals()
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], transitions(signals), scenario.params)
-    if completed:
+    if not text:
         results, code = judge(signals, log, scenario)
     else:
-        results = [not_evaluated(a, text) for a in scenario.assessments]
+        results, code = [not_evaluated(a, text) for a in scenario.assessments], INCOMPLETE
     result = ScenarioResult(scenario, seed, results, log, signals, code, text,
-                            controller=describe(controller),
-                            wall_time=time.monotonic() - began)
+                            controller=spec.describe(), wall_time=time.monotonic() - began)
     if log_path is not None:
         from .record import write_log
-        write_log(result, log_path, record)
+        write_log(result, log_path, trace)
         result.log_path = log_path
     return result

@@ -1,14 +1,24 @@
-"""Controller specs: `python:MODULE:NAME` or `python:MODULE:FACTORY(ARGS)` made callables.
+"""What a user passes as a controller, made one of three kinds at every door.
 
-ARGS are Python literals; MODULE an importable module or the path of a .py file. Used by
-friction_osc_test, friction_osc_campaign and the campaign's workers (built there per run).
+`parse_controller` takes a callable or an object, `python:MODULE:NAME`,
+`python:MODULE:FACTORY(ARGS)` or `python:path/file.py:FACTORY(ARGS)` (ARGS are Python
+literals), a ROS 2 command (one string or an argv list), or `none`/None, and returns a
+`ControllerSpec`: in-process, a ROS command, or no control. friction_osc_test, `run_scenario`,
+the `friction_plant` fixture, `run_campaign` and friction_osc_campaign all call it; a
+campaign's workers build the in-process controller per run from the same spec.
 """
 import ast
+import copy
+from dataclasses import dataclass
+import enum
 import importlib
 import importlib.util
 import os
 import re
-from typing import Any
+import shlex
+from typing import Any, Callable, Optional, Sequence, Union
+
+from ..yamlfile import show
 
 #: python:MODULE:NAME, python:MODULE:FACTORY(ARGS) or python:path/to/file.py:FACTORY(ARGS).
 _PYTHON = re.compile(r'^python:(.+?\.py|[A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$',
@@ -19,29 +29,111 @@ class UsageError(ValueError):
     """A bad command line (exit 2)."""
 
 
+class ControlKind(enum.StrEnum):
+    """The three kinds of controller a run can have."""
+
+    IN_PROCESS = 'in-process'  # a Python callable, called in the run's process
+    ROS_COMMAND = 'ros'  # a ROS 2 node started as a command, over DDS against sim_node
+    NONE = 'none'  # no control: the command is 0 N
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A parsed controller: its kind, the text that names it, and what it was made from.
+
+    `source` is what the user passed (picklable when that is: a campaign's workers get it).
+    """
+
+    kind: ControlKind
+    text: str
+    source: Any = None
+
+    @property
+    def named(self) -> bool:
+        """True if `text` reproduces it on a command line (a spec, a command or none)."""
+        return not callable(self.source)
+
+    @property
+    def command(self) -> str:
+        """The ROS command line (a ROS_COMMAND spec)."""
+        return self.text
+
+    def instance(self) -> Optional[Callable[..., Any]]:
+        """The in-process controller: a python: spec built now, the object itself; None."""
+        if self.kind is not ControlKind.IN_PROCESS:
+            return None
+        return python_controller(self.text) if isinstance(self.source, str) else self.source
+
+    def fresh(self) -> Optional[Callable[..., Any]]:
+        """A new in-process controller for one run (an object is copied), or None."""
+        if self.kind is ControlKind.IN_PROCESS and not isinstance(self.source, str):
+            return copy.deepcopy(self.source)
+        return self.instance()
+
+    def describe(self) -> str:
+        """Its name in reports: the spec or command, a callable's qualified name, 'none'."""
+        if self.kind is ControlKind.IN_PROCESS and not self.named:
+            return self.text + ' (in-process)'
+        return self.text
+
+
+def parse_controller(value: Union[None, str, Sequence[str], Callable[..., Any],
+                                  ControllerSpec]) -> ControllerSpec:
+    """The one reading of a controller, whichever door it came through (UsageError: exit 2).
+
+    A `python:` spec is checked (its syntax and its arguments) but not built: it is built for
+    each run, in the run's process.
+    """
+    if isinstance(value, ControllerSpec):
+        return value
+    if value is None or (isinstance(value, str) and value.strip() == 'none'):
+        return ControllerSpec(ControlKind.NONE, 'none')
+    if isinstance(value, str) and value.startswith('python:'):
+        match = _PYTHON.match(value)
+        if match is None:
+            raise UsageError(f'--controller {show(value)}: expected python:MODULE:NAME or '
+                             'python:MODULE:FACTORY(ARGS)')
+        if match.group(3) is not None:
+            _arguments(value, match.group(4))
+        return ControllerSpec(ControlKind.IN_PROCESS, value, value)
+    if isinstance(value, (str, list, tuple)):
+        words = shlex.split(value) if isinstance(value, str) else list(value)
+        if not words or not all(isinstance(w, str) and w for w in words):
+            raise UsageError(f'--controller {show(value)}: an empty command (a ROS 2 command, '
+                             'python:MODULE:FACTORY(ARGS) or none)')
+        line = value if isinstance(value, str) else shlex.join(words)
+        return ControllerSpec(ControlKind.ROS_COMMAND, line, line)
+    if callable(value):
+        name = getattr(value, '__qualname__', None) or type(value).__name__
+        module = getattr(value, '__module__', '') or ''
+        return ControllerSpec(ControlKind.IN_PROCESS, f'{module}.{name}'.lstrip('.'), value)
+    raise UsageError(f'controller {show(value)}: expected a callable (t, x, v) -> force, '
+                     'python:MODULE:FACTORY(ARGS), a ROS 2 command or none')
+
+
 def python_controller(spec: str):
     """The callable named by `python:MODULE:NAME` or `python:MODULE:FACTORY(literal args)`."""
     match = _PYTHON.match(spec)
     if match is None:
-        raise UsageError(f'--controller {spec!r}: expected python:MODULE:NAME or '
+        raise UsageError(f'--controller {show(spec)}: expected python:MODULE:NAME or '
                          'python:MODULE:FACTORY(ARGS)')
     module_name, name, call, args = match.groups()
     try:
         target = getattr(_module(module_name), name)
     except (ImportError, AttributeError, OSError, SyntaxError) as error:
-        raise UsageError(f'--controller {spec!r}: {error}') from None
+        raise UsageError(f'--controller {show(spec)}: {error}') from None
     if call is not None:
         values, keywords = _arguments(spec, args)
         if not callable(target):
-            raise UsageError(f'--controller {spec!r}: {module_name}.{name} is not callable')
+            raise UsageError(f'--controller {show(spec)}: {module_name}.{name} is not callable')
         try:
             target = target(*values, **keywords)
         except Exception as error:  # the user's factory: any error is a bad command line
-            raise UsageError(f'--controller {spec!r}: {error.__class__.__name__}: {error}'
+            raise UsageError(f'--controller {show(spec)}: {error.__class__.__name__}: {error}'
                              ) from None
     if not callable(target):
         what = 'returned' if call is not None else 'is'
-        raise UsageError(f'--controller {spec!r}: {module_name}.{name} {what} '
+        raise UsageError(f'--controller {show(spec)}: {module_name}.{name} {what} '
                          f'{type(target).__name__} {target!r:.60}, not a callable '
                          '(t, x, v) -> force')
     return target
@@ -71,5 +163,5 @@ def _arguments(spec: str, text: str) -> tuple[list[Any], dict[str, Any]]:
         return ([ast.literal_eval(a) for a in call.args],
                 {k.arg: ast.literal_eval(k.value) for k in call.keywords if k.arg})
     except (ValueError, SyntaxError, AssertionError, TypeError):
-        raise UsageError(f'--controller {spec!r}: the arguments must be Python literals '
+        raise UsageError(f'--controller {show(spec)}: the arguments must be Python literals '
                          '(numbers, strings, lists), positional or name=value') from None

@@ -1,0 +1,183 @@
+"""The per-step protocol of a scenario run, once: measure, sample, ask, actuate, advance.
+
+`ScenarioStepper.step()` plays one step of a `ScenarioPlant` against a `ControllerPort` and
+returns what happened as a `StepRecord`. The in-process runner is a loop around it with a port
+that calls a Python controller; sim_node's scenario mode is a pacer (lockstep or realtime)
+around the same stepper with a port fed by its command intake. `Trace` keeps a run's records
+as the signals the verdicts judge. Pure: no ROS.
+"""
+from dataclasses import dataclass, field
+import math
+from typing import NamedTuple, Optional, Protocol
+
+import numpy as np
+
+from ..dynamics import Event
+from .plant import reference_signals, ScenarioPlant
+from .spec import Scenario
+
+
+class Observation(NamedTuple):
+    """What a controller with a fourth parameter sees besides (t, x, v)."""
+
+    reference_position: float  # [m], NaN if the scenario gives none
+    reference_velocity: float  # [m/s], NaN if the scenario gives none
+    base_velocity: float  # [m/s], the belt speed in effect
+
+
+class ControllerError(Exception):
+    """The controller failed (raised, answered with no force, went silent): the run stops."""
+
+
+@dataclass(frozen=True)
+class StepView:
+    """What a controller port is shown at step `k`, before the actuator acts.
+
+    `sampled` is the measurement the sensors delivered at the controller's period (None: none
+    this step, the command is held); `asked` is True when the controller answers this step
+    (a sample and not the last state); `events` are the transitions that led to this state.
+    """
+
+    k: int
+    t: float
+    sampled: Optional[tuple[float, float]]
+    asked: bool
+    observation: Observation
+    events: list[Event]
+    final: bool
+
+
+class ControllerPort(Protocol):
+    """Where the stepper asks for a force: None holds the command in effect.
+
+    Called at every step (the last state too, with `asked` False), so that a port that
+    publishes the state (sim_node's) sees each one. Raises ControllerError to stop the run.
+    """
+
+    def __call__(self, view: StepView) -> Optional[float]:
+        """The new command [N] for `view`, or None to hold the one in effect."""
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What happened at one step: the state at `t`, what the controller got and answered.
+
+    `measured` is the measurement the controller holds (x_measured, v_measured; NaN before
+    the first sample), `command` the command in effect, `applied` the actuator's force,
+    `events` the transitions of the advance to the next step, `failure` why the run stops
+    here (its state then is not part of the run).
+    """
+
+    view: StepView
+    x: float
+    v: float
+    friction: float
+    stick: bool
+    bristle: float
+    measured: tuple[float, float]
+    command: float
+    applied: float
+    events: list[Event] = field(default_factory=list)
+    failure: Optional[str] = None
+
+
+class ScenarioStepper:
+    """Steps a scenario's plant against a controller port, one grid step per call."""
+
+    def __init__(self, plant: ScenarioPlant, port: ControllerPort) -> None:
+        self.plant, self.port = plant, port
+        s = plant.s
+        self._steps, self._dt, self._every = s.steps, s.step_size, s.steps_per_command
+        #: The next step's index; the run is over once `done`.
+        self.k = 0
+        self.command = 0.0
+        self._measured = (math.nan, math.nan)
+        self._arriving: list[Event] = []
+        self.failure: Optional[str] = None
+
+    @property
+    def done(self) -> bool:
+        """True once the last state was stepped or the run failed."""
+        return self.failure is not None or self.k > self._steps
+
+    def step(self) -> StepRecord:
+        """Play step k: measure, sample at the controller period, ask, actuate, advance."""
+        plant, k = self.plant, self.k
+        t = k * self._dt
+        sample = plant.measure(t)  # (every step: the sensors' streams advance alike)
+        sampled = sample if k % self._every == 0 else None
+        if sampled is not None:
+            self._measured = sampled
+        final = k == self._steps
+        reference = plant.reference(t)
+        view = StepView(k, t, sampled, sampled is not None and not final,
+                        Observation(reference[0], reference[1], plant.belt_speed(t)),
+                        self._arriving, final)
+        failure: Optional[str] = None
+        try:
+            answer = self.port(view)
+        except ControllerError as error:
+            answer, failure = None, str(error)
+        if answer is not None:
+            self.command = answer
+        engine = plant.engine  # the state at t, before the advance
+        state = (engine.x, engine.v, engine.friction, engine.stick,
+                 math.nan if engine.bristle is None else engine.bristle)
+        applied = self.command if failure is not None else plant.actuator.apply(
+            t, self._dt, self.command)
+        events: list[Event] = []
+        if failure is None and not final:
+            events, plant_failure = plant.advance(t, (k + 1) * self._dt, applied)
+            if plant_failure is not None:
+                failure = f'the plant failed at t = {t:.6g} s: {plant_failure}'
+        record = StepRecord(view, *state, self._measured, self.command, applied, events,
+                            failure)
+        self._arriving, self.k, self.failure = events, k + 1, failure
+        return record
+
+
+class Trace:
+    """A run's step records as the signals on its grid (what the verdicts and the log read)."""
+
+    NAMES = ('t', 'x', 'v', 'friction', 'force_command', 'force_applied', 'x_measured',
+             'v_measured', 'base_velocity', 'bristle')
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        n = scenario.steps + 1
+        self._rows = {name: np.full(n, np.nan) for name in self.NAMES}
+        self._stick = np.zeros(n, dtype=bool)
+        #: Per step: whether a sample was delivered to the controller and whether it was
+        #: asked; the transitions that led to the step's state.
+        self.delivered: list[bool] = []
+        self.asked: list[bool] = []
+        self.arriving: list[list[Event]] = []
+        self.length = 0
+
+    def add(self, r: StepRecord) -> None:
+        """Keep a completed step (a step whose record has a failure is not part of the run)."""
+        k, rows, view = r.view.k, self._rows, r.view
+        for name, value in (('t', view.t), ('x', r.x), ('v', r.v), ('friction', r.friction),
+                            ('force_command', r.command), ('force_applied', r.applied),
+                            ('x_measured', r.measured[0]), ('v_measured', r.measured[1]),
+                            ('base_velocity', view.observation.base_velocity),
+                            ('bristle', r.bristle)):
+            rows[name][k] = value
+        self._stick[k] = r.stick
+        self.delivered.append(view.sampled is not None)
+        self.asked.append(view.asked)
+        self.arriving.append(view.events)
+        self.length = k + 1
+
+    @property
+    def events(self) -> list[Event]:
+        """The engine's transitions at their exact times, over the steps kept."""
+        return [e for step in self.arriving[1:self.length] for e in step]
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Every signal of the steps kept, the reference and the errors included."""
+        end = self.length
+        out = {name: values[:end] for name, values in self._rows.items()}
+        out['stick'] = self._stick[:end]
+        out.update(reference_signals(self.scenario, out['t'], out['x'], out['v']))
+        return out
