@@ -143,3 +143,24 @@ def test_the_checks_can_fail():
     assert not _violations('friction_osc_ros.ros.outputs', 'from ..wire import cdr\n')
     assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c', 'a']]
     assert not _cycles({'a': {'b'}, 'b': {'c'}, 'c': set()})
+
+
+#: The compiled (numba) kernels: one long function each is what numba compiles best.
+KERNELS = ('friction_osc_ros.dynamics.kernel', 'friction_osc_ros.dynamics.lugre_kernel')
+MAX_MODULE_LINES, MAX_FUNCTION_LINES = 500, 80
+
+
+def test_no_module_over_500_lines_and_no_function_over_80():
+    too_long = []
+    for module, path in MODULES.items():
+        if module in KERNELS:
+            continue
+        source = path.read_text()
+        if len(source.splitlines()) > MAX_MODULE_LINES:
+            too_long.append(f'{module}: {len(source.splitlines())} lines')
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    too_long.append(f'{module}.{node.name}: {length} lines')
+    assert not too_long, too_long

@@ -302,3 +302,27 @@ def test_a_realtime_scenario_times_every_step_and_judges_deadline_misses(tmp_pat
                             controllers.damping(0.8))
     assert lockstep.assessments[2].passed is None and lockstep.exit_code == 1
     assert 'controller.timing: realtime' in lockstep.assessments[2].message
+
+
+def test_scenario_mode_refuses_reset_pause_step_and_parameter_changes(launch, probe, tmp_path):
+    """A scenario is judged as one run: nothing that would change it is accepted and ignored."""
+    from rosprobe import answer_each_state, NODE, Plant
+    from std_srvs.srv import SetBool, Trigger
+    path = tmp_path / 'long.yaml'
+    path.write_text(yaml.safe_dump({k: v for k, v in dict(SHORT, duration=600.0).items()
+                                    if k != 'sensors'}))  # a state every step
+    node = launch(scenario=str(path))
+    plant = Plant(probe)
+    answered, _ = answer_each_state(plant, lambda k: 0.0)
+    assert plant.wait(lambda: len(answered) > 50, 60.0), 'the scenario did not start'
+    for name, srv, request in (('reset', Trigger, Trigger.Request()),
+                               ('pause', SetBool, SetBool.Request(data=True)),
+                               ('step', Trigger, Trigger.Request())):
+        response = plant.call(srv, f'{NODE}/{name}', request)
+        assert not response.success and 'refused in scenario mode' in response.message, name
+    result = plant.set_parameter('mu_kinetic', 0.3)
+    assert not result.successful and 'plays the scenario' in result.reason
+    assert 'mu_kinetic' in result.reason
+    steps = len(answered)
+    assert plant.wait(lambda: len(answered) > steps + 50, 60.0), 'the run stopped'
+    assert node.stop() == 0, node.output()

@@ -9,12 +9,13 @@ Pure numpy/scipy (no ROS). Typical use::
 """
 from . import closed_form
 from .constants import Mode, Status
-from .engine import Advance, Event, HybridEngine, Samples, Trajectory
+from .engine import HybridEngine
 from .event import EventEngine
 from .friction import CoulombLaw, ExponentialLaw, FrictionLaw, make_law, StribeckLaw
 from .laws import LAW_TRAITS, LawKind, LawTraits, SlipCurve, stribeck_curve
 from .lugre import dissipativity_violation, DissipativityWarning, LuGreEngine
 from .params import FRICTION_LAWS, OscillatorParams, UNITS
+from .records import Advance, Event, Samples, Trajectory
 from .simulate import continue_engine, ENGINES, make_engine, simulate
 from .switch import SwitchEngine
 from .vocabulary import EngineMethod, ExitCode, Verdict

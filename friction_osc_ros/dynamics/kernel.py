@@ -34,10 +34,11 @@ from .constants import (
     Status,
     SWITCH_RTOL,
 )
-from .engine import Advance, Event, HybridEngine, state_scale
+from .engine import HybridEngine, state_scale
 from .event import EventEngine
 from .laws import LAW_TRAITS, SlipCurve
 from .params import OscillatorParams
+from .records import Advance, Event
 from .rk import RkMotion
 from .switch import SwitchEngine
 

@@ -6,7 +6,7 @@ solve_ivp's per-step overhead dominates for a 2-state system.
 """
 from dataclasses import dataclass
 import math
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -28,6 +28,41 @@ class ReferenceResult:
     kinds: list[str]
     x: float
     v: float
+
+
+def _terminal(fun: Callable, direction: int) -> Callable:
+    """A terminal solve_ivp event of `fun` crossing zero in `direction`."""
+    def event(t: float, s: np.ndarray) -> float:
+        return fun(t, s)
+    event.terminal, event.direction = True, direction  # type: ignore[attr-defined]
+    return event
+
+
+def _mode_events(mode: Mode, applied: Callable, V: float, b: float, vbar: float, band: bool
+                 ) -> tuple[list[Callable], list[Optional[Mode]]]:
+    """The boundaries of `mode` as solve_ivp events, and the mode each leads to (None: by F_a).
+
+    Slip ends where v_rel reaches -+vbar; stick and trans+/- where F_a reaches +-mu_s u0
+    (or, with the band, where v_rel leaves it).
+    """
+    if mode in (SLIP_POS, SLIP_NEG):
+        sign = 1.0 if mode == SLIP_POS else -1.0
+        return [_terminal(lambda t, s, c=sign: c * (V - s[1]) - vbar, -1)], [None]
+    toward = {STICK: (1, -1), TRANS_POS: (-1, 0), TRANS_NEG: (0, 1)}[mode]
+    events = [_terminal(lambda t, s: applied(t, s) - b, toward[0]),
+              _terminal(lambda t, s: applied(t, s) + b, toward[1])]
+    transitions: dict[Mode, list[Optional[Mode]]] = {
+        STICK: [TRANS_POS, TRANS_NEG], TRANS_POS: [STICK, TRANS_POS],
+        TRANS_NEG: [TRANS_NEG, STICK]}
+    targets = transitions[mode]
+    if mode != STICK:  # F_a crossing the other limit is not a boundary of trans+/-
+        keep = 0 if mode == TRANS_POS else 1
+        events, targets = [events[keep]], [targets[keep]]
+    if band:
+        events += [_terminal(lambda t, s: V - s[1] - vbar, 1),
+                   _terminal(lambda t, s: V - s[1] + vbar, -1)]
+        targets += [SLIP_POS, SLIP_NEG]
+    return events, targets
 
 
 def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
@@ -66,35 +101,11 @@ def simulate_solve_ivp(p: OscillatorParams, duration: float, x0: float = 0.0,
         limit = b if mode == TRANS_POS else -b
         return lambda t, s: [s[1], applied(t, s) - limit]
 
-    def event(fun, direction):
-        def e(t, s):
-            return fun(t, s)
-        e.terminal, e.direction = True, direction
-        return e
-
     mode = mode_of(t, state)
     if not band and mode in (TRANS_POS, TRANS_NEG):
         mode = SLIP_NEG if mode == TRANS_POS else SLIP_POS
     while t < t_end:
-        if mode in (SLIP_POS, SLIP_NEG):
-            sign = 1.0 if mode == SLIP_POS else -1.0
-            events = [event(lambda t, s, c=sign: c * (V - s[1]) - vbar, -1)]
-            targets: list[Optional[Mode]] = [None]
-        else:
-            toward = {STICK: (1, -1), TRANS_POS: (-1, 0), TRANS_NEG: (0, 1)}[mode]
-            events = [event(lambda t, s: applied(t, s) - b, toward[0]),
-                      event(lambda t, s: applied(t, s) + b, toward[1])]
-            transitions: dict[Mode, list[Optional[Mode]]] = {
-                STICK: [TRANS_POS, TRANS_NEG], TRANS_POS: [STICK, TRANS_POS],
-                TRANS_NEG: [TRANS_NEG, STICK]}
-            targets = transitions[mode]
-            if mode != STICK:  # F_a crossing the other limit is not a boundary of trans+/-
-                keep = 0 if mode == TRANS_POS else 1
-                events, targets = [events[keep]], [targets[keep]]
-            if band:
-                events += [event(lambda t, s: V - s[1] - vbar, 1),
-                           event(lambda t, s: V - s[1] + vbar, -1)]
-                targets += [SLIP_POS, SLIP_NEG]
+        events, targets = _mode_events(mode, applied, V, b, vbar, band)
         sol = solve_ivp(field(mode), (t, t_end), state, method=method, rtol=rtol, atol=atol,
                         events=events, max_step=0.5 / max(1.0, eta))
         fired = [i for i, te in enumerate(sol.t_events) if len(te)]

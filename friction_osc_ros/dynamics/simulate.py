@@ -4,10 +4,11 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 from .constants import Status
-from .engine import HybridEngine, Trajectory
+from .engine import HybridEngine
 from .event import EventEngine
 from .lugre import LuGreEngine
 from .params import OscillatorParams
+from .records import Trajectory
 from .switch import SwitchEngine
 from .vocabulary import EngineMethod
 

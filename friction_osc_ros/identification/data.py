@@ -220,61 +220,10 @@ def read_recording(path: str, joint: Optional[str] = None,
     if available[state_topic].schema != 'sensor_msgs/msg/JointState':
         raise IdentificationError(f'{path}: {state_topic} is a {available[state_topic].schema}, '
                                   'not a sensor_msgs/msg/JointState')
-    inputs: dict[str, tuple[str, list, str]] = {}
-    notes: list[str] = []
-    belt = [name for name in available if topic_role(name) is BELT_SPEED]
-    if base_velocity_topic == DEFAULT_BASE_VELOCITY_TOPIC and belt:
-        # Our own logs carry the belt speed in effect every step (the commands on
-        # /base_velocity may be absent, or rejected ones)
-        base_velocity_topic = belt[0]
-    for kind, spec in (('force', command_topic), ('base_velocity', base_velocity_topic)):
-        if spec is None:
-            continue
-        topic, steps = _split(spec)
-        if topic not in available:
-            notes.append(f'no {topic} in the bag: {kind} input taken as '
-                         + ('0' if kind == 'force' else 'the constant base_velocity parameter'))
-            continue
-        inputs[kind] = (topic, steps, spec)
-    warnings: list[str] = list(notes)
-    roles = {state_topic: 'state', **{topic: kind for kind, (topic, _, _) in inputs.items()}}
-    states: list[tuple[int, float, float]] = []
-    series: dict[str, list[tuple[int, float]]] = {role: [] for role in inputs}
-    names_seen: set[str] = set()
-    try:
-        for topic, schema, stamp, msg in _decoded(path, roles, warnings):
-            if topic == state_topic:
-                names_seen.update(msg.name)
-                if joint is None:
-                    if len(msg.name) != 1:
-                        raise IdentificationError(
-                            f'{path}: {state_topic} holds {len(msg.name)} joints '
-                            f'({", ".join(msg.name)}): pick one with --joint')
-                    joint = msg.name[0]
-                if joint not in msg.name:
-                    continue
-                states.append((stamp, _joint_field(msg, joint, 'position'),
-                               _joint_field(msg, joint, 'velocity')))
-            for role, (input_topic, steps, spec) in inputs.items():
-                if topic == input_topic:
-                    series[role].append((stamp, _value(msg, schema, steps, joint, spec)))
-    except LogError as error:
-        raise IdentificationError(str(error)) from None
-    if not states:
-        seen = ', '.join(sorted(names_seen)) or 'none'
-        raise IdentificationError(f'{path}: no joint {joint!r} in {state_topic} '
-                                  f'(joints: {seen})')
-    state = np.array(states, dtype=float)
-    state = state[np.argsort(state[:, 0], kind='stable')]
-    repeated = np.flatnonzero(np.diff(state[:, 0]) == 0)
-    if len(repeated):
-        raise IdentificationError(
-            f'{path}: {len(repeated)} state(s) of joint {joint!r} repeat a stamp (first at '
-            f'{(state[repeated[0], 0] - state[0, 0]) * 1e-9:.6g} s): one state per stamp')
-    finite = state[np.isfinite(state[:, 1])]
-    if len(finite) and (np.abs(finite[:, 1:]) > MAX_STATE).any():
-        raise IdentificationError(f'{path}: states of joint {joint!r} beyond {MAX_STATE:g} '
-                                  '(m, m/s): no rig moves so; a unit or a decoding error')
+    warnings: list[str] = []
+    inputs = _inputs(available, command_topic, base_velocity_topic, warnings)
+    joint, states, series = _messages(path, state_topic, joint, inputs, warnings)
+    state = _checked_states(path, joint, states)
     origin = state[0, 0]
     t = (state[:, 0] - origin) * 1e-9
     keep = np.isfinite(state[:, 1])
@@ -311,6 +260,94 @@ def read_recording(path: str, joint: Optional[str] = None,
                      topics={'state': state_topic,
                              **{role: spec for role, (_, _, spec) in inputs.items()}},
                      metadata=read_metadata(path), warnings=warnings)
+
+
+Inputs = dict[str, tuple[str, list, str]]
+
+
+def _inputs(available: dict[str, Any], command_topic: Optional[str],
+            base_velocity_topic: Optional[str], warnings: list[str]) -> Inputs:
+    """The input topics found in the bag: {role: (topic, field steps, spec)}."""
+    inputs: Inputs = {}
+    belt = [name for name in available if topic_role(name) is BELT_SPEED]
+    if base_velocity_topic == DEFAULT_BASE_VELOCITY_TOPIC and belt:
+        # Our own logs carry the belt speed in effect every step (the commands on
+        # /base_velocity may be absent, or rejected ones)
+        base_velocity_topic = belt[0]
+    for kind, spec in (('force', command_topic), ('base_velocity', base_velocity_topic)):
+        if spec is None:
+            continue
+        topic, steps = _split(spec)
+        if topic not in available:
+            warnings.append(f'no {topic} in the bag: {kind} input taken as '
+                            + ('0' if kind == 'force' else 'the constant base_velocity '
+                               'parameter'))
+            continue
+        inputs[kind] = (topic, steps, spec)
+    return inputs
+
+
+def _messages(path: str, state_topic: str, joint: Optional[str], inputs: Inputs,
+              warnings: list[str]) -> tuple[str, list, dict[str, list[tuple[int, float]]]]:
+    """(joint, its (stamp, position, velocity) states, each input's (stamp, value) series).
+
+    A state message that names a joint twice is refused; states without the joint are
+    dropped and counted in `warnings`.
+    """
+    roles = {state_topic: 'state', **{topic: kind for kind, (topic, _, _) in inputs.items()}}
+    states: list[tuple[int, float, float]] = []
+    series: dict[str, list[tuple[int, float]]] = {role: [] for role in inputs}
+    names_seen: set[str] = set()
+    without = 0
+    try:
+        for topic, schema, stamp, msg in _decoded(path, roles, warnings):
+            if topic == state_topic:
+                names_seen.update(msg.name)
+                if joint is None:
+                    if len(msg.name) != 1:
+                        raise IdentificationError(
+                            f'{path}: {state_topic} holds {len(msg.name)} joints '
+                            f'({", ".join(msg.name)}): pick one with --joint')
+                    joint = msg.name[0]
+                if joint not in msg.name:
+                    without += 1
+                    continue
+                if list(msg.name).count(joint) > 1:
+                    raise IdentificationError(
+                        f'{path}: a {state_topic} message names joint {joint!r} '
+                        f'{list(msg.name).count(joint)} times: which one is meant is unknown')
+                states.append((stamp, _joint_field(msg, joint, 'position'),
+                               _joint_field(msg, joint, 'velocity')))
+            for role, (input_topic, steps, spec) in inputs.items():
+                if topic == input_topic:
+                    series[role].append((stamp, _value(msg, schema, steps, joint, spec)))
+    except LogError as error:
+        raise IdentificationError(str(error)) from None
+    if not states:
+        seen = ', '.join(sorted(names_seen)) or 'none'
+        raise IdentificationError(f'{path}: no joint {joint!r} in {state_topic} '
+                                  f'(joints: {seen})')
+    if without:
+        warnings.append(f'{state_topic}: {without} of {without + len(states)} messages do not '
+                        f'hold joint {joint!r}: those states are missing from the fit')
+    assert joint is not None
+    return joint, states, series
+
+
+def _checked_states(path: str, joint: str, states: list) -> np.ndarray:
+    """The states as rows (stamp [ns], x, v) in stamp order, refused when they cannot be."""
+    state = np.array(states, dtype=float)
+    state = state[np.argsort(state[:, 0], kind='stable')]
+    repeated = np.flatnonzero(np.diff(state[:, 0]) == 0)
+    if len(repeated):
+        raise IdentificationError(
+            f'{path}: {len(repeated)} state(s) of joint {joint!r} repeat a stamp (first at '
+            f'{(state[repeated[0], 0] - state[0, 0]) * 1e-9:.6g} s): one state per stamp')
+    finite = state[np.isfinite(state[:, 1])]
+    if len(finite) and (np.abs(finite[:, 1:]) > MAX_STATE).any():
+        raise IdentificationError(f'{path}: states of joint {joint!r} beyond {MAX_STATE:g} '
+                                  '(m, m/s): no rig moves so; a unit or a decoding error')
+    return state
 
 
 def recorded_params(recording: Recording):

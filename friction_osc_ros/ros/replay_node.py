@@ -46,6 +46,34 @@ TICK = 0.001
 BURST = 0.005
 
 
+def _check_values(value: dict[str, Any]) -> None:
+    """Refuse a missing bag and a rate, clock rate or start offset out of range (LogError)."""
+    if not value['bag']:
+        raise LogError('parameter `bag` (an MCAP file) is required')
+    for name in ('rate', 'clock_rate'):
+        if not (math.isfinite(value[name]) and value[name] > 0):
+            raise LogError(f'`{name}` must be positive and finite, got {value[name]!r}')
+    offset = value['start_offset']
+    if not (math.isfinite(offset) and offset >= 0):
+        raise LogError(f'`start_offset` must be >= 0 s and finite, got {offset!r}')
+
+
+def _remap_rules(rules: list[str]) -> dict[str, str]:
+    """The `remap` parameter's FROM:=TO rules (LogError: a malformed one, naming it)."""
+    remap = {}
+    for rule in (r for r in rules if r):
+        source, sep, target = rule.partition(':=')
+        if not sep or not source or not target:
+            raise LogError(f'`remap` entry {rule!r} must be FROM:=TO')
+        try:
+            validate_topic_name(target)
+        except Exception as error:
+            reason = str(error).splitlines()[0].rstrip(':')  # rclpy adds a caret diagram
+            raise LogError(f'`remap` entry {rule!r}: {reason}') from None
+        remap[source] = target
+    return remap
+
+
 class ReplayNode(Node):
     """Replays a bag in a timer-driven loop on the steady clock."""
 
@@ -68,29 +96,12 @@ class ReplayNode(Node):
         value = {name: self.get_parameter(name).value for name in (
             'bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'publish_clock',
             'clock_rate', 'wait_for_subscribers', 'foxglove_port', 'foxglove_address')}
+        _check_values(value)
         self._path = path = value['bag']
-        if not path:
-            raise LogError('parameter `bag` (an MCAP file) is required')
-        for name in ('rate', 'clock_rate'):
-            if not (math.isfinite(value[name]) and value[name] > 0):
-                raise LogError(f'`{name}` must be positive and finite, got {value[name]!r}')
         offset = value['start_offset']
-        if not (math.isfinite(offset) and offset >= 0):
-            raise LogError(f'`start_offset` must be >= 0 s and finite, got {offset!r}')
         self._rate, self._loop = value['rate'], value['loop']
         self._wanted = {t for t in value['topics'] if t} or None
-        remap = {}
-        for rule in (r for r in value['remap'] if r):
-            source, sep, target = rule.partition(':=')
-            if not sep or not source or not target:
-                raise LogError(f'`remap` entry {rule!r} must be FROM:=TO')
-            try:
-                validate_topic_name(target)
-            except Exception as error:
-                reason = str(error).splitlines()[0].rstrip(':')  # rclpy adds a caret diagram
-                raise LogError(f'`remap` entry {rule!r}: {reason}') from None
-            remap[source] = target
-        self._remap = remap
+        self._remap = _remap_rules(value['remap'])
         self.warnings: list[str] = []
         self._channels = logs.channels(path, self.warnings)
         span = logs.time_span(path, None, self.warnings)  # the bag's timeline, as ros2 bag play

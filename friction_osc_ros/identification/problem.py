@@ -1,0 +1,250 @@
+"""The identification's multiple-shooting problem: parameters, rollouts, residuals (eq. 1).
+
+The parameter vector maps to OscillatorParams (log10 where a parameter spans decades); each
+shooting segment is rolled out from its own initial state with the recorded inputs; the
+residuals are the position and velocity errors of every segment and the continuity gaps.
+"""
+from dataclasses import dataclass, field
+import math
+import warnings as python_warnings
+
+import numpy as np
+from scipy import sparse
+
+from ..dynamics import (
+    DissipativityWarning,
+    kernel,
+    lugre_kernel,
+    make_engine,
+    OscillatorParams,
+    Status,
+)
+from ..dynamics.laws import stribeck_curve
+from ..dynamics.lugre import dissipativity_bound
+from .data import Recording
+
+#: Fitted in log10 (positive, over decades).
+_LOG = ('mass', 'stiffness', 'decay', 'stribeck_velocity', 'bristle_stiffness')
+_BOUNDS = {'mass': (-6.0, 6.0), 'stiffness': (-6.0, 9.0), 'decay': (-4.0, 4.0),
+           'stribeck_velocity': (-7.0, 2.0), 'bristle_stiffness': (0.0, 10.0),
+           'mu_kinetic': (0.0, 10.0), 'mu_static': (0.0, 10.0), 'viscous_damping': (0.0, 1e6),
+           'bristle_damping': (0.0, 1.0)}
+#: Relative finite-difference steps: the compiled switch rollouts are exact to ~1e-10, the
+#: LuGre ones to their rtol (1e-7), so their differences need steps far above that.
+DIFF_STEP, LUGRE_DIFF_STEP = 1e-6, 1e-4
+#: Weight of the continuity residuals against one data residual.
+CONTINUITY_WEIGHT = 10.0
+@dataclass
+class ShootingProblem:
+    """The fit's unknowns, data and residuals (one row per segment sample)."""
+
+    recording: Recording
+    base: OscillatorParams
+    names: tuple[str, ...]          # free physical names, in vector order
+    fit_delay: bool
+    delay: float                    # when not fitted
+    max_delay: float
+    starts: np.ndarray              # sample index of each segment's start
+    stop: int                       # last sample index of the fitting window (inclusive)
+    sigma_x: float
+    sigma_v: float
+    method: str
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def n_global(self) -> int:
+        """The global unknowns: the free parameters and the delay if fitted."""
+        return len(self.names) + (1 if self.fit_delay else 0)
+
+    # ------------------------------------------------------------- parameter vector
+    def to_params(self, theta: np.ndarray) -> tuple[OscillatorParams, float]:
+        """(parameters, delay [s]) of the global unknowns `theta`."""
+        values = dict(zip(self.names, theta[:len(self.names)], strict=True))
+        changes: dict[str, float] = {}
+        for name, value in values.items():
+            changes[name] = 10.0 ** value if name in _LOG else float(value)
+        mu_k = changes.get('mu_kinetic', self.base.mu_kinetic)
+        if 'mu_static' in changes:  # fitted as the gap mu_s - mu_k >= 0
+            changes['mu_static'] = mu_k + changes['mu_static']
+        if 'bristle_damping' in changes:  # fitted as a fraction of the dissipativity bound
+            p = self.base.replace(**{k: v for k, v in changes.items()
+                                     if k != 'bristle_damping'})
+            changes['bristle_damping'] = changes['bristle_damping'] * _damping_scale(p)
+        delay = float(theta[len(self.names)]) if self.fit_delay else self.delay
+        p = self.base.replace(**changes)
+        if p.law_traits.bristles and 'bristle_damping' not in changes:
+            # a held sigma_1 stays within the dissipativity bound
+            p = p.replace(bristle_damping=min(p.bristle_damping, dissipativity_bound(p)))
+        return p, delay
+
+    def from_params(self, p: OscillatorParams) -> np.ndarray:
+        """The free parameters of `p` as the vector (log10 where it spans decades)."""
+        theta = []
+        for name in self.names:
+            value = getattr(p, name)
+            if name == 'mu_static':
+                value = p.mu_static - p.mu_kinetic
+            elif name == 'bristle_damping':
+                bound = _damping_scale(p)
+                value = min(1.0, value / bound) if bound > 0 else 0.0
+            theta.append(math.log10(value) if name in _LOG else value)
+        return np.array(theta, dtype=float)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the global unknowns."""
+        low = [_BOUNDS[n][0] for n in self.names] + ([0.0] if self.fit_delay else [])
+        high = [_BOUNDS[n][1] for n in self.names] + ([self.max_delay] if self.fit_delay
+                                                      else [])
+        return np.array(low), np.array(high)
+
+    # ------------------------------------------------------------- rollouts
+    def compiled(self, p: OscillatorParams) -> bool:
+        """True if the rollouts of `p` run in the compiled kernel (`kernel.rollout`)."""
+        return self.method == 'switch' and kernel.available() and p.law_traits.compiled_switch
+
+    def rollout(self, p: OscillatorParams, delay: float, a: int, b: int, x0: float,
+                v0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Simulated (x, x') at samples a..b from (x0, v0) at sample a."""
+        rec = self.recording
+        t = rec.t
+        points = [t[a + 1:b + 1]]
+        for series in (rec.force, rec.base_velocity):
+            if series is not None:
+                shifted = series.time + delay
+                points.append(shifted[(shifted > t[a]) & (shifted < t[b])])
+        timeline = np.unique(np.concatenate(points))
+        starts = np.concatenate(([t[a]], timeline[:-1]))
+        force = rec.force.delayed(starts, delay)
+        belt = (rec.base_velocity.delayed(starts, delay) if rec.base_velocity is not None
+                else np.full(len(starts), p.base_velocity))
+        is_sample = np.isin(timeline, t[a + 1:b + 1])
+        if self.compiled(p):
+            status, xs, vs = kernel.rollout(p, x0, v0, t[a], timeline, belt, force, is_sample)
+            return self._held_after_failure(status, xs, vs, x0, v0, a, b, t)
+        if p.law_traits.bristles and lugre_kernel.available():
+            status, xs, vs, _ = lugre_kernel.rollout(
+                p, x0, v0, _steady_bristle(p, x0, v0, rec, delay, t[a]), t[a], timeline, belt,
+                force, is_sample)
+            return self._held_after_failure(status, xs, vs, x0, v0, a, b, t)
+        with python_warnings.catch_warnings():
+            python_warnings.simplefilter('ignore', DissipativityWarning)
+            if p.law_traits.bristles:
+                engine = make_engine(p, x0, v0, t0=t[a],
+                                     z0=_steady_bristle(p, x0, v0, rec, delay, t[a]))
+            else:
+                engine = make_engine(p, x0, v0, method=self.method, t0=t[a])
+        if rec.uniform:  # one call per input change, the samples on the engine's grid
+            changes = np.flatnonzero((np.diff(force) != 0) | (np.diff(belt) != 0)) + 1
+            ends = np.concatenate((timeline[changes - 1], [t[b]]))
+            x_parts, v_parts = [np.array([x0])], [np.array([v0])]
+            for k, end in enumerate(ends.tolist()):
+                first = 0 if k == 0 else changes[k - 1]
+                advance = engine.advance_to(end, base_velocity=float(belt[first]),
+                                            external_force=float(force[first]),
+                                            sample_dt=rec.period)
+                if advance.status == Status.FAILED:
+                    self.failures.append(advance.message)
+                    break
+                x_parts.append(advance.samples.x)
+                v_parts.append(advance.samples.v)
+            x_grid, v_grid = np.concatenate(x_parts), np.concatenate(v_parts)
+            missing = b - a + 1 - len(x_grid)
+            if missing > 0:  # a failure: hold the last state
+                x_grid = np.concatenate((x_grid, np.full(missing, x_grid[-1])))
+                v_grid = np.concatenate((v_grid, np.full(missing, v_grid[-1])))
+            return x_grid[:b - a + 1], v_grid[:b - a + 1]
+        x_out, v_out = [x0], [v0]
+        for target, f, vb, sample in zip(timeline.tolist(), force.tolist(), belt.tolist(),
+                                         is_sample.tolist(), strict=True):
+            if engine.status != Status.FAILED:
+                advance = engine.advance_to(target, base_velocity=vb, external_force=f,
+                                            samples=False)
+                if advance.status == Status.FAILED:
+                    self.failures.append(advance.message)
+            if sample:
+                x_out.append(engine.x)
+                v_out.append(engine.v)
+        return np.array(x_out), np.array(v_out)
+
+    def _held_after_failure(self, status: str, xs: np.ndarray, vs: np.ndarray, x0: float,
+                            v0: float, a: int, b: int, t: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """A compiled rollout's samples from sample a, the last state held after a failure."""
+        if status != Status.FINISHED:
+            self.failures.append(f'the {self.base.friction_law} model failed after '
+                                 f't = {t[a + len(xs)]:g} s (step-size underflow)')
+            xs = np.concatenate((xs, np.full(b - a - len(xs), xs[-1] if len(xs) else x0)))
+            vs = np.concatenate((vs, np.full(b - a - len(vs), vs[-1] if len(vs) else v0)))
+        return np.concatenate(([x0], xs)), np.concatenate(([v0], vs))
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        """Every segment's weighted errors and continuity gaps at `z` (unknowns, states)."""
+        p_theta, states = z[:self.n_global], z[self.n_global:].reshape(-1, 2)
+        try:
+            p, delay = self.to_params(p_theta)
+        except ValueError:  # e.g. mu_s < mu_k from rounding at a bound
+            return np.full(self.n_residuals, 1e6)
+        rec = self.recording
+        out = []
+        ends = list(self.starts[1:]) + [self.stop]
+        for s, (a, b) in enumerate(zip(self.starts, ends, strict=True)):
+            x, v = self.rollout(p, delay, a, b, states[s, 0], states[s, 1])
+            last = b if s == len(self.starts) - 1 else b - 1  # a boundary sample counts once
+            out.append((x[:last - a + 1] - rec.x[a:last + 1]) / self.sigma_x)
+            if rec.v is not None:
+                out.append((v[:last - a + 1] - rec.v[a:last + 1]) / self.sigma_v)
+            if s + 1 < len(self.starts):
+                out.append(CONTINUITY_WEIGHT * np.array(
+                    [(x[-1] - states[s + 1, 0]) / self.sigma_x,
+                     (v[-1] - states[s + 1, 1]) / self.sigma_v]))
+        r = np.concatenate(out)
+        return np.where(np.isfinite(r), r, 1e6)
+
+    @property
+    def n_residuals(self) -> int:
+        """How many residuals there are."""
+        n = self.stop - self.starts[0] + 1
+        return n * (2 if self.recording.v is not None else 1) + 2 * (len(self.starts) - 1)
+
+    def sparsity(self) -> sparse.csr_matrix:
+        """Which unknowns each residual depends on (for the sparse finite differences)."""
+        per = 2 if self.recording.v is not None else 1
+        ends = list(self.starts[1:]) + [self.stop]
+        structure = sparse.lil_matrix((self.n_residuals, self.n_global + 2 * len(self.starts)),
+                                      dtype=np.int8)
+        row = 0
+        for s, (a, b) in enumerate(zip(self.starts, ends, strict=True)):
+            last = b if s == len(self.starts) - 1 else b - 1
+            count = (last - a + 1) * per
+            structure[row:row + count, :self.n_global] = 1
+            structure[row:row + count, self.n_global + 2 * s:self.n_global + 2 * s + 2] = 1
+            row += count
+            if s + 1 < len(self.starts):
+                structure[row:row + 2, :self.n_global] = 1
+                structure[row:row + 2, self.n_global + 2 * s:self.n_global + 2 * s + 4] = 1
+                row += 2
+        return structure.tocsr()
+
+
+def _damping_scale(p: OscillatorParams) -> float:
+    """What the fitted sigma_1 fraction multiplies: the bound, or 1e3 N s/m without one."""
+    bound = dissipativity_bound(p)
+    return bound if math.isfinite(bound) else 1e3
+
+
+def _steady_bristle(p: OscillatorParams, x: float, v: float, rec: Recording, delay: float,
+                    t: float) -> float:
+    """A LuGre segment's initial bristle deflection: steady slip, or holding the force."""
+    belt = (float(rec.base_velocity.at(np.array([t - delay]))[0])
+            if rec.base_velocity is not None else p.base_velocity)
+    v_rel = belt - v
+    f_c, f_s = p.mu_kinetic * p.normal_force, p.mu_static * p.normal_force
+    if abs(v_rel) > p.stick_band:
+        g = stribeck_curve(abs(v_rel), f_c, f_s - f_c, p.stribeck_velocity,
+                           p.stribeck_exponent)
+        return math.copysign(g, v_rel) / p.bristle_stiffness
+    force = float(rec.force.at(np.array([t - delay]))[0])
+    held = max(-f_s, min(f_s, p.stiffness * x - force))
+    return held / p.bristle_stiffness
+
+
