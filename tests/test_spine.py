@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from friction_osc_ros.scenario import (
-    ASSESSMENTS,
     AssessmentKind,
+    ASSESSMENTS,
     ControllerError,
     Drawing,
     register,
@@ -20,8 +20,15 @@ from friction_osc_ros.scenario import (
 from friction_osc_ros.scenario.assessments import below
 from friction_osc_ros.scenario.schema import json_schema, reference_markdown
 from friction_osc_ros.scenario.stepper import Trace
-from friction_osc_ros.testing import cli, controllers, run_campaign, run_scenario, SerialExecutor
-from friction_osc_ros.testing import campaign_cli, ros_run
+from friction_osc_ros.testing import (
+    campaign_cli,
+    cli,
+    controllers,
+    ros_run,
+    run_campaign,
+    run_scenario,
+    SerialExecutor,
+)
 from friction_osc_ros.testing.report import assessment_panel
 from friction_osc_ros.testing.specs import ControlKind, parse_controller, UsageError
 
