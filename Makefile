@@ -4,7 +4,7 @@ VENV ?= $(CURDIR)/.venv
 ENV := source tools/env.sh &&
 PARAMS ?= config/default.yaml
 
-.PHONY: venv run test lint docs bench figures
+.PHONY: venv run test test-fast lint docs bench figures
 
 venv:
 	@VENV=$(VENV) tools/bootstrap.sh
@@ -27,3 +27,6 @@ bench: venv
 
 figures: venv
 	@$(ENV) friction_osc_figures --out docs/figures
+
+test-fast: venv
+	@$(ENV) python -m pytest -q -m 'not ros and not slow and not browser' tests

@@ -15,7 +15,7 @@ import numpy as np
 
 from .analysis import bifurcation_diagram, critical_base_velocity_numeric, orbit_period
 from .analysis.motion import cycle_window, dissipated_energy
-from .dynamics import closed_form, kernel, make_law, OscillatorParams, simulate
+from .dynamics import closed_form, ExitCode, kernel, make_law, OscillatorParams, simulate
 from .plotting import plot_hysteresis, plot_phase_3d, plot_phase_portrait
 from .presets import ASSUMED, FIG10, FIG11_ETAS, FIG78
 
@@ -332,7 +332,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     for key in wanted:
         if key not in jobs:
             print(f'friction_osc_figures: unknown figure {key!r}', file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
         start = time.perf_counter()
         report[f'fig{key}'] = jobs[key]()
         print(f'fig {key}: {time.perf_counter() - start:.1f} s', file=sys.stderr)
@@ -343,7 +343,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     with open(path, 'w') as f:
         json.dump(report, f, indent=1, default=str)
     print(json.dumps(report, indent=1, default=str))
-    return 0
+    return ExitCode.PASSED
 
 
 if __name__ == '__main__':

@@ -86,7 +86,10 @@ def chromium():
     return shutil.which('chromium') or shutil.which('chromium-browser')
 
 
-needs_chromium = pytest.mark.skipif(chromium() is None, reason='Debian chromium is not installed')
+def needs_chromium(test):
+    """A headless-browser test: marked `browser`, skipped without Debian's chromium."""
+    skip = pytest.mark.skipif(chromium() is None, reason='Debian chromium is not installed')
+    return pytest.mark.browser(skip(test))
 
 
 def browser_dom(path):

@@ -54,6 +54,7 @@ def test_numeric_critical_velocity_matches_eq30(eta):
     assert found == pytest.approx(closed_form.forced_critical_base_velocity(p), rel=2 * RTOL)
 
 
+@pytest.mark.slow
 def test_exponential_critical_velocity_grows_with_the_window():
     p = OscillatorParams(friction_law='exponential', decay=1.0)
     short = critical_base_velocity_numeric(p, 1.5, 0.0, window=20.0, rtol=1e-3)

@@ -44,6 +44,8 @@ BELT = {'name': 'free_belt', 'plant': {'params': {'base_velocity': 0.5, 'mu_stat
         'assessments': [{'kind': 'no_stick_after', 't': 1.0},
                         {'kind': 'stick_fraction', 'after': 4.0, 'below': 0.2}]}
 
+pytestmark = pytest.mark.slow
+
 
 def campaign_file(tmp_path, name='c.yaml', **keys):
     data = {'scenario': SCENARIO, 'vary': {

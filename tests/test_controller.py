@@ -1,7 +1,10 @@
 """Controller testing end to end: plant + demo_controller in lockstep, from the recorded state."""
 from conftest import wait_for
+import pytest
 
 from friction_osc_ros.logs import load_log
+
+pytestmark = pytest.mark.ros
 
 
 def run_closed_loop(launch, tmp_path, name, enabled, steps=9000):

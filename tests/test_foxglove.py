@@ -26,6 +26,8 @@ pytest.importorskip('foxglove', reason='foxglove-sdk (the optional Foxglove serv
 
 from conftest import REPO  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 
 

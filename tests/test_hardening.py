@@ -12,6 +12,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from friction_osc_ros.logs import load_log
 
+pytestmark = pytest.mark.ros
+
 LOOP = 'friction_oscillator: loop'
 
 

@@ -14,6 +14,9 @@ from friction_osc_ros.testing.rigs import excitation, simulate_rig, write_bag
 
 RIG = OscillatorParams(mass=1.2, stiffness=2.5, normal_force=1.0, mu_static=0.9, mu_kinetic=0.6,
                        base_velocity=0.5)
+
+pytestmark = pytest.mark.slow
+
 DELAY = 0.012
 #: The default sensor noise of these tests: 1 mm on the position, 1 cm/s on the velocity.
 NOISE = (1e-3, 1e-2)
@@ -132,6 +135,7 @@ def test_no_stick_phase_or_too_short_a_log_gives_the_warning(tmp_path):
     assert any('shorter than a natural period' in w for w in short.warnings)
 
 
+@pytest.mark.ros
 def test_the_fitted_parameters_file_runs_the_plant(launch, probe, tmp_path):
     from rosprobe import Plant
     fit = identify(rig_bag(tmp_path / 'rig.mcap', duration=20.0), law='coulomb')
@@ -154,6 +158,7 @@ def test_the_fitted_parameters_file_runs_the_plant(launch, probe, tmp_path):
             fit.standard_errors[name], rel=1e-9)
 
 
+@pytest.mark.ros
 def test_replay_feeds_the_recorded_inputs_to_the_lockstep_plant(launch, probe, tmp_path):
     from friction_osc_ros.logs import read_series
     bag = rig_bag(tmp_path / 'rig.mcap', duration=3.0)

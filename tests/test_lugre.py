@@ -170,6 +170,7 @@ def test_pid_hunting_is_a_sustained_limit_cycle():
 
 
 # ----------------------------------------------------------------- the node
+@pytest.mark.ros
 def test_the_node_runs_records_and_guards_the_lugre_law(launch, probe, tmp_path):
     from rosprobe import Plant
     from std_msgs.msg import Float64

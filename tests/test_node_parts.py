@@ -170,8 +170,9 @@ def test_the_outputs_publish_the_active_topics_and_record_once():
     assert set(node.publishers) == {t.name for t in active
                                     if t.direction is topics.Direction.OUT}
     engine = SimpleNamespace(t=1.0, x=0.1, v=-0.2, friction=0.8, stick=False, bristle=None)
-    outputs.state(7, engine, [], b'measured', 0.5)  # type: ignore[arg-type]
-    assert node.publishers['joint_states'].sent == [b'measured']
+    outputs.state(7, engine, [], (0.125, -0.25), 0.5)  # type: ignore[arg-type]
+    assert node.publishers['joint_states'].sent == [cdr.joint_state(7, 'mass', 0.125, -0.25,
+                                                                    0.8)]
     assert cdr.float64_value(node.publishers['base_velocity/state'].sent[0]) == 0.5
     assert [t for t, _, _ in recorder.written] == ['/ground_truth/joint_states', '/joint_states',
                                                    '/friction', '/stick',

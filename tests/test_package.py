@@ -10,6 +10,8 @@ from conftest import REPO
 import pytest
 import yaml
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 PACKAGE = 'friction_osc_ros'
 
 

@@ -114,6 +114,7 @@ def test_the_deadline_gc_policy_freezes_and_collects_with_slack():
         gc.unfreeze()
 
 
+@pytest.mark.ros
 @pytest.mark.skipif(os.geteuid() != 0, reason='SCHED_FIFO and mlockall need root here')
 def test_a_realtime_plant_with_the_options_accounts_for_every_step(launch, probe, tmp_path):
     from rosprobe import Plant

@@ -20,6 +20,8 @@ from std_msgs.msg import Float64
 from friction_osc_ros.logs import load_log
 from friction_osc_ros.ros.msgdefs import message_definition
 
+pytestmark = pytest.mark.ros
+
 STATE_TOPICS = ('/joint_states', '/friction', '/stick', '/clock')
 
 

@@ -11,6 +11,8 @@ from sensor_msgs.msg import JointState
 
 from friction_osc_ros.logs import load_log
 
+pytestmark = pytest.mark.ros
+
 URDF = os.path.join(REPO, 'urdf', 'friction_oscillator.urdf')
 CONTROLLERS = os.path.join(REPO, 'config', 'ros2_control', 'controllers.yaml')
 

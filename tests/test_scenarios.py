@@ -212,6 +212,7 @@ def test_a_crashing_controller_is_exit_3_with_every_assessment_an_error(tmp_path
     assert nan.exit_code == 3 and 'non-finite' in nan.message
 
 
+@pytest.mark.slow
 def test_cli_exit_codes_and_junit_counts(tmp_path):
     def cli(*args):
         return subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.cli', *args],

@@ -17,6 +17,8 @@ SHORT = {'name': 'short_belt', 'plant': {'preset': 'moving_base_coulomb'}, 'dura
          'actuator': {'force': {'min': -0.2, 'max': 0.2, 'rate_limit': 50.0}}, 'seed': 4,
          'assessments': [{'kind': 'max_abs', 'signal': 'force_applied', 'limit': 0.2},
                          {'kind': 'max_abs', 'signal': 'x', 'limit': 5.0}]}
+
+pytestmark = pytest.mark.ros
 SILENT = ('import rclpy, time; from std_msgs.msg import Float64; '
           'from sensor_msgs.msg import JointState; rclpy.init(); '
           "n = rclpy.create_node('silent'); n.create_publisher(Float64, 'force_command', 10); "
@@ -281,7 +283,7 @@ def test_a_realtime_scenario_times_every_step_and_judges_deadline_misses(tmp_pat
     # lateness is recorded and `deadline_misses` judges it. Without step timing (lockstep, or
     # in-process) the assessment is not evaluated: never a pass.
     from friction_osc_ros.logs import step_lateness
-    data = {**SHORT, 'controller': {'timing': 'realtime'}, 'assessments': [
+    data = {**SHORT, 'controller': {'timing': 'realtime', 'answer_timeout': 0.5}, 'assessments': [
         *SHORT['assessments'], {'kind': 'deadline_misses', 'bound': 0.5, 'below': 0.5},
         {'kind': 'deadline_misses', 'bound': 0.0, 'below': 1e-9, 'name': 'never late'}]}
     path = tmp_path / 'rt.yaml'
@@ -326,3 +328,62 @@ def test_scenario_mode_refuses_reset_pause_step_and_parameter_changes(launch, pr
     steps = len(answered)
     assert plant.wait(lambda: len(answered) > steps + 50, 60.0), 'the run stopped'
     assert node.stop() == 0, node.output()
+
+
+#: A controller node in one line: `ANSWER` is the body of its state callback (`n` the node,
+#: `pub` its force publisher, `count` the states seen so far, `m` the state).
+CONTROLLER = ('import rclpy, time; from std_msgs.msg import Float64; '
+              'from sensor_msgs.msg import JointState; rclpy.init(); '
+              "n = rclpy.create_node('misbehaving'); pub = n.create_publisher(Float64, "
+              "'force_command', 10); seen = [0]\n"
+              'def on_state(m):\n    seen[0] += 1; count = seen[0]\n    {answer}\n'
+              "n.create_subscription(JointState, 'joint_states', on_state, 10)\n"
+              '{extra}\nrclpy.spin(n)')
+
+
+def _controller(answer: str, extra: str = '') -> str:
+    import shlex
+    return f'{sys.executable} -c {shlex.quote(CONTROLLER.format(answer=answer, extra=extra))}'
+
+
+@pytest.mark.parametrize('name, answer, extra, reason', [
+    ('silent', 'pass', '', 'never answered'),
+    ('stops after 100 states', 'count <= 100 and pub.publish(Float64(data=0.0))', '',
+     'stopped answering'),
+    ('floods at 10 kHz', '[pub.publish(Float64(data=0.0)) for _ in range(10)]', '', 'floods'),
+])
+def test_a_realtime_run_against_a_controller_that_does_not_keep_up_never_passes(
+        tmp_path, name, answer, extra, reason):
+    data = {**SHORT, 'controller': {'timing': 'realtime', 'answer_timeout': 0.2}}
+    path = tmp_path / 'rt.yaml'
+    path.write_text(yaml.safe_dump(data))
+    scenario = Scenario.load(str(path))
+    log = str(tmp_path / 'run.mcap')
+    result = run_ros_scenario(scenario, _controller(answer, extra), log_path=log,
+                              verbose=False)
+    assert result.exit_code == 3, (name, result.summary())
+    assert reason in result.message, (name, result.message)
+    assert all(a.passed is None for a in result.assessments)
+
+
+def test_late_answers_are_deadline_misses_and_their_age_is_reported(tmp_path):
+    from mcap.reader import make_reader
+    data = {**SHORT, 'controller': {'timing': 'realtime', 'answer_timeout': 0.5},
+            'assessments': [{'kind': 'deadline_misses', 'bound': 5e-4, 'below': 0.2}]}
+    path = tmp_path / 'rt.yaml'
+    path.write_text(yaml.safe_dump(data))
+    log = str(tmp_path / 'run.mcap')
+    late = _controller('time.sleep(0.005); pub.publish(Float64(data=0.0))')
+    result = run_ros_scenario(Scenario.load(str(path)), late, log_path=log, verbose=False)
+    misses = result.assessments[0]
+    assert result.exit_code == 1 and misses.passed is False, result.summary()
+    assert misses.value > 0.5 and 'held a command older' in misses.message
+    answers = result.answers
+    assert answers is not None and answers['age_p99_s'] >= 0.004, answers
+    assert answers['stale_steps'] > 0.5 * answers['steps']
+    assert 'answers: age p50' in result.summary()
+    with open(log, 'rb') as f:
+        records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    recorded = records['friction_osc_ros_answers']
+    assert float(recorded['age_max_s']) == pytest.approx(answers['age_max_s'])
+    assert records['friction_osc_ros']['controller_timing'] == 'realtime'

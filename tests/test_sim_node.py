@@ -10,6 +10,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from friction_osc_ros.dynamics import closed_form, OscillatorParams
 
+pytestmark = pytest.mark.ros
+
 
 def test_joint_states_at_rate_with_monotonic_stamps(launch, probe):
     launch(rate=200.0, joint_name='slider')

@@ -83,6 +83,7 @@ def test_validation_names_each_field_and_the_engines_it_runs_on():
         assert type(make_engine(p)) is kernel.CompiledSwitchEngine
 
 
+@pytest.mark.ros
 def test_the_node_runs_and_records_the_stribeck_law(launch, probe, tmp_path):
     from test_recording import record_lockstep
 

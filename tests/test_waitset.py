@@ -3,12 +3,15 @@ import threading
 import time
 
 from conftest import close, make_probe, wait_for
+import pytest
 from rclpy.event_handler import SubscriptionEventCallbacks
 from std_msgs.msg import Float64
 
 from friction_osc_ros.ros import waitset
 from friction_osc_ros.ros.qos import topic_qos
 from friction_osc_ros.ros.waitset import LoopThreadGroup, SubscriptionWaiter, WaitingCommandQueue
+
+pytestmark = pytest.mark.ros
 
 
 def _served(node, received):

@@ -12,6 +12,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 from scipy import optimize, stats
 
+from ..dynamics import ExitCode
+
 #: The L2 penalty of the boundary's logistic fit (per coefficient, on standardised keys).
 PENALTY = 1e-2
 
@@ -99,5 +101,6 @@ def worst_first(exit_codes: Sequence[int], margins: np.ndarray) -> np.ndarray:
     codes = np.asarray(exit_codes)
     worst = np.nanmin(np.where(np.isfinite(margins), margins, np.inf), axis=1) \
         if margins.size else np.zeros(len(codes))
-    rank = np.where(codes == 3, 0, np.where(codes == 1, 1, np.where(codes == 2, 2, 3)))
+    rank = np.where(codes == ExitCode.INCOMPLETE, 0, np.where(
+        codes == ExitCode.FAILED, 1, np.where(codes == ExitCode.BAD_INPUT, 2, 3)))
     return np.lexsort((worst, rank))

@@ -6,7 +6,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..dynamics import EngineMethod
+from ..dynamics import EngineMethod, ExitCode
 from ..dynamics.params import FIELD_NAMES
 from .data import (
     DEFAULT_BASE_VELOCITY_TOPIC,
@@ -77,11 +77,11 @@ def main(argv: Optional[list[str]] = None) -> int:
                        validation_fraction=args.validation, max_delay=args.max_delay)
     except IdentificationError as error:
         print(f'friction_osc_identify: {error}', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:  # a degenerate fit
         print(f'friction_osc_identify: the data do not determine a fit ({error.__class__.__name__}'
               f': {str(error).splitlines()[0] if str(error) else "degenerate"})', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     try:
         with open(args.output, 'w') as f:
             f.write(fit.parameters_yaml())
@@ -90,7 +90,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             write_report(fit, args.report)
     except OSError as error:
         print(f'friction_osc_identify: cannot write: {error}', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     print(f'{fit.params.friction_law} fit of joint {fit.recording.joint!r} in {fit.seconds:.1f} s'
           f' (NRMSE fit {fit.nrmse_fit:.4g}, validation {fit.nrmse_validation:.4g})')
     for name in fit.free:
@@ -99,7 +99,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     for warning in fit.warnings:
         print(f'warning: {warning}', file=sys.stderr)
     print(f'wrote {args.output}' + (f' and {args.report}' if args.report else ''))
-    return 0
+    return ExitCode.PASSED
 
 
 if __name__ == '__main__':

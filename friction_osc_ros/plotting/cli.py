@@ -5,6 +5,7 @@ import sys
 from typing import Optional
 
 from ..analysis.motion import is_forced
+from ..dynamics import ExitCode
 from ..logs import load_log, LogError, TIME_BASES
 from . import plots
 
@@ -94,19 +95,19 @@ def main(argv: Optional[list[str]] = None) -> int:
     if unknown or not kinds:
         print(f'phase_portrait: unknown plot kind(s) {unknown}; choose from '
               f'{",".join(plots.PLOT_KINDS)}', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     fmt = args.format or (os.path.splitext(args.output)[1].lstrip('.').lower()
                           if args.output else 'png')
     if fmt not in ('png', 'svg', 'pdf'):
         print(f'phase_portrait: unsupported format {fmt!r} (png, svg, pdf)', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     update, bar = _progress_bar(args.no_progress or not sys.stderr.isatty())
     try:
         data = load_log(args.log, time_base=args.time_base, start=args.start, end=args.end,
                         progress=update)
     except LogError as error:
         print(f'phase_portrait: {error}', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     finally:
         if bar['bar'] is not None:
             bar['bar'].close()
@@ -118,7 +119,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             print('phase_portrait: warning: an unforced run has no forcing phase: the Poincare '
                   'section is omitted', file=sys.stderr)
         if not kinds:
-            return 2
+            return ExitCode.BAD_INPUT
     elif 'poincare' in kinds and not any(e.kind == 'slip' for e in data.events):
         print('phase_portrait: warning: no stick -> slip transitions: Poincare section empty',
               file=sys.stderr)
@@ -127,9 +128,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         render(data, kinds, output, fmt, args.overlay)
     except OSError as error:
         print(f'phase_portrait: cannot write {output}: {error.strerror}', file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     print(output)
-    return 0
+    return ExitCode.PASSED
 
 
 if __name__ == '__main__':

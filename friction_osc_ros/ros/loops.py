@@ -10,10 +10,10 @@ import os
 import time
 from typing import Any, Callable, Iterator, Optional
 
-from ..scenario import ControllerError, ControllerPort, Scenario, ScenarioStepper
+from ..scenario import AnswerWatch, ControllerError, ControllerPort, Scenario, ScenarioStepper
 from ..scenario.stepper import StepView
 from ..wire import cdr
-from ..wire.topics import CLOCK, FORCE_COMMAND, JOINT_STATES, TIMING
+from ..wire.topics import ANSWER_AGE, CLOCK, FORCE_COMMAND, JOINT_STATES, TIMING
 from .commands import CommandIntake, Rejected
 from .health import Health
 from .outputs import PlantOutputs
@@ -189,11 +189,16 @@ class LockstepPort:
 class RealtimePort:
     """The controller port of a realtime scenario: publish the state, take the latest answer.
 
-    The plant never waits (hardware-in-the-loop timing); a rejected command ends the run.
+    The plant never waits (hardware-in-the-loop timing). Every step the age of the command in
+    effect is accounted (`scenario.AnswerWatch`) and published on `~/answer_age`; a rejected
+    command, a controller that never answers or stops for longer than the scenario's
+    `controller.answer_timeout`, or one that floods, ends the run.
     """
 
-    def __init__(self, core: SteppingCore, commands: CommandIntake) -> None:
+    def __init__(self, core: SteppingCore, commands: CommandIntake, outputs: PlantOutputs,
+                 watch: AnswerWatch) -> None:
         self._core, self._answers, self._waiter = core, commands.answers, commands.waiter
+        self._outputs, self.watch = outputs, watch
 
     def __call__(self, view: StepView) -> Optional[float]:  # noqa: D102
         self._core.publish_scenario_state(view)
@@ -202,6 +207,7 @@ class RealtimePort:
         if self._waiter is not None:
             self._waiter.poll()  # what arrived since the last step; never waits
         command: Optional[float] = None
+        count = 0
         while self._answers.pending():  # the latest accepted answer holds
             answer = self._answers.pop()
             if isinstance(answer, Rejected):
@@ -210,7 +216,12 @@ class RealtimePort:
                     f'{answer.reason}; the run stops at the first rejected command (1 '
                     f'rejected, {answer.kind})')
             if answer is not None:
-                command = answer
+                command, count = answer, count + 1
+        failure = self.watch.observe(view.k, count)
+        self._outputs.publish(ANSWER_AGE, cdr.float64(self.watch.ages[-1]),
+                              self._core.grid.stamp_ns(view.k))
+        if failure is not None:
+            raise ControllerError(failure)
         return command
 
 
@@ -229,6 +240,8 @@ class ScenarioLoop(PlantLoop):
     def __init__(self, *args: Any, scenario: Scenario, logger: Any) -> None:
         super().__init__(*args)
         self._scenario, self._logger = scenario, logger
+        #: Realtime timing: the age of every step's command in effect (None in lockstep).
+        self.answers: Optional[AnswerWatch] = None
 
     def run(self) -> None:  # noqa: D102
         sc, core, outputs = self._scenario, self.core, self.outputs
@@ -236,9 +249,13 @@ class ScenarioLoop(PlantLoop):
         if not self._controller_connected():
             return
         realtime = sc.controller_timing == 'realtime'
-        port: ControllerPort = (RealtimePort(core, self.commands) if realtime else LockstepPort(
-            core, self.commands, lambda: self.settings.current.command_wait_timeout,
-            self.running))
+        port: ControllerPort
+        if realtime:
+            self.answers = AnswerWatch(sc.step_size, sc.controller_period, sc.answer_bound)
+            port = RealtimePort(core, self.commands, outputs, self.answers)
+        else:
+            port = LockstepPort(core, self.commands,
+                                lambda: self.settings.current.command_wait_timeout, self.running)
         stepper = ScenarioStepper(core.plant, port)
         pacer = RealtimePacer(sc.step_size, window=self.window) if realtime else None
         lateness = LatenessLog(int(STATUS_WINDOW / sc.step_size))

@@ -317,7 +317,9 @@ def plant_metadata(s: Settings, *, origin_ns: int, node: str,
     """
     extra = {'package_version': __version__, 'time_mode': s.time_mode, 'engine': s.engine,
              'time_origin_ns': str(origin_ns), 'joint_name': s.joint_name, 'node': node,
-             'scenario': scenario.name if scenario is not None else ''}
+             'scenario': scenario.name if scenario is not None else '',
+             # what ran: a scenario's plant steps on the wall clock with realtime timing
+             'controller_timing': scenario.controller_timing if scenario is not None else ''}
     seeded = scenario or realism
     if seeded is not None:
         extra['seed'] = str(seeded.seed if s.seed < 0 else s.seed)

@@ -51,11 +51,11 @@ class FrictionOscillatorNode(Node):
         lockstep = s.time_mode == 'lockstep'
         realism = self._load_realism(s.realism) if s.realism and scenario is None else None
         physics = parameters.physics(parameters.settings_values(s))
+        answered = scenario is not None and scenario.controller_timing == 'realtime'
         active = topics.active(lockstep=lockstep, bristles=physics.law_traits.bristles,
                                actuator=realism is not None or scenario is not None,
                                reference=scenario is not None and scenario.has_reference,
-                               timed=not lockstep or (scenario is not None and
-                                                      scenario.controller_timing == 'realtime'))
+                               timed=not lockstep or answered, answered=answered)
         self._running = True
         self._realtime = RealtimeSetup(s.thread_priority, parse_cores(s.cpu_affinity),
                                        s.lock_memory, s.gc_policy, self.get_logger(),
@@ -94,8 +94,10 @@ class FrictionOscillatorNode(Node):
         self._loop = threading.Thread(target=self._run, name='plant-loop', daemon=True)
         #: Triggered when the loop ends (done or fatal): the runner's executor wakes to see it.
         self._loop_ended = self.create_guard_condition(lambda: None)
+        what = (f'scenario {scenario.name!r} ({scenario.controller_timing} controller timing)'
+                if scenario is not None else f'{s.time_mode} plant')
         self.get_logger().info(
-            f'{s.time_mode} plant, {s.engine} engine, {s.friction_law} friction'
+            f'{what}, {s.engine} engine, {s.friction_law} friction'
             + (f', {s.rate:g} Hz' if not lockstep else f', step {s.step_size:g} s')
             + (f', recording to {recorder.path}' if recorder else '')
             + (f', Foxglove on ws://{s.foxglove_address}:{outputs.foxglove.port}'
@@ -245,17 +247,31 @@ class FrictionOscillatorNode(Node):
         self._commands.answers.wake()
         if self._loop.is_alive():
             self._loop.join(timeout=2.0)
-        lateness = self._health.lateness
-        timing = None if lateness is None or not len(lateness) else {
-            'friction_osc_ros_timing': {key: f'{value:.9g}' for key, value in lateness.summary(
-                recent=False, bound=1.0 / self._settings.current.rate).items()}}
-        text = self._outputs.close(timing)  # a loop that did not stop in time publishes no more
+        text = self._outputs.close(self._run_metadata())  # a loop that did not stop in time
+        # publishes no more
         if text is None:
             return
         if self.context.ok():
             self.get_logger().info(text)
         else:  # after a signal the logger's rosout publisher is gone
             print(f'[friction_oscillator] {text}', flush=True)
+
+
+    def _run_metadata(self) -> dict[str, dict[str, str]]:
+        """The log's records known only at the end: the steps' timing, the answers' age."""
+        records: dict[str, dict[str, str]] = {}
+        lateness, scenario = self._health.lateness, self._settings.scenario
+        if lateness is not None and len(lateness):
+            period = (scenario.step_size if scenario is not None
+                      else 1.0 / self._settings.current.rate)
+            records['friction_osc_ros_timing'] = {
+                key: f'{value:.9g}' for key, value in lateness.summary(
+                    recent=False, bound=period).items()}
+        answers = getattr(self._plant_loop, 'answers', None)
+        if answers is not None and len(answers.ages):
+            records['friction_osc_ros_answers'] = {
+                key: f'{value:.9g}' for key, value in answers.summary().items()}
+        return records
 
 
 def main(args: Optional[list[str]] = None) -> None:

@@ -26,7 +26,16 @@ from .spec import (
     ScenarioError,
     Segment,
 )
-from .stepper import ControllerError, ControllerPort, Observation, ScenarioStepper, StepRecord
+from .stepper import (
+    answers_summary,
+    AnswerWatch,
+    ControllerError,
+    ControllerPort,
+    describe_answers,
+    Observation,
+    ScenarioStepper,
+    StepRecord,
+)
 from .verdicts import (
     BAD_SCENARIO,
     FAILED,
@@ -38,7 +47,8 @@ from .verdicts import (
     transitions,
 )
 
-__all__ = ['Assessment', 'ASSESSMENTS', 'AssessmentKind', 'AssessmentResult', 'BAD_SCENARIO',
+__all__ = ['answers_summary', 'AnswerWatch', 'Assessment', 'ASSESSMENTS', 'AssessmentKind',
+           'AssessmentResult', 'BAD_SCENARIO', 'describe_answers',
            'closed_form_margin', 'ControllerError', 'ControllerPort', 'default_guard',
            'Drawing', 'evaluate', 'FAILED', 'INCOMPLETE', 'judge', 'load_realism',
            'not_evaluated', 'Observation', 'PASSED', 'Profile', 'reference_at',

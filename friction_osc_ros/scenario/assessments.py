@@ -212,15 +212,22 @@ def _stick_count_or_time(a: Assessment, sig: Signals, log: Trajectory,
 
 
 def _deadline_misses(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
+    """A step misses when it started over `bound` late or its command is stale by over it."""
     o, t = a.options, sig['t']
     lateness = sig.get('lateness')
     if lateness is None or not np.isfinite(lateness).any():
         return unjudged(a, o['below'], 'the run has no step timing (it needs `controller.timing: '
                         'realtime` against a ROS controller)')
-    timed = lateness[np.isfinite(lateness)]
-    fraction = float(np.mean(timed > o['bound']))
-    return below(a, fraction, f'{fraction:.4g} of {len(timed)} steps started more than '
-                 f'{o["bound"]:g} s late (worst {timed.max() * 1e3:.3g} ms)',
+    timed = np.isfinite(lateness)
+    late = lateness[timed] > o['bound']
+    ages = sig.get('answer_age')
+    stale = (np.zeros(len(late), dtype=bool) if ages is None
+             else ages[timed] > sc.controller_period + o['bound'])  # inf: none yet
+    fraction = float(np.mean(late | stale))
+    return below(a, fraction, f'{fraction:.4g} of {len(late)} steps missed their deadline: '
+                 f'{np.count_nonzero(late)} started more than {o["bound"]:g} s late (worst '
+                 f'{lateness[timed].max() * 1e3:.3g} ms), {np.count_nonzero(stale)} held a '
+                 f'command older than a controller period + {o["bound"]:g} s',
                  (float(t[0]), float(t[-1])))
 
 
@@ -415,7 +422,8 @@ for _kind in (
                    _BELOW, _stick_count_or_time, optional=(('before', math.inf),),
                    drawing=_STICK, closed_form=_pure_slip_margin),
     AssessmentKind('deadline_misses', ('bound', 'below'), "the fraction of the plant's steps "
-                   'that started more than `bound` [s] after their deadline [1] (a run with '
+                   'that missed their deadline [1]: started more than `bound` [s] late, or held '
+                   'a command older than a controller period + `bound` (a run with '
                    '`controller.timing: realtime` against a ROS controller; not evaluated, so '
                    "never passing, without the plant's step timing)", _BELOW, _deadline_misses),
 ):

@@ -35,6 +35,9 @@ KEYS: tuple[tuple[str, str, str, str, str], ...] = (
     ('controller.timing', 'lockstep or realtime', '', 'lockstep', "lockstep: a ROS run's "
      'plant waits for each answer; realtime: it steps on the wall clock (1 / step_size) and '
      'holds the latest answer, its steps timed (`deadline_misses`)'),
+    ('controller.answer_timeout', 'number > 0', 's (simulated)', '10 controller periods',
+     'realtime: a run whose command in effect grows older than this (the controller never '
+     'answered, or stopped) ends as 3'),
     ('inputs.base_velocity', 'profile', 'm/s', 'plant.params.base_velocity',
      'the belt speed v0 over time'),
     ('inputs.disturbance_force', 'profile', 'N', '0', 'a force on the mass beside the '
@@ -128,7 +131,9 @@ def json_schema() -> dict[str, Any]:
                                    'command_wait_timeout': {'type': 'number',
                                                             'exclusiveMinimum': 0,
                                                             'maximum': 60},
-                                   'timing': {'enum': list(TIMINGS)}}),
+                                   'timing': {'enum': list(TIMINGS)},
+                                   'answer_timeout': {'type': 'number',
+                                                      'exclusiveMinimum': 0}}),
             'inputs': _strict({
                 'base_velocity': _profile(), 'disturbance_force': _profile(),
                 'reference_position': _reference(), 'reference_velocity': _reference(),

@@ -84,6 +84,8 @@ class Scenario:
     description: str = ''
     #: Wall time [s] a ROS run's plant waits for each answer (None: sim_node's default).
     command_wait_timeout: Optional[float] = None
+    #: Realtime timing: the oldest the command in effect may grow [s] (None: 10 periods).
+    answer_timeout: Optional[float] = None
     #: The parsed file (what `portable_source` writes out again).
     source: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -111,6 +113,11 @@ class Scenario:
     def steps(self) -> int:
         """Number of steps of `step_size` in `duration`."""
         return round(self.duration / self.step_size)
+
+    @property
+    def answer_bound(self) -> float:
+        """Realtime timing: the oldest the command in effect may grow [s] before the run ends."""
+        return 10 * self.controller_period if self.answer_timeout is None else self.answer_timeout
 
     @property
     def steps_per_command(self) -> int:
@@ -185,8 +192,8 @@ class _Parser(InputsParser):
             if 'duration' in data else None
         step = self.attempt(lambda: self.number(data.get('step_size', 0.001), 'step_size',
                                                 1e-6, 1.0), 0.001)
-        period, wait, timing = self.attempt(lambda: self.controller(data, step, duration),
-                                            (step, None, 'lockstep'))
+        period, wait, timing, answers = self.attempt(
+            lambda: self.controller(data, step, duration), (step, None, 'lockstep', None))
         if duration is not None:
             self.attempt(lambda: self.sized(duration, step))
         self.attempt(lambda: self.resolved(params, step, 'plant.params'))
@@ -218,13 +225,13 @@ class _Parser(InputsParser):
             sensors=realism.sensors, actuator=realism.actuator,
             assessments=tuple(judged),
             description=str(data.get('description', '')), command_wait_timeout=wait,
-            source=original, **extras, **inputs)
+            answer_timeout=answers, source=original, **extras, **inputs)
 
-    def controller(self, data: dict, step: float,
-                   duration: Optional[float]) -> tuple[float, Optional[float], str]:
-        """(period [s], command_wait_timeout [s] or None, timing) of the `controller` key."""
+    def controller(self, data: dict, step: float, duration: Optional[float]
+                   ) -> tuple[float, Optional[float], str, Optional[float]]:
+        """(period [s], command_wait_timeout [s], timing, answer_timeout [s]) of `controller`."""
         controller = self.mapping(data.get('controller', {}), 'controller',
-                                  ('period', 'command_wait_timeout', 'timing'))
+                                  ('period', 'command_wait_timeout', 'timing', 'answer_timeout'))
         timing = controller.get('timing', 'lockstep')
         if timing not in TIMINGS:
             raise self.fail('controller.timing', f'must be one of {", ".join(TIMINGS)}, got '
@@ -238,7 +245,10 @@ class _Parser(InputsParser):
         if abs(period / step - round(period / step)) > 1e-9:
             raise self.fail('controller.period', f'must be a multiple of step_size ({step:g} s), '
                             f'got {show(period)}')
-        return period, wait, timing
+        answers = controller.get('answer_timeout')
+        if answers is not None:
+            answers = self.number(answers, 'controller.answer_timeout', 0.0, strict_low=True)
+        return period, wait, timing, answers
 
     def sized(self, duration: float, step: float) -> None:
         """Refuse a run whose signals would not fit in MAX_SIGNAL_BYTES."""

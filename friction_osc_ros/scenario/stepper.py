@@ -6,6 +6,8 @@ that calls a Python controller; sim_node's scenario mode is a pacer (lockstep or
 around the same stepper with a port fed by its command intake. `Trace` keeps a run's records
 as the signals the verdicts judge. Pure: no ROS.
 """
+import array
+import collections
 from dataclasses import dataclass, field
 import math
 from typing import NamedTuple, Optional, Protocol
@@ -134,6 +136,76 @@ class ScenarioStepper:
                             failure)
         self._arriving, self.k, self.failure = events, k + 1, failure
         return record
+
+
+class AnswerWatch:
+    """How old the command in effect is at each step of a realtime run (the plant never waits).
+
+    `observe(k, answers)` takes how many answers arrived for step k. The age of the command in
+    effect is the simulated time since the step that took its answer (inf before the first).
+    It returns why the run must end: the controller never answered or stopped answering for
+    longer than `bound` [s], or it floods (more than `FLOOD` answers a controller period over
+    the last `FLOOD_WINDOW` periods).
+    """
+
+    FLOOD, FLOOD_WINDOW = 2, 100
+
+    def __init__(self, step_size: float, period: float, bound: float) -> None:
+        self.step_size, self.period, self.bound = step_size, period, bound
+        self.ages = array.array('d')
+        self.fresh_steps = 0
+        self.answers = 0
+        self._last: Optional[int] = None
+        every = max(1, round(period / step_size))
+        self._recent: collections.deque[int] = collections.deque(maxlen=every * self.FLOOD_WINDOW)
+        self._limit = self.FLOOD * self.FLOOD_WINDOW
+
+    def observe(self, k: int, answers: int) -> Optional[str]:
+        """Account step k with `answers` new answers; the reason the run ends, or None."""
+        h, t = self.step_size, k * self.step_size
+        if answers:
+            self._last, self.fresh_steps, self.answers = k, self.fresh_steps + 1, \
+                self.answers + answers
+        age = math.inf if self._last is None else (k - self._last) * h
+        self.ages.append(age)
+        waited = (k - (0 if self._last is None else self._last)) * h
+        if waited > self.bound + h / 2:
+            if self._last is None:
+                return (f'the controller never answered: no command within {self.bound:g} s '
+                        f'(controller.answer_timeout) of the first state, at t = {t:.6g} s')
+            return (f'the controller stopped answering: its last command came at '
+                    f't = {self._last * h:.6g} s, {waited:.6g} s before t = {t:.6g} s '
+                    f'(controller.answer_timeout {self.bound:g} s)')
+        self._recent.append(answers)
+        if len(self._recent) == self._recent.maxlen and sum(self._recent) > self._limit:
+            return (f'the controller floods: {sum(self._recent)} answers in the '
+                    f'{self.FLOOD_WINDOW} controller periods before t = {t:.6g} s (one a period '
+                    f'is expected, at most {self.FLOOD} a period accepted)')
+        return None
+
+    def summary(self) -> dict[str, float]:
+        """`answers_summary` of the steps so far, with the count of answers."""
+        ages = np.frombuffer(self.ages, dtype=float) if len(self.ages) else np.empty(0)
+        return dict(answers_summary(ages), answers=float(self.answers))
+
+
+def answers_summary(ages: np.ndarray) -> dict[str, float]:
+    """The answers' age over a run [s] (p50, p99, max), its steps and those without a fresh one.
+
+    `ages` is every step's age of the command in effect (0: a fresh answer that step).
+    """
+    p50, p99, worst = (np.percentile(ages, [50, 99, 100], method='higher') if len(ages)
+                       else (math.nan,) * 3)  # (not interpolated: an age may be inf)
+    return {'age_p50_s': float(p50), 'age_p99_s': float(p99), 'age_max_s': float(worst),
+            'steps': float(len(ages)), 'stale_steps': float(np.count_nonzero(ages != 0))}
+
+
+def describe_answers(summary: dict[str, float]) -> str:
+    """One line of an answers summary (`AnswerWatch.summary`)."""
+    return (f'answers: age p50 {summary["age_p50_s"] * 1e3:.3g} ms, p99 '
+            f'{summary["age_p99_s"] * 1e3:.3g} ms, max {summary["age_max_s"] * 1e3:.3g} ms; '
+            f'{summary["stale_steps"]:.0f} of {summary["steps"]:.0f} steps without a fresh '
+            'answer')
 
 
 class Trace:

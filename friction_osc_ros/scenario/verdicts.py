@@ -11,6 +11,7 @@ import numpy as np
 from ..dynamics import Event, ExitCode, Trajectory, Verdict
 from .assessments import Assessment, AssessmentResult, evaluate
 from .spec import Scenario
+from .stepper import describe_answers
 
 #: Exit codes of a run (and of `friction_osc_test`): `dynamics.ExitCode`.
 PASSED, FAILED, BAD_SCENARIO, INCOMPLETE = (ExitCode.PASSED, ExitCode.FAILED,
@@ -34,6 +35,8 @@ class ScenarioResult:
     #: run took [s of wall time].
     controller: str = 'none'
     wall_time: float = math.nan
+    #: Realtime timing: the age of the command in effect over the run (`answers_summary`).
+    answers: Optional[dict[str, float]] = None
 
     @property
     def passed(self) -> bool:
@@ -46,6 +49,8 @@ class ScenarioResult:
                  'assessments)']
         lines += [f'  {Verdict.of(a.passed)} {a.name}: value {a.value:.6g}, limit '
                   f'{a.limit:.6g} - {a.message}' for a in self.assessments]
+        if self.answers is not None:
+            lines.append(f'  {describe_answers(self.answers)}')
         if self.message:
             lines.append(f'  {self.message}')
         if self.log_path:

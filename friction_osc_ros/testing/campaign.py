@@ -246,8 +246,9 @@ class CampaignResult:
                  f'required {need}; {len(self.rows)} of {self.campaign.runs} runs in '
                  f'{self.wall_time:.1f} s']
         if self.invalid:
+            example = next(r for r in self.rows if r['exit_code'] == BAD_SCENARIO)['message']
             lines.append(f'  {self.invalid} draws were no valid plant (exit 2, not counted): '
-                         f'e.g. {next(r for r in self.rows if r["exit_code"] == 2)["message"]}')
+                         f'e.g. {example}')
         for name, (ok, n) in self.assessment_rates().items():
             lines.append(f'  {name}: {ok} of {n} passed')
         lines += [f'  NOT REPRODUCIBLE: {text}' for text in self.unreproducible]

@@ -15,7 +15,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..campaign import logistic_boundary, sensitivity, separating_pair, wilson_interval
-from ..scenario import ASSESSMENTS, closed_form_margin, PASSED, ScenarioError
+from ..scenario import ASSESSMENTS, BAD_SCENARIO, closed_form_margin, PASSED, ScenarioError
 from ..scenario.overrides import with_overrides
 from .campaign import assessment_columns, CampaignResult
 from .report import _STYLE, _versions, COLOURS, Panel
@@ -42,7 +42,8 @@ def _passed(result: CampaignResult, name: Optional[str] = None) -> np.ndarray:
     out = []
     for r in result.rows:
         if name is None:
-            out.append(math.nan if r['exit_code'] == 2 else float(r['exit_code'] == PASSED))
+            out.append(math.nan if r['exit_code'] == BAD_SCENARIO
+                       else float(r['exit_code'] == PASSED))
         else:
             v = r.get(assessment_columns(name)[3])
             out.append(math.nan if v is None else float(v))

@@ -19,7 +19,7 @@ import sys
 import time
 from typing import Any, Optional
 
-from ..dynamics import Verdict
+from ..dynamics import ExitCode, Verdict
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
 from ..scenario.overrides import parse_assignment, with_overrides
 from .junit import junit_xml
@@ -140,7 +140,7 @@ def compare_main(argv: list[str]) -> int:
         print(f'{label}: exit {result.exit_code}, '
               + ', '.join(f'{a.name} {Verdict.of(a.passed)}' for a in result.assessments))
     print(f'wrote {args.report}')
-    return 0
+    return ExitCode.PASSED
 
 
 def main(argv: Optional[list[str]] = None) -> int:

@@ -18,7 +18,13 @@ import numpy as np
 from .. import __version__
 from ..dynamics import ExitCode, Verdict
 from ..plotting.plots import plot_phase_portrait
-from ..scenario import AssessmentResult, ASSESSMENTS, reference_of, ScenarioResult
+from ..scenario import (
+    AssessmentResult,
+    ASSESSMENTS,
+    describe_answers,
+    reference_of,
+    ScenarioResult,
+)
 
 COLOURS = {True: '#1a7f37', False: '#cf222e', None: '#6e7781'}
 
@@ -167,7 +173,9 @@ def _run_line(result: ScenarioResult) -> str:
     return (f'Controller {result.controller}; exit code {result.exit_code}; seed '
             f'{result.seed}; {simulated:g} of {s.duration:g} s simulated at {s.step_size:g} s '
             f'steps (controller every {s.controller_period:g} s) in {result.wall_time:.2f} s of '
-            f'wall time ({factor:.3g}x real time). {result.message}')
+            f'wall time ({factor:.3g}x real time) with {s.controller_timing} controller timing. '
+            + (f'The {describe_answers(result.answers)}. ' if result.answers else '')
+            + result.message)
 
 
 _STYLE = """body{font-family:sans-serif;margin:2em;max-width:75em}

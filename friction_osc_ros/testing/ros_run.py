@@ -23,6 +23,7 @@ import yaml
 from ..dynamics import Trajectory
 from ..logs import channels, held_at, load_log, LogError, read_series
 from ..scenario import (
+    answers_summary,
     default_guard,
     INCOMPLETE,
     judge,
@@ -32,8 +33,8 @@ from ..scenario import (
     ScenarioResult,
     transitions,
 )
-from ..scenario.spec import read_yaml
-from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE, role, TIMING
+from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE, ANSWER_AGE, role, TIMING
+from ..yamlfile import read_yaml
 from .processes import stop_group
 
 
@@ -61,14 +62,16 @@ def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarra
     signals['base_velocity'] = truth.belt_speed()
     signals.update(reference_signals(scenario, t, truth.x, truth.v))
     signals['bristle'] = truth.bristle if truth.bristle is not None else np.full(len(t), np.nan)
-    timing = [name for name in channels(path, []) if role(name) is TIMING]
-    if timing:  # a realtime run: step k's lateness, stamped with its grid time (step 0: none)
-        times, values = read_series(path, timing[0])
-        lateness = np.full(len(t), np.nan)
-        index = np.searchsorted(ns, times)
-        inside = (index < len(ns)) & (ns[np.minimum(index, len(ns) - 1)] == times)
-        lateness[index[inside]] = values[inside]
-        signals['lateness'] = lateness
+    names = channels(path, [])
+    for key, row in (('lateness', TIMING), ('answer_age', ANSWER_AGE)):
+        found = [name for name in names if role(name) is row]
+        if found:  # a realtime run: step k's value, stamped with its grid time (step 0: none)
+            times, values = read_series(path, found[0])
+            series = np.full(len(t), np.nan)
+            index = np.searchsorted(ns, times)
+            inside = (index < len(ns)) & (ns[np.minimum(index, len(ns) - 1)] == times)
+            series[index[inside]] = values[inside]
+            signals[key] = series
     log = Trajectory(t, truth.x, truth.v, truth.friction, truth.stick, transitions(signals),
                      scenario.params, truth.metadata, truth.warnings, truth.bristle,
                      truth.base_velocity)
@@ -251,5 +254,7 @@ def result_from_log(log_path: str, scenario: Scenario, seed: int, message: str =
     else:
         results = [not_evaluated(a, message) for a in scenario.assessments]
         code = INCOMPLETE
+    ages = signals.get('answer_age')
+    answers = None if ages is None else answers_summary(ages[~np.isnan(ages)])
     return ScenarioResult(scenario, seed, results, log, signals, code, message, log_path,
-                          controller=controller, wall_time=wall_time)
+                          controller=controller, wall_time=wall_time, answers=answers)

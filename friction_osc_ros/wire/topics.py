@@ -27,6 +27,7 @@ class When(enum.StrEnum):
     BRISTLES = 'bristles'  # with a law that has bristles (LuGre)
     REFERENCE = 'reference'  # a scenario with a reference
     REALTIME = 'realtime'  # time_mode realtime (the loop has deadlines)
+    ANSWERED = 'answered'  # a scenario with realtime controller timing (answers are not awaited)
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,9 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', Direction.OUT, 's',
 TIMING = Topic('~/timing', 'std_msgs/msg/Float64', Direction.OUT, 's',
                'every realtime step: how late it started against its deadline',
                when=When.REALTIME, node_only=True)
+ANSWER_AGE = Topic('~/answer_age', 'std_msgs/msg/Float64', Direction.OUT, 's',
+                   'every step of a realtime scenario: the age of the command in effect (inf '
+                   'before the first answer)', when=When.ANSWERED, node_only=True)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', Direction.OUT, '',
                     'about 1 Hz: loop health and cycle analytics', node_only=True)
 BASE_VELOCITY = Topic('base_velocity', 'std_msgs/msg/Float64', Direction.IN, 'm/s',
@@ -103,20 +107,23 @@ JOINT_COMMANDS = Topic('joint_commands', 'sensor_msgs/msg/JointState', Direction
 TOPICS: tuple[Topic, ...] = (REFERENCE, JOINT_STATES, GROUND_TRUTH, FRICTION, STICK, EVENTS,
                              BELT_SPEED,
                              ACTUATOR_COMMAND, ACTUATOR_FORCE, BRISTLE_DEFLECTION, CLOCK,
-                             TIMING, DIAGNOSTICS, BASE_VELOCITY, FORCE_COMMAND, JOINT_COMMANDS)
+                             TIMING, ANSWER_AGE, DIAGNOSTICS, BASE_VELOCITY, FORCE_COMMAND,
+                             JOINT_COMMANDS)
 COMMANDS = tuple(t for t in TOPICS if t.direction is Direction.IN)
 
 
 def active(*, lockstep: bool, actuator: bool, bristles: bool, reference: bool = False,
-           node: bool = True, timed: Optional[bool] = None) -> tuple[Topic, ...]:
+           node: bool = True, timed: Optional[bool] = None,
+           answered: bool = False) -> tuple[Topic, ...]:
     """The topics a plant with these features has (`node`: False for an in-process log).
 
     `timed`: its steps keep wall-clock deadlines (default: not lockstep; a scenario with
-    realtime controller timing is both).
+    realtime controller timing is both, and `answered`: its answers are timed too).
     """
     present = {When.ALWAYS: True, When.LOCKSTEP: lockstep, When.ACTUATOR: actuator,
                When.BRISTLES: bristles, When.REFERENCE: reference,
-               When.REALTIME: not lockstep if timed is None else timed}
+               When.REALTIME: not lockstep if timed is None else timed,
+               When.ANSWERED: answered}
     return tuple(t for t in TOPICS if present[t.when] and (node or not t.node_only))
 
 
