@@ -22,6 +22,32 @@ def test_cores_parse_and_refuse_what_the_machine_lacks():
             parse_cores(bad)
 
 
+def test_cores_as_controller_manager_takes_them_and_absurd_ranges_cost_nothing():
+    import array
+    import time
+    first = min(os.sched_getaffinity(0))
+    for given in (first, [first], (first,), array.array('q', [first]), str(first)):
+        assert parse_cores(given) == (first,), given
+    started = time.perf_counter()
+    with pytest.raises(ValueError, match='4000000000 is not one'):
+        parse_cores('0-4000000000')  # never expanded: 1e7 cores would take 1.2 GB
+    assert time.perf_counter() - started < 1.0
+    for bad in ([True], ['1'], 2.5, {'a': 1}):
+        with pytest.raises(ValueError, match='integer array'):
+            parse_cores(bad)
+
+
+@pytest.mark.ros
+def test_the_node_takes_an_integer_array_of_cores(launch, probe):
+    from rosprobe import Plant
+    core = max(os.sched_getaffinity(0))
+    node = launch(args=('--ros-args', '-p', f'cpu_affinity:=[{core}]'), rate=200.0)
+    plant = Plant(probe)
+    plant.wait_ready(timeout=60.0)
+    assert node.stop() == 0, node.output()
+    assert 'invalid literal' not in node.output()
+
+
 def test_the_lateness_log_summarises_the_window_and_the_run():
     log = LatenessLog(window=100)
     for k in range(1000):

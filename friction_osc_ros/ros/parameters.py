@@ -2,6 +2,7 @@
 
 Defaults here are the ones in config/default.yaml (a test checks that they agree).
 """
+import array
 from dataclasses import asdict, dataclass, field, fields
 import math
 from typing import Any, Optional
@@ -11,6 +12,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from ..dynamics import dissipativity_violation, EngineMethod, OscillatorParams
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, step_resolution_violation, UNITS
 from ..scenario import Scenario
+from ..yamlfile import show
 from .realtime import GC_POLICIES, parse_cores
 
 
@@ -216,8 +218,9 @@ class Settings:
         "another thread may keep the GIL the loop asks for (0 = Python's 5 ms; 2e-4 for HIL)",
         's', 0.0, 0.01, read_only=True)
     cpu_affinity: str = _param(
-        '', "Cores of the plant loop thread, e.g. '1' or '0-1' (the other threads are kept "
-        "off them where cores remain; '' = any)", read_only=True, any_type=True)
+        '', "Cores of the plant loop thread: '1', '0,2' or '0-1' as text, or an integer "
+        "array [1] as controller_manager takes it (the other threads are kept off them where "
+        "cores remain; '' = any)", read_only=True, any_type=True)
     lock_memory: bool = _param(
         False, 'mlockall after start-up: no page faults on the deadline path (needs '
         'CAP_IPC_LOCK or enough RLIMIT_MEMLOCK, else one warning)', read_only=True)
@@ -237,8 +240,20 @@ PHYSICS_FIELDS = FIELD_NAMES
 
 
 def settings(values: dict[str, Any]) -> Settings:
-    """`Settings` from a full parameter dict (ints given for floats become floats)."""
-    return Settings(**{spec.name: type(spec.default)(values[spec.name]) for spec in SPECS})
+    """`Settings` from a full parameter dict (ints given for floats become floats).
+
+    A parameter of any type is kept as text: an integer array [0, 1] as '0,1'.
+    """
+    typed: dict[str, Any] = {spec.name: as_text(values[spec.name]) if spec.any_type
+                             else type(spec.default)(values[spec.name]) for spec in SPECS}
+    return Settings(**typed)
+
+
+def as_text(value: Any) -> str:
+    """A parameter given as text, a number or an array, as text ('0,1' for [0, 1])."""
+    if isinstance(value, (list, tuple, array.array)):
+        return ','.join(str(item) for item in value)
+    return str(value)
 
 
 def settings_values(s: Settings) -> dict[str, Any]:
@@ -294,9 +309,9 @@ def check(values: dict[str, Any]) -> Optional[str]:
         return (f"`helper_priority` ({values['helper_priority']}) must be below "
                 f"`thread_priority` ({values['thread_priority']}): the loop comes first")
     try:
-        parse_cores(str(values['cpu_affinity']))
+        parse_cores(values['cpu_affinity'])
     except ValueError as error:
-        return f'`cpu_affinity` {values["cpu_affinity"]!r}: {error}'
+        return f'`cpu_affinity` {show(values["cpu_affinity"])}: {error}'
     try:
         p = physics(values)
     except ValueError as error:

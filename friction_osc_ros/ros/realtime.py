@@ -8,6 +8,8 @@ before they start, the loop thread's own priority and cores from that thread) an
 normal scheduling with one line when the privilege is missing (no CAP_SYS_NICE, RLIMIT_RTPRIO 0,
 a memlock limit); `in_effect` says what holds, for the diagnostics.
 """
+import array
+import collections.abc
 import ctypes
 import ctypes.util
 import gc
@@ -23,22 +25,44 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 GC_POLICIES = ('default', 'deadline')
 
 
-def parse_cores(text: str) -> tuple[int, ...]:
-    """CPU cores from '1', '0,2' or '0-1' ('' = none given).
+#: What `cpu_affinity` accepts (said in every refusal).
+CORE_FORMS = ("a core 1, a list '0,2', a range '0-1' (text), or an integer array [0, 1] as "
+              "ros2_control's controller_manager takes it")
+
+
+def parse_cores(value: Any) -> tuple[int, ...]:
+    """CPU cores from '1', '0,2', '0-1', an integer, or an integer array ('' or [] = none).
+
+    A range's ends are checked against the cores that exist before it is expanded.
 
     Raises
     ------
     ValueError
-        Not such a list, or a core this machine does not have.
+        None of those forms, or a core this process may not use.
     """
-    cores: set[int] = set()
-    for part in (p.strip() for p in text.split(',') if p.strip()):
-        low, _, high = part.partition('-')
-        first, last = int(low), int(high or low)
-        if first < 0 or last < first:
-            raise ValueError(f'{part!r} is no core range')
-        cores.update(range(first, last + 1))
+    if isinstance(value, int) and not isinstance(value, bool):
+        value = str(value)
+    elif isinstance(value, collections.abc.Sequence) and not isinstance(value, str) or \
+            isinstance(value, array.array):
+        if not all(isinstance(c, int) and not isinstance(c, bool) for c in value):
+            raise ValueError(f'an array must hold core numbers (integers): {CORE_FORMS}')
+        value = ','.join(str(c) for c in value)
+    elif not isinstance(value, str):
+        raise ValueError(f'expected {CORE_FORMS}')
     available = os.sched_getaffinity(0)
+    cores: set[int] = set()
+    for part in (p.strip() for p in value.split(',') if p.strip()):
+        low, _, high = part.partition('-')
+        try:
+            first, last = int(low), int(high or low)
+        except ValueError:
+            raise ValueError(f'{part[:40]!r} is no core or range: {CORE_FORMS}') from None
+        if first < 0 or last < first:
+            raise ValueError(f'{part[:40]!r} is no core range')
+        if last > max(available):  # before expanding: a range of 4e9 cores is never built
+            raise ValueError(f'core {last} is not one this process may use '
+                             f'({sorted(available)})')
+        cores.update(range(first, last + 1))
     missing = sorted(cores - available)
     if missing:
         raise ValueError(f'core {missing[0]} is not one this process may use '
