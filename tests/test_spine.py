@@ -247,3 +247,106 @@ def test_the_kinds_the_report_and_the_campaign_report_read_are_the_rows():
     assert {k for k, row in ASSESSMENTS.items() if row.needs_reference} == {
         'overshoot', 'rise_time', 'settling_time', 'steady_state_error', 'tracking_error',
         'iae', 'ise', 'itae'}
+
+
+# ----------------------------------------------------------------------------- watchdog
+def _sleeps_forever(t, x, v):
+    import time
+    time.sleep(1000)
+
+
+def _spins_forever(t, x, v):
+    while True:
+        pass
+
+
+@pytest.mark.parametrize('controller', [_sleeps_forever, _spins_forever])
+def test_a_controller_call_that_never_returns_is_cut_by_the_guard(controller):
+    import time
+    s = Scenario.from_dict(scenario_dict())
+    started = time.monotonic()
+    result = run_scenario(s, controller, guard=1.0)
+    assert time.monotonic() - started < 30.0
+    assert result.exit_code == 3 and 'did not return within the wall-clock guard' in \
+        result.message, result.message
+    assert all(a.passed is None for a in result.assessments)
+
+
+def test_the_guard_cuts_a_spinning_controller_in_a_worker_thread_too():
+    import concurrent.futures as cf
+    s = Scenario.from_dict(scenario_dict())
+    with cf.ThreadPoolExecutor(1) as pool:
+        result = pool.submit(run_scenario, s, _spins_forever, guard=1.0).result(timeout=60)
+    assert result.exit_code == 3 and 'did not return' in result.message
+
+
+def test_a_controller_that_exits_is_a_failed_run_not_a_dead_tool():
+    s = Scenario.from_dict(scenario_dict())
+
+    def exits(t, x, v):
+        raise SystemExit(7)
+
+    result = run_scenario(s, exits)
+    assert result.exit_code == 3 and 'SystemExit' in result.message
+
+
+def test_a_factory_that_never_returns_is_exit_2_with_one_line(tmp_path, monkeypatch, capsys):
+    from friction_osc_ros.testing import specs
+    monkeypatch.setattr(specs, 'BUILD_TIMEOUT', 1.0)
+    module = tmp_path / 'stuck.py'
+    module.write_text('import time\ndef make():\n    time.sleep(1000)\n')
+    assert cli.main([scenario_file(tmp_path), '--controller', f'python:{module}:make()']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'did not return within 1 s' in err[0], err
+    out = str(tmp_path / 'out')
+    code = campaign_cli.main([_campaign_file(tmp_path, {
+        'scenario': scenario_file(tmp_path), 'vary': {'plant.params.mass': {'grid': [1.0]}},
+        'require': {'pass_rate': 1.0}}), '--controller', f'python:{module}:make()',
+        '--executor', 'serial', '--out', out, '--quiet'])
+    assert code == 2 and 'did not return' in capsys.readouterr().err
+
+
+def test_a_campaign_journals_a_hung_run_and_goes_on(tmp_path):
+    path = scenario_file(tmp_path)
+    campaign = {'scenario': path,
+                'vary': {'plant.params.initial_position': {'grid': [0.0, 0.5, 0.0]}},
+                'require': {'pass_rate': 0.5}}
+    result = run_campaign(campaign, HangsStartingAt(0.5), SerialExecutor(),
+                          out=str(tmp_path / 'out'), guard=1.0, failure_reports=0)
+    codes = [row['exit_code'] for row in result.rows]
+    assert codes == [0, 3, 0], result.rows
+    assert 'did not return' in result.rows[1]['message']
+    assert result.complete and result.exit_code == 0
+
+
+class HangsStartingAt:
+    """A controller that never returns on the plant that starts at `x0` (picklable)."""
+
+    def __init__(self, x0):
+        self.x0 = x0
+
+    def __call__(self, t, x, v):
+        if t == 0.0 and abs(x - self.x0) < 0.01:
+            _spins_forever(t, x, v)
+        return 0.0
+
+
+class Slow:
+    """A controller that takes 5 ms a call (a 1 s run outlasts a 0.3 s guard)."""
+
+    def __call__(self, t, x, v):
+        import time
+        time.sleep(0.005)
+        return 0.0
+
+
+def test_runs_cut_by_the_guard_are_incomplete_not_unreproducible(tmp_path):
+    campaign = {'scenario': scenario_file(tmp_path),
+                'vary': {'plant.params.mass': {'grid': [1.0, 2.0]}},
+                'require': {'pass_rate': 0.5}}
+    result = run_campaign(campaign, Slow(), SerialExecutor(), out=str(tmp_path / 'out'),
+                          guard=0.3, failure_reports=2)
+    assert [row['exit_code'] for row in result.rows] == [3, 3]
+    assert not result.unreproducible and sorted(result.guard_cut) == [0, 1]
+    assert 'incomplete (guard)' in result.summary()
+    assert 'NOT REPRODUCIBLE' not in result.summary()

@@ -170,7 +170,7 @@ class LockstepPort:
         answers, t, timeout = self._answers, view.t, self._timeout()
         if not answers.wait(timeout, lambda: not self._running()):
             raise ControllerError(f'the controller did not answer the state at t = {t:.6g} s '
-                                    f'within {timeout:g} s of wall time')
+                                  f'within {timeout:g} s of wall time')
         answer = answers.pop()
         if isinstance(answer, Rejected):
             raise ControllerError(
@@ -181,8 +181,8 @@ class LockstepPort:
             self._waiter.poll()  # take what else arrived: an honest controller sent nothing
         if answers.pending():  # a second answer to this state came before the next
             raise ControllerError(f'the controller answered the state at t = {t:.6g} s more '
-                                    'than once: each state takes exactly one force_command '
-                                    '(or joint_commands) message')
+                                  'than once: each state takes exactly one force_command '
+                                  '(or joint_commands) message')
         return answer
 
 

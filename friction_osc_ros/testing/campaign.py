@@ -44,6 +44,7 @@ from ..scenario.overrides import format_assignment
 from .journal import assessment_columns, Journal, sorted_rows
 from .run import run_scenario
 from .specs import ControlKind, ControllerSpec, parse_controller
+from .watchdog import GUARD_CUT
 
 #: A controller for a campaign: what `specs.parse_controller` reads. A `python:` spec or a ROS 2
 #: command is constructed or started for every run, a picklable callable copied for every run.
@@ -155,6 +156,8 @@ class CampaignResult:
     message: str = ''
     #: Runs re-run for their reports whose verdict differed from their row (should be none).
     unreproducible: list[str] = field(default_factory=list)
+    #: Worst runs cut by the wall-clock guard (incomplete: not judged for reproducibility).
+    guard_cut: list[int] = field(default_factory=list)
     #: Single-run reports of the worst failed runs, by run index.
     failure_reports: dict[int, str] = field(default_factory=dict)
     wall_time: float = math.nan
@@ -252,6 +255,10 @@ class CampaignResult:
         for name, (ok, n) in self.assessment_rates().items():
             lines.append(f'  {name}: {ok} of {n} passed')
         lines += [f'  NOT REPRODUCIBLE: {text}' for text in self.unreproducible]
+        if self.guard_cut:
+            runs = ', '.join(str(i) for i in self.guard_cut[:10])
+            lines.append(f'  incomplete (guard): run(s) {runs} were cut by the wall-clock guard '
+                         '(raise --wall-timeout to judge them)')
         if self.message:
             lines.append(f'  {self.message}')
         lines.append(f'  table: {os.path.join(self.out, "runs.parquet")}')
@@ -428,7 +435,9 @@ def _failure_reports(result: CampaignResult, controller: ControllerSpec,
     for row in worst:
         again, html = futures[row['index']].result()
         changed = [k for k in again if k != 'wall_time' and not _same(again[k], row.get(k))]
-        if changed:
+        if cut_by_guard(row) or cut_by_guard(again):  # wall time, not the controller's seed
+            result.guard_cut.append(row['index'])
+        elif changed:
             result.unreproducible.append(
                 f'run {row["index"]} gave another result when run again ({", ".join(changed)}): '
                 'the controller is not deterministic from its seed')
@@ -438,6 +447,11 @@ def _failure_reports(result: CampaignResult, controller: ControllerSpec,
             with open(path, 'w', encoding='utf-8') as f:
                 f.write(html)
             result.failure_reports[row['index']] = path
+
+
+def cut_by_guard(row: dict[str, Any]) -> bool:
+    """True if the run of `row` was cut by its wall-clock guard (`run.GUARD_CUT`)."""
+    return row.get('exit_code') == INCOMPLETE and GUARD_CUT in str(row.get('message', ''))
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -36,6 +36,7 @@ from ..scenario import (
 from ..wire.topics import ACTUATOR_COMMAND, ACTUATOR_FORCE, ANSWER_AGE, role, TIMING
 from ..yamlfile import read_yaml
 from .processes import stop_group
+from .watchdog import GUARD_CUT
 
 
 def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarray], Trajectory]:
@@ -202,7 +203,7 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
                 message = f'the controller exited with {_exit_text(controller.returncode)}'
                 break
             if time.monotonic() - start > guard:
-                message = f'the wall-clock guard of {guard:g} s ran out'
+                message = f'{GUARD_CUT} {guard:g} s ran out'
                 break
             time.sleep(0.05)
     finally:

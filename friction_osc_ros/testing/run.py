@@ -29,6 +29,7 @@ from ..scenario.stepper import StepView, Trace
 from ..yamlfile import show
 from .ros_run import run_ros_scenario
 from .specs import ControlKind, ControllerSpec, parse_controller
+from .watchdog import bounded, GUARD_CUT, Overrun
 
 Controller = Callable[..., float]
 
@@ -58,29 +59,35 @@ def force_of(answer: Any, t: float) -> float:
     """A controller's answer as a force [N]: a finite real number (not a bool, not text)."""
     if isinstance(answer, bool) or not isinstance(answer, numbers.Real):
         raise ControllerError(f'controller returned {type(answer).__name__} {show(answer)} '
-                                f'at t = {t:.6g} s: a force is a real number [N]')
+                              f'at t = {t:.6g} s: a force is a real number [N]')
     force = float(answer)
     if not math.isfinite(force):
         raise ControllerError(f'controller returned a non-finite force {force!r} at '
-                                f't = {t:.6g} s')
+                              f't = {t:.6g} s')
     return force
 
 
 class CallablePort:
-    """The controller port of an in-process run: a Python callable asked at its period."""
+    """The controller port of an in-process run: a Python callable asked at its period.
+
+    `calling` is True while the callable runs (what a wall-clock guard that runs out says).
+    """
 
     def __init__(self, controller: Optional[Controller]) -> None:
         self._control = None if controller is None else _with_observation(controller)
+        self.calling = False
 
     def __call__(self, view: StepView) -> Optional[float]:
         """The callable's force for a step it is asked at (None: hold, or no control)."""
         if self._control is None or not view.asked or view.sampled is None:
             return None
+        self.calling = True  # (still True if the guard's Overrun leaves the call)
         try:
             answer = self._control(view.t, view.sampled[0], view.sampled[1], view.observation)
-        except Exception as error:  # the controller under test failed: the run stops
+        except (Exception, SystemExit) as error:  # the controller under test failed: it stops
             raise ControllerError(f'controller raised {error.__class__.__name__} at '
-                                    f't = {view.t:.6g} s: {error}') from None
+                                  f't = {view.t:.6g} s: {error}') from None
+        self.calling = False
         return force_of(answer, view.t)
 
 
@@ -128,19 +135,22 @@ def run_scenario(scenario: Scenario,
     began = time.monotonic()
     guard = default_guard(scenario) if guard is None else guard
     seed = scenario.seed if seed is None else seed
-    stepper = ScenarioStepper(ScenarioPlant(scenario, seed), CallablePort(spec.instance()))
+    port = CallablePort(spec.instance())
+    stepper = ScenarioStepper(ScenarioPlant(scenario, seed), port)
     trace, text = Trace(scenario), ''
-    deadline = time.monotonic() + guard
-    while not stepper.done:
-        if time.monotonic() > deadline:  # every step: one slow step must not outlast it
-            text = (f'the wall-clock guard of {guard:g} s ran out at t = '
-                    f'{stepper.k * scenario.step_size:.6g} s simulated')
-            break
-        record = stepper.step()
-        if record.failure is not None:
-            text = record.failure
-            break
-        trace.add(record)
+    try:
+        with bounded(guard):  # a controller call that never returns is cut too
+            while not stepper.done:
+                record = stepper.step()
+                if record.failure is not None:
+                    text = record.failure
+                    break
+                trace.add(record)
+    except Overrun:
+        at = stepper.k * scenario.step_size
+        text = (f'the controller did not return within {GUARD_CUT} {guard:g} s (asked at '
+                f't = {at:.6g} s simulated)' if port.calling else
+                f'{GUARD_CUT} {guard:g} s ran out at t = {at:.6g} s simulated')
     signals = trace.signals()
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], transitions(signals), scenario.params)

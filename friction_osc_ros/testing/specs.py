@@ -19,6 +19,10 @@ import shlex
 from typing import Any, Callable, Optional, Sequence, Union
 
 from ..yamlfile import show
+from .watchdog import bounded, Overrun
+
+#: How long importing a controller's module and calling its factory may take [s].
+BUILD_TIMEOUT = 60.0
 
 #: python:MODULE:NAME, python:MODULE:FACTORY(ARGS) or python:path/to/file.py:FACTORY(ARGS).
 _PYTHON = re.compile(r'^python:(.+?\.py|[A-Za-z_][\w.]*):([A-Za-z_]\w*)(\((.*)\))?$',
@@ -119,24 +123,35 @@ def python_controller(spec: str):
                          'python:MODULE:FACTORY(ARGS)')
     module_name, name, call, args = match.groups()
     try:
-        target = getattr(_module(module_name), name)
+        with bounded(BUILD_TIMEOUT):
+            target = getattr(_module(module_name), name)
+            if call is not None:
+                values, keywords = _arguments(spec, args)
+                if not callable(target):
+                    raise UsageError(f'--controller {show(spec)}: {module_name}.{name} is not '
+                                     'callable')
+                target = _built(spec, target, values, keywords)
+    except Overrun:
+        raise UsageError(f'--controller {show(spec)}: importing or building it did not return '
+                         f'within {BUILD_TIMEOUT:g} s') from None
     except (ImportError, AttributeError, OSError, SyntaxError) as error:
         raise UsageError(f'--controller {show(spec)}: {error}') from None
-    if call is not None:
-        values, keywords = _arguments(spec, args)
-        if not callable(target):
-            raise UsageError(f'--controller {show(spec)}: {module_name}.{name} is not callable')
-        try:
-            target = target(*values, **keywords)
-        except Exception as error:  # the user's factory: any error is a bad command line
-            raise UsageError(f'--controller {show(spec)}: {error.__class__.__name__}: {error}'
-                             ) from None
     if not callable(target):
         what = 'returned' if call is not None else 'is'
         raise UsageError(f'--controller {show(spec)}: {module_name}.{name} {what} '
                          f'{type(target).__name__} {target!r:.60}, not a callable '
                          '(t, x, v) -> force')
     return target
+
+
+def _built(spec: str, factory: Callable[..., Any], values: list[Any],
+           keywords: dict[str, Any]) -> Any:
+    """`factory(*values, **keywords)`: any error of the user's factory is a bad command line."""
+    try:
+        return factory(*values, **keywords)
+    except (Exception, SystemExit) as error:
+        raise UsageError(f'--controller {show(spec)}: {error.__class__.__name__}: {error}'
+                         ) from None
 
 
 def _module(name: str) -> Any:

@@ -1,0 +1,81 @@
+"""A wall-clock bound on a block that runs user code (a controller, its factory).
+
+The guard between steps cannot end a call that never returns; this can. In the main thread a
+SIGALRM timer raises `Overrun` wherever the block is (a Python loop, `time.sleep`, a blocking
+read that Python retries); in another thread the exception is set asynchronously and raised at
+the thread's next bytecode (a Python loop; a C call that blocks is not interrupted there).
+`Overrun` is a BaseException: a controller's `except Exception` does not swallow it.
+"""
+import contextlib
+import ctypes
+import math
+import signal
+import threading
+import time
+from typing import Any, Iterator
+
+#: What the message of a run cut by its wall-clock guard says (the campaign reads it).
+GUARD_CUT = 'the wall-clock guard of'
+
+
+class Overrun(BaseException):
+    """The wall-clock bound of a block ran out."""
+
+
+@contextlib.contextmanager
+def bounded(seconds: float) -> Iterator[None]:
+    """Raise `Overrun` in this thread once the block has run `seconds` of wall time.
+
+    A bound that is not finite and positive bounds nothing. Blocks may nest in the main
+    thread only if the inner one is shorter (the outer timer is restored after it).
+    """
+    if not (math.isfinite(seconds) and seconds > 0):
+        yield
+        return
+    if threading.current_thread() is threading.main_thread():
+        with _alarm(seconds):
+            yield
+    else:
+        with _async(seconds):
+            yield
+
+
+@contextlib.contextmanager
+def _alarm(seconds: float) -> Iterator[None]:
+    def ring(signum: int, frame: Any) -> None:
+        raise Overrun()
+
+    previous = signal.signal(signal.SIGALRM, ring)
+    began = time.monotonic()
+    outer, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+        if outer:  # an enclosing bound (pytest-timeout's, say) goes on with what it has left
+            signal.setitimer(signal.ITIMER_REAL,
+                             max(outer - (time.monotonic() - began), 1e-3))
+
+
+@contextlib.contextmanager
+def _async(seconds: float) -> Iterator[None]:
+    target = threading.get_ident()
+    done = threading.Event()
+
+    def ring() -> None:
+        if not done.is_set():
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(target),
+                                                       ctypes.py_object(Overrun))
+
+    timer = threading.Timer(seconds, ring)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        done.set()
+        timer.cancel()
+        timer.join()
+        # an exception set between the block's end and `done`: cleared, never raised later
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(target), None)
