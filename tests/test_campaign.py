@@ -554,3 +554,45 @@ require: {pass_rate: 0.95}
     noise = c.scenario_of(1499).sensors['position'].noise
     assert (noise.type, noise.stddev) == ('gaussian', 1e-3)
     assert 0.8 <= c.values(3)['plant.params.mass'] <= 1.2
+
+
+def _journal_lines(out):
+    with open(os.path.join(out, 'runs.jsonl')) as f:
+        return [json.loads(line) for line in f]
+
+
+def _rewrite(out, header, rows, tail=''):
+    with open(os.path.join(out, 'runs.jsonl'), 'w') as f:
+        f.write(json.dumps(header) + '\n')
+        for row in rows:
+            f.write((row if isinstance(row, str) else json.dumps(row)) + '\n')
+        f.write(tail)
+
+
+def test_resume_trusts_no_row_that_is_not_the_campaigns(tmp_path):
+    """A foreign row, a failure journaled as a pass, wrong types: dropped and run again."""
+    path = campaign_file(tmp_path, samples=3)
+    out = str(tmp_path / 'out')
+    first = run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, failure_reports=0)
+    header, *rows = _journal_lines(out)
+    failing = next(r for r in rows if r['exit_code'] == 1)
+    forged = dict(failing, exit_code=0)  # a failure journaled again as a pass...
+    forged[next(k for k in forged if k.endswith('.passed'))] = True
+    forged['seed'] = failing['seed'] + 1  # ...with another seed
+    foreign = dict(rows[1], **{'plant.params.mu_static': 0.123})  # another campaign's values
+    hostile = [forged, foreign, {**rows[2], 'index': 2.0}, {**rows[3], 'index': 'x'},
+               {**rows[4], 'index': True}, {**rows[5], 'exit_code': 'banana'}, {'index': 4},
+               '[1, 2]', '"text"']
+    _rewrite(out, header, hostile)
+    again = run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, resume=True,
+                         failure_reports=0)
+    assert without_wall_time(again.rows) == without_wall_time(first.rows)
+    assert again.passed == first.passed
+    assert any('journaled row(s) were no run of this campaign' in n for n in again.notes)
+    # the same index twice with different content is refused
+    _rewrite(out, header, [rows[0], dict(rows[0], message='other')])
+    with pytest.raises(CampaignError, match='twice with different results'):
+        run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, resume=True)
+    _rewrite(out, [1, 2], [])  # a header that is no mapping
+    with pytest.raises(CampaignError, match='not a campaign journal'):
+        run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, resume=True)

@@ -154,14 +154,22 @@ class Campaign:
     @property
     def runs(self) -> int:
         """Number of runs: samples x grid points."""
-        return self.samples * len(self.grid_points)
+        return self.samples * math.prod(len(v.values) for v in self.variations if not v.random)
+
+    def grid_point(self, point: int) -> tuple:
+        """Point `point` of the crossed grid, without building the grid (the first key slowest)."""
+        values = []
+        for v in reversed([v for v in self.variations if not v.random]):
+            point, i = divmod(point, len(v.values))
+            values.append(v.values[i])
+        return tuple(reversed(values))
 
     def values(self, index: int) -> dict[str, Any]:
         """The varied keys' values of run `index`."""
         if not 0 <= index < self.runs:
             raise IndexError(f'run {index} of a campaign of {self.runs}')
         point, sample = divmod(index, self.samples)
-        out = dict(zip(self.grid_paths, self.grid_points[point], strict=True))
+        out = dict(zip(self.grid_paths, self.grid_point(point), strict=True))
         out.update({p: float(x) for p, x in zip(self.random_paths, self.draws[sample],
                                                 strict=True)})
         return out

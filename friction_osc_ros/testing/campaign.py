@@ -158,6 +158,8 @@ class CampaignResult:
     unreproducible: list[str] = field(default_factory=list)
     #: Worst runs cut by the wall-clock guard (incomplete: not judged for reproducibility).
     guard_cut: list[int] = field(default_factory=list)
+    #: What the summary says besides the verdict (dropped journal rows, what was written).
+    notes: list[str] = field(default_factory=list)
     #: Single-run reports of the worst failed runs, by run index.
     failure_reports: dict[int, str] = field(default_factory=dict)
     wall_time: float = math.nan
@@ -259,6 +261,7 @@ class CampaignResult:
             runs = ', '.join(str(i) for i in self.guard_cut[:10])
             lines.append(f'  incomplete (guard): run(s) {runs} were cut by the wall-clock guard '
                          '(raise --wall-timeout to judge them)')
+        lines += [f'  {note}' for note in self.notes]
         if self.message:
             lines.append(f'  {self.message}')
         lines.append(f'  table: {os.path.join(self.out, "runs.parquet")}')
@@ -337,6 +340,9 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
     if executor is None:
         executor = _default_executor(control, workers)
     result = CampaignResult(campaign, [], out, spec, spec_given=control.named)
+    if journal.dropped:
+        result.notes.append(f'{journal.dropped} journaled row(s) were no run of this campaign '
+                            f'and were run again (first: {journal.first_dropped})')
     try:
         _run_pending(campaign, control, executor, journal, guard, workers, progress)
         result.rows = sorted_rows(journal.rows)

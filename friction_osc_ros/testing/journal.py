@@ -7,9 +7,11 @@ import json
 import math
 import os
 import time
-from typing import Any, Iterable
+from typing import Any, Iterable, Optional
 
 from ..campaign import Campaign, CampaignError
+from ..dynamics import ExitCode
+from ..yamlfile import show
 
 #: The journal's format version.
 JOURNAL_FORMAT = 1
@@ -33,6 +35,10 @@ class Journal:
         self.table_path = os.path.join(folder, 'runs.parquet')
         self.campaign = campaign
         self.rows: dict[int, dict[str, Any]] = {}
+        #: Journaled rows that were no run of this campaign (dropped, run again), the first's
+        #: reason.
+        self.dropped = 0
+        self.first_dropped = ''
         self.written = 0.0
         header = {'format': JOURNAL_FORMAT, 'campaign': campaign.fingerprint(),
                   'controller': controller, 'runs': campaign.runs, 'file': campaign.path}
@@ -54,24 +60,63 @@ class Journal:
         try:
             found = json.loads(lines[0])
         except ValueError:
-            raise CampaignError(self.path, 'not a campaign journal') from None
+            found = None
+        if not isinstance(found, dict):
+            raise CampaignError(self.path, 'not a campaign journal')
         for key in ('format', 'campaign', 'controller'):
             if found.get(key) != header[key]:
                 raise CampaignError(self.path, 'is the journal of another campaign or '
                                     f'controller ({key} {found.get(key)!r:.60} here, '
                                     f'{header[key]!r:.60} now): give another --out')
         good = len(lines[0]) + 1
-        for line in lines[1:]:
+        for number, line in enumerate(lines[1:], start=2):
             try:
                 row = json.loads(line)
-                index = int(row['index'])
-            except (ValueError, KeyError, TypeError):
+            except ValueError:
                 break  # the line a kill cut short, and anything after it
-            if 0 <= index < self.campaign.runs:
-                self.rows[index] = row
             good += len(line) + 1
+            problem = self.problem(row)
+            if problem is not None:  # dropped: the run is run again
+                self.dropped += 1
+                self.first_dropped = self.first_dropped or f'line {number}: {problem}'
+                continue
+            index = row['index']
+            if index in self.rows and self.rows[index] != row:
+                raise CampaignError(self.path, f'journals run {index} twice with different '
+                                    f'results (line {number} and an earlier one): it cannot be '
+                                    'trusted; give another --out')
+            self.rows[index] = row
         with open(self.path, 'r+b') as f:  # drop the cut line: appends start on a clean line
             f.truncate(min(good, len(data)))
+
+    def problem(self, row: Any) -> Optional[str]:
+        """Why a journaled row is not a run of this campaign (None: it is one).
+
+        Its fields must have their types, its index be a run of the campaign, and its seed and
+        varied values be that run's.
+        """
+        if not isinstance(row, dict):
+            return f'not a row: {show(row)}'
+        index = row.get('index')
+        if not isinstance(index, int) or isinstance(index, bool) \
+                or not 0 <= index < self.campaign.runs:
+            return f'index {show(index)} is no run of the {self.campaign.runs}'
+        if not _integer(row.get('seed')) or row['seed'] != self.campaign.seed_of(index):
+            return f"run {index} has seed {show(row.get("seed"))}, not the campaign's"
+        if row.get('exit_code') not in tuple(ExitCode) or not _integer(row.get('exit_code')):
+            return f'run {index} has exit_code {show(row.get("exit_code"))}'
+        if not isinstance(row.get('message'), str) or not _number(row.get('wall_time')):
+            return f'run {index} has no message or wall_time of their types'
+        for path, value in self.campaign.values(index).items():
+            if path not in row or row[path] != value \
+                    or isinstance(row[path], bool) != isinstance(value, bool):
+                return f"run {index} has {path} = {show(row.get(path))}, not the campaign's"
+        for a in self.campaign.scenario.assessments:
+            value, limit, margin, passed = assessment_columns(a.name)
+            if not all(row.get(c) is None or _number(row.get(c)) for c in (value, limit, margin)) \
+                    or row.get(passed) not in (None, True, False):
+                return f'run {index} has an assessment column of the wrong type ({a.name})'
+        return None
 
     def add(self, row: dict[str, Any]) -> None:
         """Journal one finished run (flushed: a SIGKILL after this keeps it)."""
@@ -92,6 +137,14 @@ class Journal:
         """runs.parquet from the journal's rows, by index (temporary file + rename)."""
         write_table(sorted_rows(self.rows), self.campaign, self.table_path)
         self.written = time.monotonic()
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def sorted_rows(rows: dict[int, dict[str, Any]]) -> list[dict[str, Any]]:
