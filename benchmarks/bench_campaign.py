@@ -15,7 +15,7 @@ from common import row
 
 from friction_osc_ros.campaign import Campaign
 from friction_osc_ros.testing import run_campaign, run_scenario, SerialExecutor
-from friction_osc_ros.testing.campaign import worker_peak_memory
+from friction_osc_ros.testing.campaign_run import worker_peak_memory
 from friction_osc_ros.testing.specs import python_controller
 
 PID = 'python:friction_osc_ros.testing.controllers:pid(0.5, 20.0, 10.0, 5.0, 0.001)'

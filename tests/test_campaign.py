@@ -25,7 +25,7 @@ from friction_osc_ros.scenario.overrides import (
     with_overrides,
 )
 from friction_osc_ros.testing import run_campaign, SerialExecutor
-from friction_osc_ros.testing.campaign import assessment_columns
+from friction_osc_ros.testing.journal import assessment_columns
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PID = 'python:friction_osc_ros.testing.controllers:pid(0.5, 20.0, 10.0, 5.0, 0.001)'
@@ -596,3 +596,107 @@ def test_resume_trusts_no_row_that_is_not_the_campaigns(tmp_path):
     _rewrite(out, [1, 2], [])  # a header that is no mapping
     with pytest.raises(CampaignError, match='not a campaign journal'):
         run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, resume=True)
+
+
+class DiesStartingAt:
+    """A controller whose worker dies (segfault or os._exit(7)) on the plant that starts at x0."""
+
+    def __init__(self, x0, how):
+        self.x0, self.how = x0, how
+
+    def __call__(self, t, x, v):
+        if t == 0.0 and abs(x - self.x0) < 0.01:
+            if self.how == 'segfault':
+                os.kill(os.getpid(), signal.SIGSEGV)
+            os._exit(7)
+        return 0.0
+
+
+def _start_grid(tmp_path, starts):
+    return {'scenario': str(tmp_path / 's.yaml'),
+            'vary': {'plant.params.initial_position': {'grid': starts}},
+            'require': {'pass_rate': 0.5}}
+
+
+def _short_scenario(tmp_path, duration=1.0):
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump({
+        'plant': {'preset': 'moving_base_coulomb'}, 'duration': duration,
+        'assessments': [{'kind': 'max_abs', 'signal': 'x', 'limit': 100.0}]}))
+
+
+@pytest.mark.parametrize('how, said', [('segfault', 'signal 11'), ('exit', 'exited with 7')])
+def test_a_run_that_kills_its_worker_is_its_row_and_the_campaign_goes_on(tmp_path, how, said):
+    from friction_osc_ros.testing.pool import RenewingPool
+    _short_scenario(tmp_path)
+    pool = RenewingPool(2)
+    try:
+        result = run_campaign(_start_grid(tmp_path, [0.0, 0.1, 0.5, 0.2, 0.3]),
+                              DiesStartingAt(0.5, how), pool, out=str(tmp_path / 'out'),
+                              failure_reports=0)
+    finally:
+        pool.shutdown()
+    codes = [row['exit_code'] for row in result.rows]
+    assert codes == [0, 0, 3, 0, 0] and result.complete, result.rows
+    assert said in result.rows[2]['message'], result.rows[2]['message']
+    assert result.exit_code == 0
+
+
+class Leaks:
+    """A controller that keeps 1 MB more every call."""
+
+    def __init__(self):
+        self.kept = []
+
+    def __call__(self, t, x, v):
+        self.kept.append(bytearray(1 << 20))
+        return 0.0
+
+
+def test_a_worker_that_outgrows_its_memory_limit_is_its_runs_row(tmp_path):
+    from friction_osc_ros.testing.pool import RenewingPool
+    _short_scenario(tmp_path, duration=5.0)
+    pool = RenewingPool(1)
+    try:
+        result = run_campaign(_start_grid(tmp_path, [0.0]), Leaks(), pool,
+                              out=str(tmp_path / 'out'), failure_reports=0,
+                              worker_memory=1 << 30)
+    finally:
+        pool.shutdown()
+    assert result.rows[0]['exit_code'] == 3
+    assert 'grew past its memory limit of 1 GiB' in result.rows[0]['message']
+
+
+def _children(pid):
+    found = set()
+    for task in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{task}/children') as f:
+                found.update(int(c) for c in f.read().split())
+        except OSError:
+            pass
+    return found
+
+
+def test_workers_end_when_the_campaign_is_killed(tmp_path):
+    path = campaign_file(tmp_path, samples=16)
+    out = tmp_path / 'out'
+    proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
+                             '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
+                             '--failure-reports', '0'],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = out / 'runs.jsonl'
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (
+            journal.exists() and journal.read_text().count('\n') >= 3):
+        time.sleep(0.05)
+    children = _children(proc.pid)
+    assert children, 'no workers seen'
+    proc.kill()  # the campaign alone: its workers must follow
+    proc.wait(30)
+    alive = set(children)
+    deadline = time.monotonic() + 30
+    while alive and time.monotonic() < deadline:
+        alive = {c for c in alive if os.path.exists(f'/proc/{c}')
+                 and open(f'/proc/{c}/stat').read().split()[2] != 'Z'}
+        time.sleep(0.1)
+    assert not alive, f'workers {alive} outlived their campaign'

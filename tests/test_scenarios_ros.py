@@ -387,3 +387,16 @@ def test_late_answers_are_deadline_misses_and_their_age_is_reported(tmp_path):
     recorded = records['friction_osc_ros_answers']
     assert float(recorded['age_max_s']) == pytest.approx(answers['age_max_s'])
     assert records['friction_osc_ros']['controller_timing'] == 'realtime'
+
+
+def test_a_ros_run_without_a_log_leaves_no_folder_behind(short, tmp_path, monkeypatch):
+    import tempfile
+    monkeypatch.setenv('TMPDIR', str(tmp_path))
+    monkeypatch.setattr(tempfile, 'tempdir', None)  # TMPDIR read again
+    result = run_ros_scenario(short, 'demo_controller', verbose=False)
+    assert result.exit_code in (0, 1) and result.log_path is None
+    assert not [p for p in os.listdir(tmp_path) if p.startswith('friction_osc_test_')]
+    crashed = run_ros_scenario(short, f'{sys.executable} -c "import sys; print(42); sys.exit(4)"',
+                               verbose=False)
+    assert crashed.exit_code == 3 and '42' in crashed.message and 'its log' not in crashed.message
+    assert not [p for p in os.listdir(tmp_path) if p.startswith('friction_osc_test_')]

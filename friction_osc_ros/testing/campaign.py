@@ -23,7 +23,7 @@ import os
 import shlex
 import tempfile
 import time
-from typing import Any, Callable, Optional, Sequence, Union
+from typing import Any, Callable, Iterator, Optional, Sequence, Union
 
 import numpy as np
 import yaml
@@ -36,14 +36,12 @@ from ..scenario import (
     FAILED,
     INCOMPLETE,
     PASSED,
-    Scenario,
-    ScenarioError,
-    ScenarioResult,
 )
 from ..scenario.overrides import format_assignment
+from .campaign_run import execute_run, incomplete_row, RunTask
 from .journal import assessment_columns, Journal, sorted_rows
-from .run import run_scenario
-from .specs import ControlKind, ControllerSpec, parse_controller
+from .pool import RenewingPool, WORKER_MEMORY, WorkerDeathError
+from .specs import ControllerSpec, parse_controller
 from .watchdog import GUARD_CUT
 
 #: A controller for a campaign: what `specs.parse_controller` reads. A `python:` spec or a ROS 2
@@ -62,86 +60,6 @@ class SerialExecutor(cf.Executor):
         except BaseException as error:  # handed to the caller, as a pool would
             future.set_exception(error)
         return future
-
-
-@dataclass(frozen=True)
-class RunTask:
-    """What a worker needs for one run: no more than the base scenario and the run's values."""
-
-    campaign: Campaign
-    index: int
-    controller: ControllerSpec
-    guard: Optional[float] = None
-    report: bool = False
-
-
-def _run_one(scenario: Scenario, controller: ControllerSpec, seed: int,
-             guard: Optional[float]) -> ScenarioResult:
-    """One run with a fresh controller.
-
-    A spec is constructed, an object copied, a ROS command started against its own plant on a
-    free ROS domain (never a shared ROS_DOMAIN_ID).
-    """
-    if controller.kind is ControlKind.ROS_COMMAND:
-        from .ros_run import free_domain, run_ros_scenario
-        domain, lock = free_domain()
-        try:
-            return run_ros_scenario(scenario, controller.command, seed=seed, domain=domain,
-                                    guard=guard, verbose=False)
-        finally:
-            lock.close()
-    return run_scenario(scenario, controller=controller.fresh(), seed=seed, guard=guard)
-
-
-def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
-    """Run `task.index` of its campaign (in a worker): its row, and its HTML report if asked.
-
-    A draw the scenario refuses is exit 2, a run that raised exit 3; neither raises.
-    """
-    campaign, index = task.campaign, task.index
-    began = time.monotonic()
-    values = campaign.values(index)
-    seed = campaign.seed_of(index)
-    row: dict[str, Any] = {'index': index, 'seed': seed, 'exit_code': INCOMPLETE,
-                           'message': '', 'wall_time': math.nan, **values}
-    for a in campaign.scenario.assessments:
-        row.update(dict(zip(assessment_columns(a.name), (math.nan, math.nan, math.nan, None),
-                            strict=True)))
-    html = None
-    try:
-        scenario = campaign.scenario_of(index)
-    except ScenarioError as error:
-        row.update(exit_code=BAD_SCENARIO, message=f'not a valid plant: {error}'.splitlines()[0])
-    else:
-        try:
-            result = _run_one(scenario, task.controller, seed, task.guard)
-        except Exception as error:  # a controller spec that fails in the worker, a ROS start-up
-            row['message'] = f'{error.__class__.__name__}: {error}'.splitlines()[0]
-        else:
-            row.update(exit_code=result.exit_code, message=result.message)
-            for base, verdict in zip(campaign.scenario.assessments, result.assessments,
-                                     strict=True):
-                row.update(dict(zip(assessment_columns(base.name), (
-                    verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
-            if task.report:
-                html = _report_html(result)
-    row['wall_time'] = time.monotonic() - began
-    return row, html
-
-
-def _report_html(result: ScenarioResult) -> str:
-    from .report import write_report
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, 'report.html')
-        write_report(result, path)
-        with open(path, encoding='utf-8') as f:
-            return f.read()
-
-
-def worker_peak_memory(_: object = None) -> int:
-    """The peak resident memory of the calling process [bytes] (a probe task for workers)."""
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 @dataclass
@@ -293,7 +211,8 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
                  executor: Optional[cf.Executor] = None, *, out: Optional[str] = None,
                  resume: bool = False, workers: Optional[int] = None,
                  guard: Optional[float] = None, failure_reports: int = 5,
-                 progress: Optional[Callable[[int, int], None]] = None) -> CampaignResult:
+                 progress: Optional[Callable[[int, int], None]] = None,
+                 worker_memory: float = WORKER_MEMORY) -> CampaignResult:
     """Run every run of `campaign` against `controller` on `executor`.
 
     Parameters
@@ -305,8 +224,10 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
         sim_node per run, each on a free ROS domain), or a picklable callable (copied for every
         run); None: no control.
     executor : concurrent.futures.Executor, optional
-        Where the runs run. Default: a process pool of `workers` (os.cpu_count()) processes, or
-        this process for a callable that does not pickle.
+        Where the runs run. Default: the campaign's own pool (`pool.RenewingPool`: `workers`
+        spawned processes, default the cores, at most 4 a core; each replaced after 200 runs,
+        ending with this process; a worker that dies is its run's row, exit 3), or this
+        process for a callable that does not pickle.
     out : str, optional
         The results folder (default: a new temporary one).
     workers : int, optional
@@ -320,6 +241,9 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
         re-run whose verdict differs from its row makes the campaign incomplete (3).
     progress : callable, optional
         Called with (finished, total) as runs finish.
+    worker_memory : float
+        On the campaign's own pool: a run whose worker grows past this [bytes] is its row
+        (exit 3); 0: unbounded.
 
     Returns
     -------
@@ -344,7 +268,8 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
         result.notes.append(f'{journal.dropped} journaled row(s) were no run of this campaign '
                             f'and were run again (first: {journal.first_dropped})')
     try:
-        _run_pending(campaign, control, executor, journal, guard, workers, progress)
+        _run_pending(campaign, control, executor, journal, guard, workers, progress,
+                     worker_memory)
         result.rows = sorted_rows(journal.rows)
         _failure_reports(result, control, executor, guard, failure_reports)
     except KeyboardInterrupt:
@@ -356,18 +281,23 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
             f'the campaign could not complete ({error.__class__.__name__}: {error}); '
             f'{len(journal.rows)} of {campaign.runs} runs are journaled: --resume continues')
     finally:
-        result.rows = sorted_rows(journal.rows)
-        try:
-            journal.close()
-        except OSError as error:  # a full disk: the journal has what was flushed before
-            result.complete, result.message = False, (
-                f'writing the results failed ({error}); the journal keeps the runs written '
-                'before: --resume continues')
-        if owned:
-            executor.shutdown(wait=True, cancel_futures=True)
+        _finish(result, journal, executor if owned else None)
     result.complete = result.complete and len(result.rows) == campaign.runs
     result.wall_time = time.monotonic() - began
     return result
+
+
+def _finish(result: CampaignResult, journal: Journal, owned: Optional[cf.Executor]) -> None:
+    """The rows journaled, the journal closed (a full disk is said), an owned executor shut."""
+    result.rows = sorted_rows(journal.rows)
+    try:
+        journal.close()
+    except OSError as error:  # a full disk: the journal has what was flushed before
+        result.complete, result.message = False, (
+            f'writing the results failed ({error}); the journal keeps the runs written '
+            'before: --resume continues')
+    if owned is not None:
+        owned.shutdown(wait=True, cancel_futures=True)
 
 
 def _open_journal(out: str, campaign: Campaign, controller: str, resume: bool) -> Journal:
@@ -387,9 +317,7 @@ def _default_executor(controller: ControllerSpec, workers: Optional[int]) -> cf.
         pickle.dumps(controller)
     except Exception:  # a lambda or a local function: run here
         return SerialExecutor()
-    import multiprocessing
-    return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
-                                  mp_context=multiprocessing.get_context('spawn'))
+    return RenewingPool(workers)
 
 
 def _write_scenario(campaign: Campaign, out: str) -> None:
@@ -403,16 +331,23 @@ def _write_scenario(campaign: Campaign, out: str) -> None:
 
 def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Executor,
                  journal: Journal, guard: Optional[float], workers: Optional[int],
-                 progress: Optional[Callable[[int, int], None]]) -> None:
+                 progress: Optional[Callable[[int, int], None]], memory: float) -> None:
     pending = iter([i for i in range(campaign.runs) if i not in journal.rows])
-    running: set[cf.Future] = set()
+    running: dict[cf.Future, RunTask] = {}
+    memory = memory if isinstance(executor, RenewingPool) else 0.0
 
     def submit() -> bool:
         index = next(pending, None)
         if index is None:
             return False
-        running.add(executor.submit(execute_run, RunTask(campaign, index, controller, guard)))
+        task = RunTask(campaign, index, controller, guard, memory=memory)
+        running[executor.submit(execute_run, task)] = task
         return True
+
+    def journal_row(row: dict[str, Any]) -> None:
+        journal.add(row)
+        if progress is not None:
+            progress(len(journal.rows), campaign.runs)
 
     try:
         while len(running) < _in_flight(executor, workers) and submit():
@@ -420,15 +355,35 @@ def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Ex
         while running:
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             for future in done:
-                running.discard(future)
-                row, _ = future.result()
-                journal.add(row)
-                if progress is not None:
-                    progress(len(journal.rows), campaign.runs)
+                task = running.pop(future)
+                try:
+                    row, _ = future.result()
+                except cf.process.BrokenProcessPool:
+                    if not isinstance(executor, RenewingPool):
+                        raise
+                    lost = [task, *running.values()]
+                    running.clear()
+                    for row in _rerun_alone(executor, lost):  # which one killed its worker
+                        journal_row(row)
+                    executor.renew()
+                    while len(running) < _in_flight(executor, workers) and submit():
+                        pass
+                    break
+                journal_row(row)
                 submit()
     finally:
         for future in running:
             future.cancel()
+
+
+def _rerun_alone(pool: RenewingPool, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
+    """The rows of the runs a worker death lost, each run alone: a death is its run's row."""
+    for task in sorted(tasks, key=lambda t: t.index):
+        try:
+            row, _ = pool.isolated(execute_run, task)
+        except WorkerDeathError as died:
+            row = incomplete_row(task, f'the run could not complete: {died}')
+        yield row
 
 
 def _failure_reports(result: CampaignResult, controller: ControllerSpec,

@@ -13,12 +13,17 @@ complete (continue it with --resume).
 import argparse
 import os
 import sys
+import threading
 from typing import Any, Callable, Optional
 
 from ..campaign import Campaign, CampaignError
 from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
 from .cli import check_arguments, write_outputs, write_text
+from .pool import capped, MAX_WORKERS_PER_CORE, RenewingPool, WORKER_MEMORY
 from .specs import parse_controller, UsageError
+
+#: How long connecting to a dask scheduler may take [s] (its handshake included, +5 s).
+SCHEDULER_TIMEOUT = 10.0
 
 EXECUTORS = ('serial', 'process', 'dask-local')
 
@@ -34,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'dask-local, or the tcp:// address of a dask scheduler')
     parser.add_argument('--workers', type=int, help='concurrent runs (default: the cores; for a '
                         'dask scheduler: its workers)')
+    parser.add_argument('--worker-memory', type=float, default=WORKER_MEMORY / 2**30,
+                        help='with --executor process: a run whose worker grows past this '
+                        '[GiB] is its row, exit 3 (0: unbounded; default %(default)g)')
     parser.add_argument('--out', help='results folder (default: ./<campaign name>.campaign)')
     parser.add_argument('--resume', action='store_true', help='continue the campaign in --out')
     parser.add_argument('--report', help='write the campaign report (self-contained HTML)')
@@ -47,15 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_executor(kind: str, workers: Optional[int]) -> tuple[Any, Callable[[], None]]:
     """The executor named on the command line and what shuts it down."""
-    import concurrent.futures as cf
-    import multiprocessing
-
     from .campaign import SerialExecutor
     if kind == 'serial':
         return SerialExecutor(), lambda: None
     if kind == 'process':
-        pool = cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
-                                      mp_context=multiprocessing.get_context('spawn'))
+        pool = RenewingPool(workers)
         return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
     try:
         from dask.distributed import Client, LocalCluster
@@ -63,7 +67,7 @@ def make_executor(kind: str, workers: Optional[int]) -> tuple[Any, Callable[[], 
         raise UsageError(f'--executor {kind}: needs dask (pip install '
                          "'friction_osc_ros[dask]')") from None
     if kind == 'dask-local':
-        cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1,
+        cluster = LocalCluster(n_workers=capped(workers), threads_per_worker=1,
                                processes=True, dashboard_address=None)
         client = Client(cluster)
 
@@ -71,11 +75,35 @@ def make_executor(kind: str, workers: Optional[int]) -> tuple[Any, Callable[[], 
             client.close()
             cluster.close()
         return client.get_executor(), close
-    try:
-        client = Client(kind, timeout=10)
-    except (OSError, ValueError) as error:
-        raise UsageError(f'--executor {kind}: no dask scheduler there ({error})') from None
+    client = connect_scheduler(Client, kind, SCHEDULER_TIMEOUT)
     return client.get_executor(), client.close
+
+
+def connect_scheduler(client_class: Any, address: str, timeout: float) -> Any:
+    """A dask client of the scheduler at `address`, connected and handshaken within `timeout`.
+
+    The whole start is bounded (a listener that accepts and never answers would hold dask's
+    own connect for minutes); any failure of it is a bad command line (UsageError).
+    """
+    result: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            result['client'] = client_class(address, timeout=timeout)
+        except BaseException as error:  # whatever the other end made dask raise
+            result['error'] = error
+
+    thread = threading.Thread(target=connect, name='dask-connect', daemon=True)
+    thread.start()
+    thread.join(timeout + 5.0)
+    if 'client' in result:
+        return result['client']
+    if thread.is_alive():
+        raise UsageError(f'--executor {address}: no dask scheduler answered there within '
+                         f'{timeout + 5.0:g} s')
+    error = result['error']
+    reason = f'{error.__class__.__name__}: {error}'.splitlines()[0][:200]
+    raise UsageError(f'--executor {address}: no dask scheduler there ({reason})')
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -84,8 +112,14 @@ def _check(args: argparse.Namespace) -> None:
     if args.executor not in EXECUTORS and not args.executor.startswith('tcp://'):
         raise UsageError(f'--executor {args.executor!r}: one of {", ".join(EXECUTORS)} or '
                          'tcp://HOST:PORT')
-    if args.workers is not None and not 1 <= args.workers <= 1024:
-        raise UsageError(f'--workers {args.workers}: must be in [1, 1024]')
+    local = args.executor in ('process', 'dask-local')
+    most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1) if local else 1024
+    if args.workers is not None and not 1 <= args.workers <= most:
+        raise UsageError(f'--workers {args.workers}: must be in [1, {most}]' + (
+            f' ({MAX_WORKERS_PER_CORE} a core on this machine of {os.cpu_count()})'
+            if local else ''))
+    if not (args.worker_memory >= 0 and args.worker_memory < 1e6):
+        raise UsageError(f'--worker-memory {args.worker_memory!r}: must be in [0, 1e6) GiB')
     if args.failure_reports < 0:
         raise UsageError('--failure-reports: must be >= 0')
     # A bad spec is a bad command line, before any run: a python: spec is built once here.
@@ -124,6 +158,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         result = run_campaign(campaign, args.controller,
                               executor, out=out, resume=args.resume, workers=args.workers,
                               guard=args.wall_timeout, failure_reports=args.failure_reports,
+                              worker_memory=args.worker_memory * 2**30,
                               progress=progress)
     except CampaignError as error:
         print(f'friction_osc_campaign: {str(error).splitlines()[0]}', file=sys.stderr)

@@ -17,7 +17,8 @@ import numpy as np
 from ..campaign import logistic_boundary, sensitivity, separating_pair, wilson_interval
 from ..scenario import ASSESSMENTS, BAD_SCENARIO, closed_form_margin, PASSED, ScenarioError
 from ..scenario.overrides import with_overrides
-from .campaign import assessment_columns, CampaignResult
+from .campaign import CampaignResult
+from .journal import assessment_columns
 from .report import _STYLE, _versions, COLOURS, Panel
 
 #: Points per axis of the closed-form boundary's grid.

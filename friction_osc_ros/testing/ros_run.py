@@ -10,6 +10,7 @@ import math
 import os
 import random
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -165,6 +166,7 @@ def _portable(scenario: Scenario, folder: str) -> str:
 def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Optional[str],
          domain: int, guard: float, verbose: bool,
          command_wait_timeout: Optional[float]) -> ScenarioResult:
+    temporary = log_path is None  # removed after the run: the user asked for no log
     if log_path is None:
         log_path = os.path.join(tempfile.mkdtemp(prefix='friction_osc_test_'), 'run.mcap')
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -217,17 +219,22 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
         message = lines[-1].removeprefix('sim_node: ') if lines else \
             f'the plant exited with code {plant_code}'
     seed = scenario.seed if seed is None else seed
-    return result_from_log(log_path, scenario, seed, message, controller_log,
-                           controller=f'{command} (ROS 2, domain {domain})',
-                           wall_time=time.monotonic() - start)
+    result = result_from_log(log_path, scenario, seed, message, controller_log,
+                             controller=f'{command} (ROS 2, domain {domain})',
+                             wall_time=time.monotonic() - start, kept=not temporary)
+    if temporary:
+        shutil.rmtree(logs_dir, ignore_errors=True)
+        result.log_path = None
+    return result
 
 
 def result_from_log(log_path: str, scenario: Scenario, seed: int, message: str = '',
                     controller_log: str = '', controller: str = '',
-                    wall_time: float = math.nan) -> ScenarioResult:
+                    wall_time: float = math.nan, kept: bool = True) -> ScenarioResult:
     """The verdicts of a run from its log (a ROS run's, or any scenario log to compare).
 
-    `message` says what ended the run early ('' if nothing did).
+    `message` says what ended the run early ('' if nothing did); `kept` False: the run's
+    folder is removed after this (the message quotes the controller's output, not its path).
     """
     try:
         signals, log = signals_from_log(log_path, scenario)
@@ -243,8 +250,9 @@ def result_from_log(log_path: str, scenario: Scenario, seed: int, message: str =
     simulated = float(signals['t'][-1]) if len(signals['t']) else 0.0
     if message.startswith('the controller exited') and controller_log:
         tail = _tail(controller_log)
-        message += (f' at t = {simulated:.6g} s simulated (of {scenario.duration:g} s); its '
-                    f'log: {controller_log}' + (f'; its last output:\n{tail}' if tail else ''))
+        message += (f' at t = {simulated:.6g} s simulated (of {scenario.duration:g} s)'
+                    + (f'; its log: {controller_log}' if kept else '')
+                    + (f'; its last output:\n{tail}' if tail else ''))
     complete = not message and len(signals['t']) and math.isclose(
         float(signals['t'][-1]), scenario.duration, abs_tol=scenario.step_size / 2)
     if not message and not complete:

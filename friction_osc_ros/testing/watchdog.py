@@ -12,7 +12,7 @@ import math
 import signal
 import threading
 import time
-from typing import Any, Iterator
+from typing import Any, Iterator, Optional
 
 #: What the message of a run cut by its wall-clock guard says (the campaign reads it).
 GUARD_CUT = 'the wall-clock guard of'
@@ -58,17 +58,23 @@ def _alarm(seconds: float) -> Iterator[None]:
                              max(outer - (time.monotonic() - began), 1e-3))
 
 
+def interrupt(thread: int, exception: Optional[type[BaseException]],
+              unless: Optional[threading.Event] = None) -> None:
+    """Raise `exception` in `thread` at its next bytecode (None: clear one not yet raised).
+
+    Not when `unless` is set (the block it was meant for has ended).
+    """
+    if unless is not None and unless.is_set():
+        return
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread), None if exception is None else ctypes.py_object(exception))
+
+
 @contextlib.contextmanager
 def _async(seconds: float) -> Iterator[None]:
     target = threading.get_ident()
     done = threading.Event()
-
-    def ring() -> None:
-        if not done.is_set():
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(target),
-                                                       ctypes.py_object(Overrun))
-
-    timer = threading.Timer(seconds, ring)
+    timer = threading.Timer(seconds, interrupt, (target, Overrun, done))
     timer.daemon = True
     timer.start()
     try:
@@ -77,5 +83,4 @@ def _async(seconds: float) -> Iterator[None]:
         done.set()
         timer.cancel()
         timer.join()
-        # an exception set between the block's end and `done`: cleared, never raised later
-        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(target), None)
+        interrupt(target, None)  # one set between the block's end and `done`: never raised

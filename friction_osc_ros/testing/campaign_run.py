@@ -1,0 +1,112 @@
+"""One run of a campaign, as a worker runs it: its task, its row, its report.
+
+A row depends only on the campaign, the run's index and the controller: the same on every
+executor and number of workers.
+"""
+from dataclasses import dataclass
+import math
+import os
+import tempfile
+import time
+from typing import Any, Optional
+
+from ..campaign import Campaign
+from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
+from .journal import assessment_columns
+from .pool import memory_bounded, MemoryExceeded
+from .run import run_scenario
+from .specs import ControlKind, ControllerSpec
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """What a worker needs for one run: no more than the base scenario and the run's values."""
+
+    campaign: Campaign
+    index: int
+    controller: ControllerSpec
+    guard: Optional[float] = None
+    report: bool = False
+    #: The most its worker may grow to [bytes] (0: unbounded; the campaign's own pool only).
+    memory: float = 0.0
+
+
+def _run_one(scenario: Scenario, controller: ControllerSpec, seed: int,
+             guard: Optional[float]) -> ScenarioResult:
+    """One run with a fresh controller.
+
+    A spec is constructed, an object copied, a ROS command started against its own plant on a
+    free ROS domain (never a shared ROS_DOMAIN_ID).
+    """
+    if controller.kind is ControlKind.ROS_COMMAND:
+        from .ros_run import free_domain, run_ros_scenario
+        domain, lock = free_domain()
+        try:
+            return run_ros_scenario(scenario, controller.command, seed=seed, domain=domain,
+                                    guard=guard, verbose=False)
+        finally:
+            lock.close()
+    return run_scenario(scenario, controller=controller.fresh(), seed=seed, guard=guard)
+
+
+def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
+    """Run `task.index` of its campaign (in a worker): its row, and its HTML report if asked.
+
+    A draw the scenario refuses is exit 2, a run that raised exit 3; neither raises.
+    """
+    campaign, index = task.campaign, task.index
+    began = time.monotonic()
+    row = incomplete_row(task, '')
+    html = None
+    try:
+        scenario = campaign.scenario_of(index)
+    except ScenarioError as error:
+        row.update(exit_code=BAD_SCENARIO, message=f'not a valid plant: {error}'.splitlines()[0])
+    else:
+        try:
+            with memory_bounded(task.memory):
+                result = _run_one(scenario, task.controller, row['seed'], task.guard)
+        except MemoryExceeded:
+            row['message'] = (f"the run's worker grew past its memory limit of "
+                              f'{task.memory / 2**30:.3g} GiB')
+        except Exception as error:  # a controller spec that fails in the worker, a ROS start-up
+            row['message'] = f'{error.__class__.__name__}: {error}'.splitlines()[0]
+        else:
+            row.update(exit_code=result.exit_code, message=result.message)
+            for base, verdict in zip(campaign.scenario.assessments, result.assessments,
+                                     strict=True):
+                row.update(dict(zip(assessment_columns(base.name), (
+                    verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
+            if task.report:
+                html = _report_html(result)
+    row['wall_time'] = time.monotonic() - began
+    return row, html
+
+
+def incomplete_row(task: RunTask, message: str) -> dict[str, Any]:
+    """The row of a run that did not complete (exit 3), its assessments not evaluated."""
+    campaign, index = task.campaign, task.index
+    row: dict[str, Any] = {'index': index, 'seed': campaign.seed_of(index),
+                           'exit_code': INCOMPLETE, 'message': message,
+                           'wall_time': math.nan, **campaign.values(index)}
+    for a in campaign.scenario.assessments:
+        row.update(dict(zip(assessment_columns(a.name), (math.nan, math.nan, math.nan, None),
+                            strict=True)))
+    return row
+
+
+def _report_html(result: ScenarioResult) -> str:
+    from .report import write_report
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, 'report.html')
+        write_report(result, path)
+        with open(path, encoding='utf-8') as f:
+            return f.read()
+
+
+def worker_peak_memory(_: object = None) -> int:
+    """The peak resident memory of the calling process [bytes] (a probe task for workers)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
