@@ -700,3 +700,30 @@ def test_workers_end_when_the_campaign_is_killed(tmp_path):
                  and open(f'/proc/{c}/stat').read().split()[2] != 'Z'}
         time.sleep(0.1)
     assert not alive, f'workers {alive} outlived their campaign'
+
+
+def test_a_scheduler_address_that_is_no_scheduler_is_exit_2_within_a_bound(tmp_path, capsys,
+                                                                            monkeypatch):
+    import http.server
+    import socket
+    import threading
+
+    from friction_osc_ros.testing import campaign_cli
+    monkeypatch.setattr(campaign_cli, 'SCHEDULER_TIMEOUT', 2.0)
+    silent = socket.socket()
+    silent.bind(('127.0.0.1', 0))
+    silent.listen(8)  # accepts (the kernel does) and never answers
+    web = http.server.ThreadingHTTPServer(('127.0.0.1', 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=web.serve_forever, daemon=True).start()
+    try:
+        for port in (silent.getsockname()[1], web.server_address[1]):
+            started = time.monotonic()
+            code = campaign_cli.main([campaign_file(tmp_path), '--controller', PID, '--quiet',
+                                      '--executor', f'tcp://127.0.0.1:{port}',
+                                      '--out', str(tmp_path / f'out{port}')])
+            err = capsys.readouterr().err.strip().splitlines()
+            assert code == 2 and len(err) == 1 and 'no dask scheduler' in err[0], err
+            assert time.monotonic() - started < 30.0
+    finally:
+        silent.close()
+        web.shutdown()

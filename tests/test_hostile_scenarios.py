@@ -161,3 +161,57 @@ def test_a_files_errors_are_reported_together_each_with_its_line(tmp_path):
                          ('`inputs.base_velocity[0].value`', 7), ('`assessments[1].kind`', 10)):
         found = [entry for entry in lines if needle in entry]
         assert found and f's.yaml:{line}:' in found[0], (needle, lines)
+
+
+# ----------------------------------------------------------------------------- round 2
+def _tracking(tmp_path, reference):
+    data = {'plant': {'preset': 'moving_base_coulomb'}, 'duration': 2.0,
+            'inputs': {'reference_position': reference},
+            'assessments': [{'kind': 'tracking_error', 'signal': 'x', 'after': 0.0,
+                             'below': 1.0}]}
+    path = tmp_path / 'track.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_a_csv_with_a_byte_order_mark_and_no_header_keeps_its_first_row(tmp_path):
+    (tmp_path / 'ramp.csv').write_bytes('\ufeff0,0\n1,0.5\n2,1.0\n'.encode('utf-8'))
+    s = Scenario.load(_tracking(tmp_path, {'file': 'ramp.csv'}))
+    assert s.reference_position.value_at(0.0) == 0.0
+    assert s.reference_position.value_at(1.0) == 0.5  # a ramp, not a constant
+    (tmp_path / 'ramp.csv').write_bytes('\ufefft, position\n0,0\n1,0.5\n'.encode('utf-8'))
+    assert Scenario.load(_tracking(tmp_path, {'file': 'ramp.csv'})).reference_position \
+        .value_at(1.0) == 0.5
+
+
+@pytest.mark.parametrize('text, said', [
+    ('0;0\n1;0.5\n', 'neither numbers nor a header'),
+    ('t,x\n0,0\n1,oops\n', 'could not convert'),
+    ('', 'has no rows'),
+])
+def test_every_csv_error_is_one_line_naming_the_file(tmp_path, capsys, text, said):
+    (tmp_path / 'bad.csv').write_text(text)
+    path = _tracking(tmp_path, {'file': 'bad.csv'})
+    with pytest.raises(ScenarioError) as caught:
+        Scenario.load(path)
+    lines = str(caught.value).splitlines()
+    assert len(lines) == 1 and said in lines[0] and 'bad.csv' in lines[0], lines
+    assert cli.main([path]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_typo_in_a_reference_segment_is_the_only_error(tmp_path):
+    path = _tracking(tmp_path, [{'at': 0.0, 'valeu': 0.3}])
+    with pytest.raises(ScenarioError) as caught:
+        Scenario.load(path)
+    lines = str(caught.value).splitlines()
+    assert len(lines) == 1 and 'valeu' in lines[0], lines
+
+
+def test_an_echoed_value_is_bounded(tmp_path, capsys):
+    path = _tracking(tmp_path, [{'at': 0.0, 'value': 0.3}])
+    assert cli.main([path, '--set', 'name=' + 'x' * 120_000]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 1000 and 'at most 200 characters' in err
+    assert cli.main([path, '--set', '=' + 'y' * 50_000]) == 2
+    assert len(capsys.readouterr().err) < 1000

@@ -8,6 +8,7 @@ import json
 import re
 from typing import Any, Mapping
 
+from ..yamlfile import show
 from .spec import Scenario, ScenarioError
 
 _TOKEN = re.compile(r'([A-Za-z_]\w*)|\[(\d+)\]')
@@ -21,14 +22,14 @@ def path_tokens(path: str) -> list[str | int]:
         while position < len(part):
             match = _TOKEN.match(part, position)
             if match is None or (match.group(1) is not None and position > 0):
-                raise ValueError(f'{path!r} is not a dotted key path (e.g. plant.params.mass, '
+                raise ValueError(f'{show(path)} is not a dotted key path (e.g. plant.params.mass, '
                                  'assessments[0].by)')
             tokens.append(match.group(1) if match.group(1) is not None else int(match.group(2)))
             position = match.end()
         if not part:
-            raise ValueError(f'{path!r} is not a dotted key path (an empty key)')
+            raise ValueError(f'{show(path)} is not a dotted key path (an empty key)')
     if not isinstance(tokens[0], str):
-        raise ValueError(f'{path!r}: must begin with a key')
+        raise ValueError(f'{show(path)}: must begin with a key')
     return tokens
 
 
@@ -90,7 +91,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     """`KEY=VALUE` of `--set`: VALUE is JSON (numbers exactly, true, null, "text"), else text."""
     key, sep, value = text.partition('=')
     if not sep or not key.strip():
-        raise ValueError(f'--set {text!r}: expected KEY=VALUE (e.g. plant.params.mass=1.2)')
+        raise ValueError(f'--set {show(text)}: expected KEY=VALUE (e.g. plant.params.mass=1.2)')
     path_tokens(key.strip())
     try:
         return key.strip(), json.loads(value)

@@ -46,6 +46,8 @@ SIGNALS = ('x', 'v', 'friction', 'force_command', 'force_applied', 'x_measured',
 TIMINGS = ('lockstep', 'realtime')
 _TOP = ('name', 'description', 'plant', 'duration', 'step_size', 'controller', 'inputs',
         'sensors', 'actuator', 'seed', 'assessments')
+#: The longest scenario name [characters] (it heads every verdict line, report and log).
+MAX_NAME = 200
 #: What the signals of one run may take [bytes] (11 float64 columns on the step grid).
 MAX_SIGNAL_BYTES = 2 << 30
 SIGNAL_BYTES_PER_STEP = 11 * 8
@@ -201,6 +203,9 @@ class _Parser(InputsParser):
             if text in data and not isinstance(data[text], (str, int, float)):
                 self.errors.append((self.fail(text, f'must be text, got '
                                                        f'{show(data[text])}')))
+        if len(str(data.get('name', ''))) > MAX_NAME:  # every verdict line and report says it
+            self.errors.append(self.fail('name', f'must be at most {MAX_NAME} characters, got '
+                                         f'{len(str(data["name"]))}: {show(data["name"])}'))
         inputs = self.attempt(lambda: self.inputs(data.get('inputs', {}), params), {
             'base_velocity': Profile((), params.base_velocity), 'parameter_changes': ()})
         for at, updates in inputs['parameter_changes']:
@@ -211,7 +216,12 @@ class _Parser(InputsParser):
         if 'assessments' in data and (not isinstance(assessments, list) or not assessments):
             self.errors.append((self.fail('assessments', 'must be a non-empty list')))
             assessments = []
-        has_reference = 'reference_position' in inputs or 'reference_velocity' in inputs
+        given = data.get('inputs') if isinstance(data.get('inputs'), dict) else {}
+        from_log = given.get('from_log') if isinstance(given.get('from_log'), dict) else {}
+        # What the file gives, even where its input has an error of its own (reported once):
+        has_reference = ('reference_position' in inputs or 'reference_velocity' in inputs
+                         or 'reference_position' in given or 'reference_velocity' in given
+                         or 'reference' in (from_log.get('topics') or []))
         judged = [self.attempt(functools.partial(self.assessment, a, f'assessments[{i}]',
                                                  has_reference))
                   for i, a in enumerate(assessments or [])]

@@ -18,6 +18,7 @@ from typing import Any, Callable, Optional
 
 from ..campaign import Campaign, CampaignError
 from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
+from ..yamlfile import show
 from .cli import check_arguments, write_outputs, write_text
 from .pool import capped, MAX_WORKERS_PER_CORE, RenewingPool, WORKER_MEMORY
 from .specs import parse_controller, UsageError
@@ -110,7 +111,7 @@ def _check(args: argparse.Namespace) -> None:
     check_arguments(argparse.Namespace(wall_timeout=args.wall_timeout, command_wait_timeout=None,
                                        junit=args.junit, report=args.report, log=None))
     if args.executor not in EXECUTORS and not args.executor.startswith('tcp://'):
-        raise UsageError(f'--executor {args.executor!r}: one of {", ".join(EXECUTORS)} or '
+        raise UsageError(f'--executor {show(args.executor)}: one of {", ".join(EXECUTORS)} or '
                          'tcp://HOST:PORT')
     local = args.executor in ('process', 'dask-local')
     most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1) if local else 1024

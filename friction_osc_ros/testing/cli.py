@@ -22,6 +22,7 @@ from typing import Any, Optional
 from ..dynamics import ExitCode, Verdict
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
 from ..scenario.overrides import parse_assignment, with_overrides
+from ..yamlfile import show
 from .junit import junit_xml
 from .run import run_scenario
 from .specs import ControlKind, parse_controller, UsageError
@@ -32,7 +33,7 @@ def check_arguments(args: argparse.Namespace) -> None:
     for flag, timeout in (('--wall-timeout', args.wall_timeout),
                           ('--command-wait-timeout', args.command_wait_timeout)):
         if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
-            raise UsageError(f'{flag} {timeout!r}: must be a positive number of seconds')
+            raise UsageError(f'{flag} {show(timeout)}: must be a positive number of seconds')
     if args.command_wait_timeout is not None and args.command_wait_timeout > 60.0:
         raise UsageError(f'--command-wait-timeout {args.command_wait_timeout!r}: at most 60 s')
     for flag, path in (('--junit', args.junit), ('--report', args.report), ('--log', args.log)):
@@ -40,12 +41,12 @@ def check_arguments(args: argparse.Namespace) -> None:
             continue
         folder = os.path.dirname(os.path.abspath(path))
         if os.path.isdir(path):
-            raise UsageError(f'{flag} {path!r}: is a folder')
+            raise UsageError(f'{flag} {show(path)}: is a folder')
         if not os.path.isdir(folder):
-            raise UsageError(f'{flag} {path!r}: the folder {folder!r} does not exist')
+            raise UsageError(f'{flag} {show(path)}: the folder {show(folder)} does not exist')
         if not os.access(folder, os.W_OK) or (os.path.exists(path)
                                               and not os.access(path, os.W_OK)):
-            raise UsageError(f'{flag} {path!r}: not writable')
+            raise UsageError(f'{flag} {show(path)}: not writable')
 
 
 def _assignment(text: str) -> tuple[str, Any]:
