@@ -502,7 +502,7 @@ def test_a_dask_scheduler_address_runs_the_campaign_on_its_workers(tmp_path):
     assert gone.returncode == 2 and 'no dask scheduler' in gone.stderr
 
 
-def test_a_worker_that_dies_ends_the_campaign_as_3_and_resume_completes_it(tmp_path):
+def test_the_runs_whose_worker_dies_are_rows_and_the_rest_are_the_clean_runs(tmp_path):
     flag = tmp_path / 'crash'
     flag.write_text('')
     module = tmp_path / 'crashing.py'
@@ -519,17 +519,19 @@ def test_a_worker_that_dies_ends_the_campaign_as_3_and_resume_completes_it(tmp_p
     out = str(tmp_path / 'out')
     died = cli(path, '--controller', spec, '--quiet', '--out', out, '--workers', '2',
                '--failure-reports', '0', '--report', str(tmp_path / 'died.html'))
-    assert died.returncode == 3, (died.stdout, died.stderr)
-    assert 'INCOMPLETE' in (tmp_path / 'died.html').read_text()
-    assert '--resume continues' in died.stdout
+    assert died.returncode in (0, 1), (died.stdout, died.stderr)
+    rows = read_table(out)
+    assert [r['index'] for r in rows] == list(range(8))  # every run journaled once
+    dead = [r for r in rows if r['exit_code'] == 3]
+    assert dead and all('its worker exited with 7' in r['message'] for r in dead), [
+        r['message'] for r in dead]
     flag.unlink()
-    resumed = cli(path, '--controller', spec, '--quiet', '--out', out, '--workers', '2',
-                  '--resume', '--failure-reports', '0')
     clean = cli(path, '--controller', spec, '--quiet', '--out', str(tmp_path / 'clean'),
                 '--executor', 'serial', '--failure-reports', '0')
-    assert resumed.returncode == clean.returncode in (0, 1), resumed.stderr
-    assert without_wall_time(read_table(out)) == without_wall_time(
-        read_table(str(tmp_path / 'clean')))
+    assert clean.returncode in (0, 1), clean.stderr
+    alive = {r['index'] for r in rows if r['exit_code'] != 3}
+    assert without_wall_time([r for r in rows if r['index'] in alive]) == without_wall_time(
+        [r for r in read_table(str(tmp_path / 'clean')) if r['index'] in alive])
 
 
 def test_the_issues_example_campaign_loads_as_written(tmp_path, monkeypatch):

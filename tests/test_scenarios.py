@@ -334,3 +334,24 @@ def test_the_report_zooms_each_panel_on_its_window_and_compare_overlays_two_runs
     assert 'data-figures="1"' in dom.stdout, dom.stderr[-2000:]
     assert dom.stdout.count('class="assessments"') == 2  # the verdict tables side by side
     assert dom.stdout.count('<tr class="fail">') == 2 and 'exit 1' in dom.stdout
+
+
+@pytest.mark.parametrize('damage', ['empty', 'truncated', 'random', 'other scenario'])
+def test_compare_refuses_what_is_no_run_of_the_scenario(tmp_path, capsys, damage):
+    from friction_osc_ros.testing import cli
+    s = scenario(tmp_path, name='belt')
+    good = str(tmp_path / 'good.mcap')
+    run_scenario(s, controller=controllers.damping(0.5), log_path=good)
+    other = str(tmp_path / 'other.mcap')
+    if damage == 'other scenario':
+        (tmp_path / 'other').mkdir()
+        run_scenario(scenario(tmp_path / 'other', name='belt', duration=3.0), log_path=other)
+    else:
+        data = open(good, 'rb').read()
+        open(other, 'wb').write({'empty': b'', 'truncated': data[:len(data) // 3],
+                                 'random': os.urandom(4096)}[damage])
+    code = cli.main(['compare', good, other, '--scenario', s.path,
+                     '--report', str(tmp_path / 'c.html')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and 'other.mcap' in err[0], err
+    assert not (tmp_path / 'c.html').exists()

@@ -318,6 +318,7 @@ def plant_metadata(s: Settings, *, origin_ns: int, node: str,
     extra = {'package_version': __version__, 'time_mode': s.time_mode, 'engine': s.engine,
              'time_origin_ns': str(origin_ns), 'joint_name': s.joint_name, 'node': node,
              'scenario': scenario.name if scenario is not None else '',
+             'scenario_fingerprint': scenario.fingerprint() if scenario is not None else '',
              # what ran: a scenario's plant steps on the wall clock with realtime timing
              'controller_timing': scenario.controller_timing if scenario is not None else ''}
     seeded = scenario or realism

@@ -7,6 +7,8 @@ wrong type or a bad value is a `ScenarioError` naming the key and the file.
 import copy
 from dataclasses import dataclass, field
 import functools
+import hashlib
+import json
 import math
 import os
 from typing import Any, Optional
@@ -105,6 +107,11 @@ class Scenario:
             if isinstance(item, dict) and isinstance(item.get(name), str):
                 item[name] = os.path.join(base, item[name])
         return data
+
+    def fingerprint(self) -> str:
+        """A hash of the scenario as run (its data, files made absolute): in its logs' metadata."""
+        text = json.dumps(self.portable_source(), sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     @property
     def has_reference(self) -> bool:
@@ -216,8 +223,8 @@ class _Parser(InputsParser):
         if 'assessments' in data and (not isinstance(assessments, list) or not assessments):
             self.errors.append((self.fail('assessments', 'must be a non-empty list')))
             assessments = []
-        given = data.get('inputs') if isinstance(data.get('inputs'), dict) else {}
-        from_log = given.get('from_log') if isinstance(given.get('from_log'), dict) else {}
+        given: dict = data['inputs'] if isinstance(data.get('inputs'), dict) else {}
+        from_log: dict = given['from_log'] if isinstance(given.get('from_log'), dict) else {}
         # What the file gives, even where its input has an error of its own (reported once):
         has_reference = ('reference_position' in inputs or 'reference_velocity' in inputs
                          or 'reference_position' in given or 'reference_velocity' in given

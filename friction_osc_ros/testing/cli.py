@@ -124,11 +124,19 @@ def compare_main(argv: list[str]) -> int:
         results = []
         for run in args.runs:
             if not os.path.isfile(run):
-                raise UsageError(f'{run}: no such log')
+                raise UsageError(f'{show(run)}: no such log')
             metadata = read_metadata(run)
+            recorded = (metadata.get('scenario', ''), metadata.get('scenario_fingerprint', ''))
+            if recorded[0] != scenario.name or recorded[1] not in ('', scenario.fingerprint()):
+                raise UsageError(f'{show(run)}: a run of {show(recorded[0] or "no scenario")}'
+                                 f'{" (other keys)" if recorded[0] == scenario.name else ""}, '
+                                 f'not of {show(scenario.name)} ({show(path)})')
             seed = int(metadata.get('seed', scenario.seed))
-            results.append(result_from_log(run, scenario, seed,
-                                           controller=metadata.get('node', run)))
+            result = result_from_log(run, scenario, seed, controller=metadata.get('node', run))
+            if not len(result.signals['t']) or result.log.warnings:  # nothing, or damaged
+                why = result.log.warnings[0] if result.log.warnings else result.message
+                raise UsageError(f'{show(run)}: not a readable run ({why})')
+            results.append(result)
     except (ScenarioError, UsageError, LogError, ValueError) as error:
         print(f'friction_osc_test compare: {error}', file=sys.stderr)
         return BAD_SCENARIO

@@ -123,19 +123,42 @@ class RenewingPool(cf.Executor):
         self._pool = process_pool(self.workers)
 
     def isolated(self, fn: Callable[..., Any], /, *args: Any) -> Any:
-        """fn(*args) alone in a one-worker pool; WorkerDeathError if its worker dies."""
-        pool = process_pool(1)
+        """fn(*args) alone in a spawned process of its own; WorkerDeathError if it dies."""
+        context = multiprocessing.get_context('spawn')
+        receive, send = context.Pipe(duplex=False)
+        process = context.Process(target=_send_result, args=(send, os.getpid(), fn, args),
+                                  name='isolated-run', daemon=True)
+        process.start()
+        send.close()
         try:
-            future = pool.submit(fn, *args)
-            processes = list((getattr(pool, '_processes', None) or {}).values())
-            try:
-                return future.result()
-            except cf.process.BrokenProcessPool:
-                for process in processes:
-                    process.join(5.0)
-                raise WorkerDeathError(death([p.exitcode for p in processes])) from None
+            outcome = receive.recv()  # the result, or EOF: the process died first
+        except EOFError:
+            process.join()
+            raise WorkerDeathError(death([process.exitcode])) from None
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            receive.close()
+        process.join()
+        if isinstance(outcome, _Raised):
+            raise outcome.error
+        return outcome
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:  # noqa: D102
         self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+class _Raised:
+    """An exception the isolated task raised, carried back to the campaign."""
+
+    def __init__(self, error: BaseException) -> None:
+        self.error = error
+
+
+def _send_result(send: Any, parent: int, fn: Callable[..., Any], args: tuple) -> None:
+    """In an isolated run's process: run fn(*args) and send its result (or its exception)."""
+    end_with_parent(parent)
+    try:
+        outcome: Any = fn(*args)
+    except Exception as error:  # handed back, as a pool would
+        outcome = _Raised(error)
+    send.send(outcome)
+    send.close()
