@@ -729,3 +729,29 @@ def test_a_scheduler_address_that_is_no_scheduler_is_exit_2_within_a_bound(tmp_p
     finally:
         silent.close()
         web.shutdown()
+
+
+def test_after_a_full_disk_the_summary_says_what_was_written(tmp_path, monkeypatch):
+    import errno
+
+    import friction_osc_ros.testing.journal as journal
+    path = campaign_file(tmp_path, samples=2)
+    out = str(tmp_path / 'out')
+    real = journal.write_table
+
+    def full(rows, campaign, table):
+        if len(rows) > 2:
+            raise OSError(errno.ENOSPC, 'No space left on device')
+        real(rows, campaign, table)
+
+    monkeypatch.setattr(journal, 'TABLE_INTERVAL', 0.0)
+    monkeypatch.setattr(journal, 'write_table', full)
+    result = run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, failure_reports=0)
+    assert result.exit_code == 3 and 'No space left' in result.summary()
+    assert 'holds only 2 of the' in result.summary() and 'runs.jsonl holds all' in \
+        result.summary()
+    monkeypatch.setattr(journal, 'write_table', real)
+    again = run_campaign(Campaign.load(path), PID, SerialExecutor(), out=out, resume=True,
+                         failure_reports=0)
+    assert again.exit_code in (0, 1) and len(read_table(out)) == 4
+    assert f'table: {os.path.join(out, "runs.parquet")}\n' in again.summary() + '\n'

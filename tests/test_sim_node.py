@@ -145,6 +145,9 @@ def test_bad_commands_are_rejected_and_floods_do_not_stall(launch, probe):
     for value in (math.nan, math.inf, -math.inf, 1e12):
         plant.force.publish(Float64(data=value))
         plant.base_velocity.publish(Float64(data=value))
+    # (before the flood: under one, a tick runs only the newest commands of each topic)
+    assert plant.wait(lambda: plant.diagnostic('friction_oscillator: loop',
+                                               'rejected_commands') == '8', 10.0)
     plant.states.clear()
     for _ in range(1000):  # 10 000 valid commands in bursts (~10 kHz)
         for _ in range(10):
@@ -155,8 +158,41 @@ def test_bad_commands_are_rejected_and_floods_do_not_stall(launch, probe):
                       stamp(plant.states[-1]) - stamp(plant.states[0]) > 1.0, 20.0)
     assert all(math.isfinite(m.position[0]) and math.isfinite(m.velocity[0])
                for m in plant.states)
-    assert plant.wait(lambda: plant.diagnostic('friction_oscillator: loop',
-                                               'rejected_commands') == '8', 5.0)
+
+
+def test_a_flood_from_two_publishers_keeps_the_realtime_loop_on_time(launch, probe, tmp_path):
+    """Two 10 kHz floods: the loop runs the newest commands, drops and counts the rest."""
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+
+    from friction_osc_ros.logs import read_metadata  # noqa: F401  (the log's records below)
+    path = tmp_path / 'flood.mcap'
+    node = launch(rate=1000.0, record=True, record_path=str(path))
+    plant = Plant(probe)
+    plant.wait_ready(timeout=60.0)
+    flood = ('import rclpy, time; from std_msgs.msg import Float64; rclpy.init(); '
+             "n = rclpy.create_node('flood'); p = n.create_publisher(Float64, '{topic}', 1000); "
+             'end = time.monotonic() + 4.0\n'
+             'while time.monotonic() < end:\n'
+             '    [p.publish(Float64(data=0.1)) for _ in range(10)]; time.sleep(0.001)')
+    floods = [subprocess.Popen([sys.executable, '-c', flood.format(topic=topic)])
+              for topic in ('force_command', 'base_velocity')]
+    try:
+        for f in floods:
+            f.wait(60)
+    finally:
+        for f in floods:
+            f.kill()
+    loop = 'friction_oscillator: loop'
+    assert plant.wait(lambda: int(plant.diagnostic(loop, 'dropped_commands') or 0) > 0, 10.0)
+    plant.states.clear()
+    assert plant.wait(lambda: len(plant.states) > 200, 20.0)  # it goes on stepping
+    assert node.stop() == 0, node.output()
+    with open(path, 'rb') as f:
+        records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert int(records['friction_osc_ros_commands']['dropped_commands']) > 0
 
 
 def test_live_cycle_analytics_match_the_closed_forms(launch, probe):

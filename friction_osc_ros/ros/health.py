@@ -38,6 +38,7 @@ class Health:
     def __init__(self, logger: Any, name: str, count_clocks: Any) -> None:
         self._logger, self._prefix, self._count_clocks = logger, name.lstrip('/'), count_clocks
         self.stats = {'steps': 0, 'rejected_commands': 0, 'lost_commands': 0,
+                      'dropped_commands': 0,
                       'command_waits': 0, 'ignored_joint_commands': 0}
         self.overruns = RecentCounter()
         self.engine_errors = RecentCounter()

@@ -31,6 +31,8 @@ HOUSEKEEPING_PERIOD = 0.05
 PIECE_COST = 50e-6
 MIN_REALTIME_PIECES = 8
 LOCKSTEP_PIECES = 200
+#: A realtime tick runs at most this many commands a topic (the newest; older ones are dropped).
+COMMANDS_PER_TICK = 4
 #: Scenario mode: how long the plant waits for a controller to connect [s] (wall time), and how
 #: long after the match it waits before state 0 (the other side of a reliable match).
 CONTROLLER_DISCOVERY = 30.0
@@ -108,7 +110,10 @@ class RealtimeLoop(PlantLoop):
             lateness.add(pacer.lateness)
             outputs.publish(TIMING, cdr.float64(pacer.lateness), core.state_stamp_ns())
             if waiter is not None:  # (always, in realtime)
-                waiter.poll()  # the commands that arrived during the wait
+                # the commands that arrived during the wait; under a flood only the newest
+                # (a tick's work stays bounded: the rest are dropped and counted)
+                waiter.poll(latest=COMMANDS_PER_TICK)
+                self.health.stats['dropped_commands'] = waiter.dropped
             self.requests.serve()  # before reading the elapsed time: reset/resume resync it
             elapsed = pacer.elapsed()
             if not (core.paused or core.halted):  # the state first, then the housekeeping

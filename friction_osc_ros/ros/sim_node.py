@@ -267,6 +267,9 @@ class FrictionOscillatorNode(Node):
             records['friction_osc_ros_timing'] = {
                 key: f'{value:.9g}' for key, value in lateness.summary(
                     recent=False, bound=period).items()}
+        records['friction_osc_ros_commands'] = {
+            key: str(self._health.stats[key]) for key in (
+                'rejected_commands', 'lost_commands', 'dropped_commands')}
         answers = getattr(self._plant_loop, 'answers', None)
         if answers is not None and len(answers.ages):
             records['friction_osc_ros_answers'] = {

@@ -11,6 +11,7 @@ beside two bare rclpy nodes). Subscriptions served here have no QoS event handle
 keep-last topics with deep queues lose no messages. rclpy has no public wait-set class:
 `_rclpy.WaitSet` is the one its own executors and `wait_for_message` use.
 """
+import collections
 from contextlib import ExitStack
 import threading
 from typing import Any, Optional, TypeVar
@@ -26,6 +27,8 @@ T = TypeVar('T')
 
 #: Longest single wait [s]: the caller re-checks its own conditions at least this often.
 MAX_WAIT = 0.1
+#: Most messages a topic's poll takes in one call (a subscription's queue depth).
+MAX_TAKES = 1000
 
 
 class LoopThreadGroup(CallbackGroup):
@@ -63,6 +66,8 @@ class SubscriptionWaiter:
         self._guard = GuardCondition(None, None, context=context)
         self._held = ExitStack()  # the wait set and the handles it waits on
         self._wait_set: Any = None
+        #: Messages `poll(latest=...)` took and dropped (a flood), over the node's life.
+        self.dropped = 0
 
     def add(self, subscription: Subscription) -> None:
         """Serve `subscription` (created in a `LoopThreadGroup`) from `wait`."""
@@ -87,8 +92,14 @@ class SubscriptionWaiter:
             wait_set.add_subscription(subscription.handle)
         wait_set.wait(max(0, int(min(timeout, MAX_WAIT) * 1e9)))
         ready = wait_set.get_ready_entities('subscription')
-        return sum(self._take(subscription) for subscription in subscriptions
-                   if subscription.handle.pointer in ready)
+        ran = 0
+        for subscription in subscriptions:
+            if subscription.handle.pointer in ready:
+                message = self._take(subscription)
+                if message is not None:
+                    subscription.callback(message)
+                    ran += 1
+        return ran
 
     def _open(self) -> Any:
         held = self._held
@@ -107,23 +118,37 @@ class SubscriptionWaiter:
         self._wait_set = None
         self._held.close()
 
-    def poll(self) -> int:
-        """Run the callbacks of every message already received, without waiting; how many."""
+    def poll(self, latest: Optional[int] = None) -> int:
+        """Run the callbacks of the messages already received, without waiting; how many ran.
+
+        With `latest`, a topic runs only its `latest` newest waiting messages: those before them
+        are taken and dropped, counted in `dropped` (a flood costs a take each, not a
+        callback; at most MAX_TAKES a topic a call).
+        """
         ran = 0
         for subscription in self._subscriptions:
-            while self._take(subscription):
+            if latest is None:
+                while (message := self._take(subscription)) is not None:
+                    subscription.callback(message)
+                    ran += 1
+                continue
+            waiting: collections.deque = collections.deque(maxlen=latest)
+            taken = 0
+            while taken < MAX_TAKES and (message := self._take(subscription)) is not None:
+                waiting.append(message)
+                taken += 1
+            self.dropped += taken - len(waiting)
+            for message in waiting:
+                subscription.callback(message)
                 ran += 1
         return ran
 
     @staticmethod
-    def _take(subscription: Subscription) -> int:
-        """Take one message and run the callback on it: 1, or 0 if there was none."""
+    def _take(subscription: Subscription) -> Any:
+        """One waiting message of `subscription` (as its callback takes it), or None."""
         with subscription.handle:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-        if taken is None:
-            return 0
-        subscription.callback(taken[0])
-        return 1
+        return None if taken is None else taken[0]
 
 
 class WaitingCommandQueue(CommandQueue[T]):

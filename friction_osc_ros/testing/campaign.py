@@ -78,6 +78,9 @@ class CampaignResult:
     guard_cut: list[int] = field(default_factory=list)
     #: What the summary says besides the verdict (dropped journal rows, what was written).
     notes: list[str] = field(default_factory=list)
+    #: Rows runs.parquet holds as last written (None: not written), and the journal's path.
+    table_rows: Optional[int] = None
+    journal_path: str = ''
     #: Single-run reports of the worst failed runs, by run index.
     failure_reports: dict[int, str] = field(default_factory=dict)
     wall_time: float = math.nan
@@ -182,7 +185,14 @@ class CampaignResult:
         lines += [f'  {note}' for note in self.notes]
         if self.message:
             lines.append(f'  {self.message}')
-        lines.append(f'  table: {os.path.join(self.out, "runs.parquet")}')
+        table = os.path.join(self.out, 'runs.parquet')
+        if self.table_rows == len(self.rows):
+            lines.append(f'  table: {table}')
+        else:  # a write failed (a full disk): say what the files hold
+            held = ('was not written' if self.table_rows is None
+                    else f'holds only {self.table_rows} of the {len(self.rows)} rows')
+            lines.append(f'  table: {table} {held}; the journal {self.journal_path} holds '
+                         f'all {len(self.rows)} (--resume rewrites the table)')
         return '\n'.join(lines)
 
     def __repr__(self) -> str:
@@ -290,12 +300,14 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
 def _finish(result: CampaignResult, journal: Journal, owned: Optional[cf.Executor]) -> None:
     """The rows journaled, the journal closed (a full disk is said), an owned executor shut."""
     result.rows = sorted_rows(journal.rows)
+    result.journal_path = journal.path
     try:
         journal.close()
     except OSError as error:  # a full disk: the journal has what was flushed before
         result.complete, result.message = False, (
             f'writing the results failed ({error}); the journal keeps the runs written '
             'before: --resume continues')
+    result.table_rows = journal.table_rows
     if owned is not None:
         owned.shutdown(wait=True, cancel_futures=True)
 

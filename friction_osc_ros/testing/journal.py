@@ -39,6 +39,8 @@ class Journal:
         #: reason.
         self.dropped = 0
         self.first_dropped = ''
+        #: Rows in runs.parquet as last written (None: not written by this campaign).
+        self.table_rows: Optional[int] = None
         self.written = 0.0
         header = {'format': JOURNAL_FORMAT, 'campaign': campaign.fingerprint(),
                   'controller': controller, 'runs': campaign.runs, 'file': campaign.path}
@@ -127,16 +129,19 @@ class Journal:
             self.write_table()
 
     def close(self) -> None:
-        """Write the table and close the journal (fsync'd)."""
+        """Close the journal (fsync'd), then write the table (an OSError says it failed)."""
+        try:
+            self.file.flush()
+            os.fsync(self.file.fileno())
+        finally:
+            self.file.close()
         self.write_table()
-        self.file.flush()
-        os.fsync(self.file.fileno())
-        self.file.close()
 
     def write_table(self) -> None:
         """runs.parquet from the journal's rows, by index (temporary file + rename)."""
         write_table(sorted_rows(self.rows), self.campaign, self.table_path)
         self.written = time.monotonic()
+        self.table_rows = len(self.rows)
 
 
 def _integer(value: Any) -> bool:
