@@ -27,9 +27,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <!-- zstandard (ros/mcapwriter.py) comes with python3-mcap-pip, which requires it. -->
+  <!-- rosdep's key for mcap-ros2-support (a pip rule): it brings mcap, zstandard and lz4. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

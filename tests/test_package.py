@@ -10,11 +10,11 @@ from conftest import REPO
 import pytest
 import yaml
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
 PACKAGE = 'friction_osc_ros'
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_colcon_build_installs_what_ros2_run_needs(tmp_path):
     colcon = shutil.which('colcon', path=os.path.dirname(sys.executable))
     assert colcon, 'colcon-common-extensions is a test dependency'
@@ -67,3 +67,44 @@ def test_presets_are_valid_parameter_sets(name):
     assert set(values) <= set(merged), set(values) - set(merged)
     merged.update(values)
     assert parameters.check(merged) is None
+
+
+#: What provides each third-party module the package imports (its package.xml key), and the
+#: modules only its optional features import (setup.py's extras: not rosdep keys).
+PROVIDED_BY = {
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'matplotlib': 'python3-matplotlib',
+    'yaml': 'python3-yaml', 'tqdm': 'python3-tqdm', 'pytest': 'python3-pytest',
+    # rosdep's mcap-ros2-support is a pip rule: the pip package brings mcap, zstandard, lz4
+    'mcap': 'mcap-ros2-support', 'mcap_ros2': 'mcap-ros2-support',
+    'zstandard': 'mcap-ros2-support', 'lz4': 'mcap-ros2-support',
+    **{name: name for name in ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'std_srvs',
+                               'rosgraph_msgs', 'diagnostic_msgs', 'builtin_interfaces',
+                               'rcl_interfaces', 'ament_index_python', 'launch', 'launch_ros')}}
+OPTIONAL = ('numba', 'dask', 'pyarrow', 'foxglove')
+
+
+def test_every_rosdep_key_resolves_on_noble_for_jazzy_and_covers_the_imports():
+    """package.xml held to rosdep's database (an extract: tests/data/rosdep_jazzy_noble.yaml)."""
+    import ast
+    import pathlib
+    with open(os.path.join(REPO, 'tests', 'data', 'rosdep_jazzy_noble.yaml')) as f:
+        database = yaml.safe_load(f)
+    root = ET.parse(os.path.join(REPO, 'package.xml')).getroot()
+    keys = {e.text.strip() for e in root if e.tag.endswith('depend')}
+    assert keys == set(database['keys']), (
+        'package.xml and the extract differ: run tools/rosdep_extract.py on a rosdistro '
+        f'checkout ({sorted(keys ^ set(database["keys"]))})')
+    unresolved = sorted(k for k, v in database['keys'].items()
+                        if not (v.get('jazzy_package') or v.get('noble')))
+    assert not unresolved, f'no rosdep rule for jazzy on noble: {unresolved}'
+    imported = set()
+    for path in pathlib.Path(REPO, PACKAGE).rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                imported.add(node.module.split('.')[0])
+    third_party = {m for m in imported if m not in sys.stdlib_module_names and m != PACKAGE}
+    uncovered = sorted(m for m in third_party - set(OPTIONAL)
+                       if PROVIDED_BY.get(m) not in keys)
+    assert not uncovered, f'imported, but no package.xml key provides them: {uncovered}'
