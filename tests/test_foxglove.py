@@ -118,9 +118,13 @@ async def _session(port: int, probe) -> None:
         paths += [panel['topicToRender'] for panel in layout['configById'].values()
                   if 'topicToRender' in panel]
         assert len(paths) >= 6
-        for key, panel in layout['configById'].items():  # the key every panel reads
-            assert 'foxglovePanelTitle' in panel and 'title' not in panel, key
+        for key, panel in layout['configById'].items():  # Foxglove's key and Lichtblick's
+            assert panel['foxglovePanelTitle'] == panel['lichtblickPanelTitle'], key
+            assert 'title' not in panel, key
         assert layout['configById']['Plot!phase']['isSynced'] is False  # its own x axis
+        # a synced stick panel spans the whole run and drags the time plot's 20 s window with it
+        assert layout['configById']['StateTransitions!stick']['isSynced'] is False
+        assert layout['configById']['Plot!history']['followingViewWidth'] == 20
         for path in paths:
             topic, _, field = path.partition('.')
             assert topic in c.channels, path
