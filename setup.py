@@ -34,7 +34,7 @@ setup(
         # pure-Python path gives the same results, slower).
         'wheels': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces', 'numba'],
         # The Foxglove WebSocket server of sim_node (`foxglove_port`).
-        'foxglove': ['foxglove-sdk'],
+        'foxglove': ['foxglove-sdk', 'websockets'],
         # friction_osc_campaign: the results table (Parquet), and dask for clusters.
         'campaign': ['pyarrow'],
         'dask': ['pyarrow', 'dask[distributed]'],

@@ -201,33 +201,36 @@ async def _session(port: int, probe) -> None:
         assert await c.pump(moved, timeout=20.0)
 
 
-def test_the_plant_speaks_the_foxglove_websocket_protocol(launch, probe):
-    port = _free_port()
-    node = launch(foxglove_port=port, command_timeout=0.0)
-    deadline = time.monotonic() + 30.0
-    while True:  # the server is up when it accepts a connection
+def _wait_for_port(port: int, node) -> None:
+    """Until the plant's Foxglove port accepts a connection (60 s at most)."""
+    deadline = time.monotonic() + 60.0
+    while True:
         try:
             socket.create_connection(('127.0.0.1', port), timeout=0.5).close()
-            break
+            return
         except OSError:
             assert node.proc.poll() is None, 'sim_node exited'
             assert time.monotonic() < deadline, 'the Foxglove server did not come up'
             time.sleep(0.2)
+
+
+def test_the_plant_speaks_the_foxglove_websocket_protocol(launch, probe):
+    port = _free_port()
+    node = launch(foxglove_port=port, command_timeout=0.0)
+    _wait_for_port(port, node)
     asyncio.run(_session(port, probe))
     assert node.proc.poll() is None
     assert 'Callback failed' not in node.log_path.read_text()  # every listener call handled
 
     async def old_client() -> Optional[str]:
         """A client that offers only the old name (Foxglove Studio <= 1.87, older Lichtblick)."""
-        try:
-            async with websockets.connect(f'ws://127.0.0.1:{port}',
-                                          subprotocols=['foxglove.websocket.v1']) as ws:
-                return ws.subprotocol
-        except websockets.exceptions.InvalidStatus as error:
-            return f'HTTP {error.response.status_code}'
+        async with websockets.connect(f'ws://127.0.0.1:{port}',
+                                      subprotocols=['foxglove.websocket.v1']) as ws:
+            hello = json.loads(await ws.recv())  # the server's first frame, relayed as it is
+            return f'{ws.subprotocol} {hello["op"]}'
 
-    # foxglove-sdk serves foxglove.sdk.v1 only (docs/ros_interface.md: which apps connect)
-    assert asyncio.run(old_client()) == 'HTTP 400'
+    # foxglove-sdk serves foxglove.sdk.v1 only; the relay serves both names
+    assert asyncio.run(old_client()) == 'foxglove.websocket.v1 serverInfo'
 
 
 def test_a_missing_sdk_is_one_line(launch, tmp_path):
@@ -347,3 +350,44 @@ def _ros2msg_fields(text: str):
             return None
         fields.append((match.group(1), match.group(2)))
     return fields
+
+
+NPM_PACKAGES = ('@foxglove/ws-protocol@0.8.0', '@foxglove/rosmsg2-serialization@3.1.0',
+                '@foxglove/rosmsg@5.0.5', 'ws@8.23.4')
+
+
+@pytest.fixture(scope='session')
+def ws_protocol_client(tmp_path_factory):
+    """The npm client, installed once a session (skipped where node or npm is missing)."""
+    import shutil
+    node, npm = shutil.which('node'), shutil.which('npm')
+    if node is None or npm is None:
+        pytest.skip('node and npm are needed for the @foxglove/ws-protocol client')
+    folder = tmp_path_factory.mktemp('npm')
+    installed = subprocess.run([npm, 'install', '--no-audit', '--no-fund', '--silent',
+                                *NPM_PACKAGES], cwd=folder, capture_output=True, text=True,
+                               timeout=600)
+    assert installed.returncode == 0, installed.stderr
+    script = folder / 'client.js'
+    shutil.copy(os.path.join(REPO, 'tests', 'js', 'ws_protocol_client.js'), script)
+    return node, script
+
+
+def test_the_ws_protocol_client_with_its_defaults_decodes_every_channel(launch, probe,
+                                                                         ws_protocol_client):
+    """@foxglove/ws-protocol offers only foxglove.websocket.v1: the relay serves it."""
+    node_bin, script = ws_protocol_client
+    port = _free_port()
+    from rosprobe import Plant
+    node = launch(foxglove_port=port, rate=200.0)
+    Plant(probe).wait_ready(timeout=60.0)
+    _wait_for_port(port, node)
+    ran = subprocess.run([node_bin, str(script), f'ws://127.0.0.1:{port}', '60'],
+                         capture_output=True, text=True, timeout=120)
+    report = json.loads(ran.stdout.strip().splitlines()[-1])
+    assert ran.returncode == 0, report
+    assert report['subprotocol'] == 'foxglove.websocket.v1'
+    assert set(report['decoded']) == set(report['advertised']) and not report['failed']
+    assert '/joint_states' in report['decoded'] and 'position' in report['decoded'][
+        '/joint_states']
+    assert node.proc.poll() is None

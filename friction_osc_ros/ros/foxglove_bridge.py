@@ -11,6 +11,9 @@ foxglove-sdk, an optional dependency (`pip install foxglove-sdk`).
 import json
 import os
 import re
+import select
+import subprocess
+import sys
 import threading
 import time
 from typing import Any, Callable, Optional, Protocol
@@ -65,6 +68,33 @@ class Playback(Protocol):
         """Apply 'play' or 'pause', the speed and a seek; (status, time, speed, did_seek)."""
 
 
+#: How long the relay may take to listen [s].
+RELAY_START = 20.0
+
+
+def _start_relay(address: str, port: int, upstream: int) -> tuple[subprocess.Popen, int]:
+    """The relay process listening on (address, port) for either name, and its port."""
+    try:
+        import websockets  # noqa: F401 (the relay's)
+    except ImportError:
+        raise RuntimeError('`foxglove_port` needs the websockets package, which is not '
+                           "installed (pip install 'friction_osc_ros[foxglove]')") from None
+    relay = subprocess.Popen(
+        [sys.executable, '-m', 'friction_osc_ros.ros.foxglove_names', address, str(port),
+         str(upstream), str(os.getpid())], stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+        text=True)
+    assert relay.stdout is not None
+    ready, _, _ = select.select([relay.stdout], [], [], RELAY_START)
+    line = relay.stdout.readline().strip() if ready else ''
+    if not line.isdigit():
+        relay.kill()
+        relay.wait()
+        raise RuntimeError(f'{address}:{port}: ' + (line.removeprefix('error: ') if line else
+                           f'the Foxglove relay did not listen within {RELAY_START:g} s'))
+    relay.stdout.close()
+    return relay, int(line)
+
+
 class FoxgloveBridge:
     """A Foxglove WebSocket server in front of a node.
 
@@ -114,19 +144,24 @@ class FoxgloveBridge:
             capabilities.append(Capability.Parameters)
         if services:
             capabilities.append(Capability.Services)
-        self.server = sdk.start_server(
-            name=node.get_fully_qualified_name(), host=address, port=port,
+        self.server = sdk.start_server(  # on loopback: clients reach it through the relay
+            name=node.get_fully_qualified_name(), host='127.0.0.1', port=0,
             capabilities=capabilities, server_listener=self,
             supported_encodings=['cdr', 'json'],
             services=[self._service(name, cls, handler)
                       for name, (cls, handler) in (services or {}).items()],
             playback_time_range=time_range if playback is not None else None,
             context=self._context)
+        try:
+            self._relay, self._port = _start_relay(address, port, int(self.server.port))
+        except RuntimeError:
+            self.server.stop()
+            raise
 
     @property
     def port(self) -> int:
-        """The port the server listens on."""
-        return int(self.server.port)
+        """The port clients connect to (either name of the protocol: `foxglove_names`)."""
+        return self._port
 
     def _service(self, name: str, cls: Any, handler: Callable[[Any, Any], Any]) -> Any:
         from foxglove import MessageSchema, Schema, Service, ServiceSchema
@@ -160,7 +195,13 @@ class FoxgloveBridge:
             self.server.broadcast_time(stamp_ns)
 
     def close(self) -> None:
-        """Stop the server."""
+        """Stop the relay and the server."""
+        self._relay.terminate()
+        try:
+            self._relay.wait(2.0)
+        except subprocess.TimeoutExpired:
+            self._relay.kill()
+            self._relay.wait()
         self.server.stop()
 
     # ------------------------------------------------------------------ clients -> plant
