@@ -48,7 +48,8 @@ def test_error_integrals_and_effort_by_hand():
     assert metrics.itae(T[window], e[window], 1.0) == pytest.approx(4.0)  # int_0^2 2 tau
     assert metrics.mean_abs(T, np.full(len(T), -0.006), 1.0) == pytest.approx(0.006)
     ramp = T.copy()
-    assert metrics.rms(T, ramp, 3.0) == pytest.approx(np.sqrt(np.mean(T[T > 3.0] ** 2)))
+    # the one window rule: t >= after (the sample at t = after is in)
+    assert metrics.rms(T, ramp, 3.0) == pytest.approx(np.sqrt(np.mean(T[T >= 3.0] ** 2)))
     assert metrics.max_abs(T, -ramp, 1.0) == pytest.approx(4.0)
     assert metrics.energy(T, np.full(len(T), 3.0), 2.0) == pytest.approx(18.0)
     u = np.array([0.0, 1.0, 0.0, 2.0])

@@ -355,3 +355,45 @@ def test_compare_refuses_what_is_no_run_of_the_scenario(tmp_path, capsys, damage
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and 'other.mcap' in err[0], err
     assert not (tmp_path / 'c.html').exists()
+
+
+def test_one_value_per_metric_in_process_from_the_log_and_recomputed_alone(tmp_path):
+    """The window rule t >= after on every path; an independent reading of the MCAP agrees."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from friction_osc_ros.testing.ros_run import result_from_log
+    data = {'name': 'windows', 'plant': {'preset': 'moving_base_coulomb',
+                                         'params': {'base_velocity': 0.0}}, 'duration': 3.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 0.5, 'value': 0.3}]},
+            'assessments': [
+                {'kind': 'steady_state_error', 'signal': 'x', 'after': 2.0, 'below': 1.0},
+                {'kind': 'tracking_error', 'signal': 'x', 'after': 2.0, 'below': 1.0},
+                {'kind': 'tracking_error', 'signal': 'x', 'after': 2.0, 'below': 1.0,
+                 'measure': 'max', 'name': 'max error'},
+                {'kind': 'iae', 'signal': 'x', 'after': 1.0, 'below': 10.0},
+                {'kind': 'control_effort', 'after': 1.0, 'below': 1e6},
+                {'kind': 'stick_time', 'after': 1.0, 'below': 10.0},
+                {'kind': 'settling_time', 'signal': 'x', 'tolerance': 0.01, 'below': 2.0}]}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    s = Scenario.load(str(tmp_path / 's.yaml'))
+    log = str(tmp_path / 'run.mcap')
+    here = run_scenario(s, controller=lambda t, x, v, obs: 6.0 * (obs.reference_position - x)
+                        - 2.0 * v, log_path=log)
+    logged = result_from_log(log, s, s.seed)
+    assert [a.value for a in here.assessments] == [a.value for a in logged.assessments]
+    truth, reference = {}, {}
+    with open(log, 'rb') as f:
+        for _, channel, _, decoded in make_reader(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9 \
+                if hasattr(decoded, 'header') else None
+            if channel.topic == '/ground_truth/joint_states':
+                truth[stamp] = decoded.position[0]
+            elif channel.topic == '/reference':
+                reference[stamp] = decoded.position[0]
+    errors = [abs(reference[t] - x) for t, x in truth.items() if t >= 2.0 - 1e-9]
+    assert here.assessments[0].value == pytest.approx(float(np.mean(errors)), rel=1e-12)
+    assert here.assessments[2].value == pytest.approx(max(errors), rel=1e-12)
+    assert len(errors) == 1001  # 2.000 ... 3.000 s: the sample at t = after is in

@@ -166,7 +166,7 @@ def _pure_slip_margin(a: Assessment, scenario: Any) -> Optional[tuple[float, str
 # ----------------------------------------------------------------------- stick kinds
 def _no_stick_after(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
     after, t = a.options['t'], sig['t']
-    m = t > after
+    m = metrics.window(t, after)
     stuck = (float(np.count_nonzero(sig['stick'][m]) * sc.step_size) if m.any()
              else math.nan)  # an empty window never passes
     return result(a, stuck == 0, stuck, 0.0, 0.0 - stuck, f'{stuck:.6g} s of stick after '
@@ -175,7 +175,7 @@ def _no_stick_after(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> As
 
 def _stick_fraction(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
     after, t = a.options['after'], sig['t']
-    m = t > after
+    m = metrics.window(t, after)
     fraction = float(np.mean(sig['stick'][m])) if m.any() else math.nan
     cf = closed_form_stick(sc)
     return below(a, fraction, f'stick fraction {fraction:.6g} after {after:g} s', (after, t[-1]),
@@ -185,7 +185,8 @@ def _stick_fraction(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> As
 def _stick_duration(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
     o = a.options
     durations = [b.t - s.t for s, b in zip(log.events, log.events[1:], strict=False)
-                 if s.kind == 'stick' and b.kind == 'slip' and s.t > o['after']]
+                 if s.kind == 'stick' and b.kind == 'slip'
+                 and s.t >= o['after'] - metrics.WINDOW_EPS]
     cf = closed_form_stick(sc)
     if cf is None:
         return unjudged(a, o['tolerance'], 'no closed form (eq. 12 needs Coulomb, no drive, a '
@@ -264,7 +265,7 @@ def _max_abs(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> Assessmen
 def _rms_error(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
     o, t = a.options, sig['t']
     x = sig[o['signal']].astype(float)
-    m = (t > o['after']) & np.isfinite(x)
+    m = metrics.window(t, o['after']) & np.isfinite(x)
     rms = float(np.sqrt(np.mean((x[m] - o['reference']) ** 2))) if m.any() else math.nan
     return below(a, rms, f'rms({o["signal"]} - {o["reference"]:g}) = {rms:.6g} after '
                  f'{o["after"]:g} s', (o['after'], t[-1]))
@@ -274,7 +275,7 @@ def _limit_cycle_amplitude(a: Assessment, sig: Signals, log: Trajectory,
                            sc: Any) -> AssessmentResult:
     o, t = a.options, sig['t']
     x = sig[o['signal']].astype(float)
-    m = (t > o['after']) & np.isfinite(x)
+    m = metrics.window(t, o['after']) & np.isfinite(x)
     reference = reference_of(o['signal'], sig, sc)
     if reference is not None and m.any() and np.isfinite(reference[m]).all():
         # about the reference: a mass stuck off target has no cycle, but is not on target

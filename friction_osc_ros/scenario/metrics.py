@@ -9,6 +9,10 @@ ts, judged until the next step (or the end):
   r0 + 0.1 (r1 - r0) [s] (inf if it never does);
 * settling time = the time after ts from which |y - r1| stays within the tolerance to the end of
   the window, minus ts [s] (inf if it never settles).
+
+One window rule for every metric and assessment: a window from `after` to `before` holds the
+samples with after <= t <= before (`window`), to within WINDOW_EPS, so that the grids of an
+in-process run (t = k h) and of its log (t = stamp x 1e-9) give the same samples.
 """
 from dataclasses import dataclass
 import math
@@ -26,13 +30,19 @@ class Step:
     until: float
 
 
-def _window(t: np.ndarray, start: float, end: float = math.inf) -> np.ndarray:
-    return (t >= start - 1e-12) & (t <= end + 1e-12)
+#: How far a sample may stand outside a window's ends and be in it [s] (far below a step, the
+#: shortest of which is 1 us; far above the rounding of t on any path).
+WINDOW_EPS = 1e-9
+
+
+def window(t: np.ndarray, start: float, end: float = math.inf) -> np.ndarray:
+    """The samples of the window start <= t <= end (to within WINDOW_EPS)."""
+    return (t >= start - WINDOW_EPS) & (t <= end + WINDOW_EPS)
 
 
 def overshoot(t: np.ndarray, y: np.ndarray, step: Step) -> float:
     """Overshoot of `y` past the step's final value, in percent of the step."""
-    m = _window(t, step.at, step.until)
+    m = window(t, step.at, step.until)
     if not m.any() or step.r1 == step.r0:
         return math.nan
     if step.r1 > step.r0:
@@ -42,7 +52,7 @@ def overshoot(t: np.ndarray, y: np.ndarray, step: Step) -> float:
 
 def rise_time(t: np.ndarray, y: np.ndarray, step: Step) -> float:
     """10-90 % rise time of `y` after the step [s]; inf if it does not rise that far."""
-    m = _window(t, step.at, step.until)
+    m = window(t, step.at, step.until)
     if not m.any() or step.r1 == step.r0:
         return math.nan
     tt, yy = t[m], y[m]
@@ -59,7 +69,7 @@ def settling_time(t: np.ndarray, y: np.ndarray, step: Step, tolerance: float) ->
 
     inf if y is outside the band at the window's end.
     """
-    m = _window(t, step.at, step.until)
+    m = window(t, step.at, step.until)
     if not m.any():
         return math.nan
     tt, outside = t[m], np.abs(y[m] - step.r1) > tolerance
@@ -71,26 +81,26 @@ def settling_time(t: np.ndarray, y: np.ndarray, step: Step, tolerance: float) ->
 
 
 def mean_abs(t: np.ndarray, e: np.ndarray, after: float) -> float:
-    """Mean |e| over t > after (the grid is uniform: the time average)."""
-    m = (t > after) & np.isfinite(e)
+    """Mean |e| over t >= after (the grid is uniform: the time average)."""
+    m = window(t, after) & np.isfinite(e)
     return float(np.mean(np.abs(e[m]))) if m.any() else math.nan
 
 
 def rms(t: np.ndarray, e: np.ndarray, after: float) -> float:
-    """Root mean square of e over t > after."""
-    m = (t > after) & np.isfinite(e)
+    """Root mean square of e over t >= after."""
+    m = window(t, after) & np.isfinite(e)
     return float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else math.nan
 
 
 def max_abs(t: np.ndarray, e: np.ndarray, after: float) -> float:
-    """Largest |e| over t > after."""
-    m = (t > after) & np.isfinite(e)
+    """Largest |e| over t >= after."""
+    m = window(t, after) & np.isfinite(e)
     return float(np.max(np.abs(e[m]))) if m.any() else math.nan
 
 
 def integral(t: np.ndarray, f: np.ndarray, after: float) -> float:
     """Trapezoidal integral of f over t >= after."""
-    m = (t >= after - 1e-12) & np.isfinite(f)
+    m = window(t, after) & np.isfinite(f)
     return float(np.trapezoid(f[m], t[m])) if m.sum() >= 2 else math.nan
 
 
@@ -116,13 +126,16 @@ def energy(t: np.ndarray, u: np.ndarray, after: float) -> float:
 
 def total_variation(t: np.ndarray, u: np.ndarray, after: float) -> float:
     """Sum of |u[k+1] - u[k]| over t >= after [N]."""
-    m = (t >= after - 1e-12) & np.isfinite(u)
+    m = window(t, after) & np.isfinite(u)
     return float(np.sum(np.abs(np.diff(u[m])))) if m.sum() >= 2 else math.nan
 
 
 def stick_count(t: np.ndarray, stick: np.ndarray, after: float, before: float) -> float:
-    """Number of stick phases that begin (slip -> stick) in (after, before]."""
-    m = _window(t, after, before)
+    """Number of stick phases that begin (slip -> stick) in (after, before].
+
+    In the window [after, before]: a stick flag set that was not at the sample before.
+    """
+    m = window(t, after, before)
     s = stick[m]
     return float(np.count_nonzero(s[1:] & ~s[:-1])) if m.sum() >= 2 else math.nan
 
@@ -130,5 +143,5 @@ def stick_count(t: np.ndarray, stick: np.ndarray, after: float, before: float) -
 def stick_time(t: np.ndarray, stick: np.ndarray, after: float, before: float,
                step: float) -> float:
     """Time spent stuck in [after, before] [s] (steps stuck x step size)."""
-    m = _window(t, after, before)
+    m = window(t, after, before)
     return float(np.count_nonzero(stick[m]) * step) if m.any() else math.nan

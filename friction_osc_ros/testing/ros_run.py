@@ -43,7 +43,8 @@ from .watchdog import GUARD_CUT
 def signals_from_log(path: str, scenario: Scenario) -> tuple[dict[str, np.ndarray], Trajectory]:
     """The run's signals on the step grid, from a scenario-mode recording."""
     truth = load_log(path, ground_truth=True)
-    t = truth.t
+    # the states are on the step grid: their times are k h, as the in-process run computes them
+    t = np.rint(truth.t / scenario.step_size) * scenario.step_size
     signals = {'t': t, 'x': truth.x, 'v': truth.v, 'friction': truth.friction,
                'stick': truth.stick}
     ns = np.round(t * 1e9).astype(np.int64)
