@@ -34,7 +34,7 @@ def test_step_metrics_by_hand():
 def test_step_metrics_fail_as_their_names_say():
     stuck = np.where(T >= 1.0, 0.5, 0.0)  # halfway, and stays there
     step = Step(1.0, 0.0, 1.0, 4.0)
-    assert metrics.overshoot(T, stuck, step) == 0.0
+    assert math.isnan(metrics.overshoot(T, stuck, step))  # did not reach: no good response
     assert metrics.rise_time(T, stuck, step) == math.inf  # never reaches 90 %
     assert metrics.settling_time(T, stuck, step, 0.05) == math.inf  # outside at the end
     assert math.isnan(metrics.overshoot(T, stuck, Step(5.0, 0.0, 1.0, 6.0)))  # empty window
@@ -245,3 +245,19 @@ def test_a_recorded_reference_is_replayed_from_a_log(tmp_path):
     assert second.reference_position.value_at(0.5) == 0.0
     assert second.reference_position.value_at(1.5) == 0.3
     assert second.reference_velocity is None  # (the first gave none: NaN recorded)
+
+
+def test_a_stuck_mass_fails_overshoot_saying_it_did_not_reach(tmp_path):
+    import yaml
+
+    from friction_osc_ros.testing import run_scenario, Scenario
+    data = {'plant': {'preset': 'moving_base_coulomb', 'params': {'base_velocity': 0.0}},
+            'duration': 2.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 0.5, 'value': 0.3}]},
+            'assessments': [{'kind': 'overshoot', 'signal': 'x', 'below': 10.0}]}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    result = run_scenario(Scenario.load(str(tmp_path / 's.yaml')), lambda t, x, v: 0.0)
+    verdict = result.assessments[0]
+    assert verdict.passed is False and math.isnan(verdict.value)
+    assert 'did not reach 90 % of the step' in verdict.message

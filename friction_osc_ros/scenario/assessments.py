@@ -342,9 +342,10 @@ def _per_step(measure: Callable[[np.ndarray, np.ndarray, metrics.Step, dict], fl
         values = [measure(t, y, step, o) for step in steps]
         worst = _worst(values)
         value, step = values[worst], steps[worst]
-        return below(a, value, f'{a.kind.replace("_", " ")} {value:.6g} {unit} of the step '
-                     f'{step.r0:g} -> {step.r1:g} at t = {step.at:g} s (the worst of '
-                     f'{len(steps)})', (step.at, step.until))
+        what = ('did not reach 90 % of the step' if math.isnan(value) else
+                f'{a.kind.replace("_", " ")} {value:.6g} {unit}')
+        return below(a, value, f'{what} of the step {step.r0:g} -> {step.r1:g} at t = '
+                     f'{step.at:g} s (the worst of {len(steps)})', (step.at, step.until))
     return judge
 
 
@@ -376,7 +377,8 @@ for _kind in (
                    '`after` [s], against eq. 12', 'passes when |value - eq. 12| <= `tolerance`',
                    _stick_duration, drawing=_STICK),
     AssessmentKind('overshoot', ('signal', 'below'), "the worst overshoot over the reference's "
-                   'steps [% of the step]', _BELOW,
+                   'steps [% of the step] (NaN, failing, where the signal never reached 90 % '
+                   'of a step)', _BELOW,
                    _per_step(lambda t, y, s, o: metrics.overshoot(t, y, s), '%'),
                    needs_reference=True),
     AssessmentKind('rise_time', ('signal', 'below'), 'the worst 10-90 % rise time over the '
@@ -426,7 +428,8 @@ for _kind in (
                    'that missed their deadline [1]: started more than `bound` [s] late, or held '
                    'a command older than a controller period + `bound` (a run with '
                    '`controller.timing: realtime` against a ROS controller; not evaluated, so '
-                   "never passing, without the plant's step timing)", _BELOW, _deadline_misses),
+                   "never passing, without the plant's step timing)", _BELOW, _deadline_misses,
+                   drawing=Drawing(signal='lateness')),
 ):
     register(_kind)
 

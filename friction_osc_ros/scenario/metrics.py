@@ -41,9 +41,12 @@ def window(t: np.ndarray, start: float, end: float = math.inf) -> np.ndarray:
 
 
 def overshoot(t: np.ndarray, y: np.ndarray, step: Step) -> float:
-    """Overshoot of `y` past the step's final value, in percent of the step."""
+    """Overshoot of `y` past the step's final value, in percent of the step.
+
+    NaN where `y` never reached 90 % of the step: no response is no good response.
+    """
     m = window(t, step.at, step.until)
-    if not m.any() or step.r1 == step.r0:
+    if not m.any() or step.r1 == step.r0 or not math.isfinite(rise_time(t, y, step)):
         return math.nan
     if step.r1 > step.r0:
         return max(0.0, (float(np.max(y[m])) - step.r1) / (step.r1 - step.r0)) * 100.0

@@ -70,9 +70,13 @@ def transitions(signals: dict[str, np.ndarray]) -> list[Event]:
 
 
 def not_evaluated(a: Assessment, reason: str) -> AssessmentResult:
-    """The result of an assessment that a run which did not complete could not judge."""
+    """The result of an assessment that a run which did not complete could not judge.
+
+    Its message is the reason's first line (the run's message has the whole of it, once).
+    """
+    first = reason.splitlines()[0] if reason else ''
     return AssessmentResult(a.name, a.kind, None, math.nan, math.nan, math.nan,
-                            f'not evaluated: {reason}')
+                            f'not evaluated: {first}')
 
 
 def judge(signals: dict[str, np.ndarray], log: Trajectory,

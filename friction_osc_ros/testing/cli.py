@@ -91,8 +91,10 @@ def print_result(result: ScenarioResult, wall: float) -> None:
     status = {0: 'passed', 1: 'failed', 3: 'incomplete'}[result.exit_code]
     tail = f': {result.message}' if result.message else ''
     simulated = float(result.signals['t'][-1]) if len(result.signals['t']) else 0.0
+    factor = simulated / wall if wall > 0 else math.nan
     print(f'{result.scenario.name}: {status} (seed {result.seed}, {simulated:g} of '
-          f'{result.scenario.duration:g} s simulated in {wall:.2f} s){tail}')
+          f'{result.scenario.duration:g} s simulated in {wall:.2f} s, {factor:.3g}x real '
+          f'time){tail}')
 
 
 def compare_main(argv: list[str]) -> int:

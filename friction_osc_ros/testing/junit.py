@@ -1,4 +1,5 @@
 """JUnit XML for CI systems: a scenario run (a testcase per assessment), a campaign (per run)."""
+import math
 from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
@@ -24,8 +25,10 @@ def junit_xml(result: ScenarioResult) -> str:
                      '</system-out></testcase>')
     failures = sum(r.passed is False for r in result.assessments)
     errors = sum(r.passed is None for r in result.assessments)
+    wall = result.wall_time if math.isfinite(result.wall_time) else 0.0
     head = (f'<testsuite name={quoteattr(result.scenario.name)} '
-            f'tests="{len(result.assessments)}" failures="{failures}" errors="{errors}">')
+            f'tests="{len(result.assessments)}" failures="{failures}" errors="{errors}" '
+            f'time="{wall:.3f}">')
     props = (f'  <properties><property name="seed" value="{result.seed}"/>'
              f'<property name="exit_code" value="{result.exit_code}"/>'
              f'<property name="message" value={quoteattr(result.message)}/></properties>')

@@ -71,6 +71,8 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     o = next(x.options for x in result.scenario.assessments if x.name == a.name)
     drawing = ASSESSMENTS[a.kind].drawing
     name = o.get('signal') or drawing.signal
+    if name not in sig:  # (the run has no such signal: a lockstep run's step timing)
+        return None
     y = sig[name].astype(float)
     m = (t >= window[0]) & (t <= window[1])
     fig = Figure(figsize=(7, 2.6), layout='constrained', edgecolor=COLOURS[a.passed],
@@ -81,7 +83,10 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     if reference is not None and np.isfinite(reference[m]).any():
         ax.plot(t[m], reference[m], lw=1.0, ls='--', color='k', label='reference')
     band = o.get('tolerance') if drawing.band else None
-    target = o.get('target', reference[m][-1] if reference is not None and m.any() else None)
+    # the judged step's value: the reference inside the window (at its end the next step's)
+    inside = m & (t < window[1])
+    target = o.get('target', reference[inside][-1] if reference is not None and inside.any()
+                   else None)
     if target is not None and math.isfinite(target):
         if drawing.target:
             ax.axhline(target, color='k', ls='--', lw=0.8, label='target')
@@ -109,7 +114,8 @@ def figures(result: ScenarioResult) -> list[Panel]:
     """
     from matplotlib.figure import Figure
     sig, s, out = result.signals, result.scenario, []
-    for a in result.assessments:
+    order = {False: 0, None: 1, True: 2}  # the failing first, then those not evaluated
+    for a in sorted(result.assessments, key=lambda a: order[a.passed]):
         panel = assessment_panel(result, a)
         if panel is not None:
             out.append(panel)
