@@ -216,7 +216,7 @@ def test_a_crash_says_when_how_and_where_its_output_is(short, tmp_path):
     assert 'exit 3' in repr(result) and 'signals' not in repr(result)  # the summary, no arrays
     # the traceback once, in the run's message: each assessment says the first line only
     assert all('\n' not in a.message for a in result.assessments)
-    assert repr(result).count('boom at the 300th state') == 1
+    assert repr(result).count('RuntimeError: boom at the 300th state') == 1
     from friction_osc_ros.testing import junit_xml
     assert 'time="' in junit_xml(result).split('<testsuite ')[1].split('>')[0]
 
