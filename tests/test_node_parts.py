@@ -173,10 +173,11 @@ def test_the_outputs_publish_the_active_topics_and_record_once():
     outputs.state(7, engine, [], (0.125, -0.25), 0.5)  # type: ignore[arg-type]
     assert node.publishers['joint_states'].sent == [cdr.joint_state(7, 'mass', 0.125, -0.25,
                                                                     0.8)]
-    assert cdr.float64_value(node.publishers['base_velocity/state'].sent[0]) == 0.5
-    assert [t for t, _, _ in recorder.written] == ['/ground_truth/joint_states', '/joint_states',
-                                                   '/friction', '/stick',
-                                                   '/base_velocity/state']
+    assert cdr.parse_wrench_force_x(node.publishers['base_velocity/state'].sent[0]) == (7, 0.5)
+    # the inputs a controller reads with the state come before it, with its stamp
+    assert [t for t, _, _ in recorder.written] == ['/base_velocity/state',
+                                                   '/ground_truth/joint_states', '/joint_states',
+                                                   '/friction', '/stick']
     outputs.state(8, engine, [], None, 0.5, record=False)  # a heartbeat: not logged
     assert len(recorder.written) == 5
 

@@ -405,3 +405,56 @@ def test_a_ros_run_without_a_log_leaves_no_folder_behind(short, tmp_path, monkey
                                verbose=False)
     assert crashed.exit_code == 3 and '42' in crashed.message and 'its log' not in crashed.message
     assert not [p for p in os.listdir(tmp_path) if p.startswith('friction_osc_test_')]
+
+
+BELT_AWARE = """
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import Float64
+
+from friction_osc_ros.ros.qos import topic_qos
+from friction_osc_ros.ros.stamped import StateInputs
+
+
+class BeltAware(Node):
+    def __init__(self):
+        super().__init__('belt_aware')
+        self.pub = self.create_publisher(Float64, 'force_command', topic_qos())
+        StateInputs(self, self.answer, reference=True)
+
+    def answer(self, ns, inputs):
+        (x, v), (r, _), belt = inputs['state'], inputs['reference'], inputs['belt']
+        self.pub.publish(Float64(data=4.0 * (r - x) + 1.5 * (belt - v)))
+
+
+rclpy.init()
+rclpy.spin(BeltAware())
+"""
+
+
+def test_a_controller_matching_by_stamp_reads_the_belt_and_reference_of_its_state(tmp_path):
+    """Forces bit for bit the same law's in-process, while the belt reverses and the
+    reference steps (before: 11-14 % of the states saw the previous step's belt speed)."""
+    data = {'name': 'belt_aware', 'plant': {'preset': 'moving_base_coulomb'}, 'duration': 3.0,
+            'inputs': {'base_velocity': [{'at': 0.0, 'value': 0.3}, {'at': 1.0, 'value': -0.3},
+                                         {'at': 2.0, 'ramp_to': 0.5, 'over': 0.5}],
+                       'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 1.5, 'value': 0.3}]},
+            'assessments': [{'kind': 'max_abs', 'signal': 'x', 'limit': 100.0}]}
+    path = tmp_path / 'belt.yaml'
+    path.write_text(yaml.safe_dump(data))
+    scenario = Scenario.load(str(path))
+    script = tmp_path / 'belt_aware.py'
+    script.write_text(BELT_AWARE)
+    ros = run_ros_scenario(scenario, f'{sys.executable} {script}', verbose=False)
+    here = run_scenario(scenario, lambda t, x, v, obs: 4.0 * (obs.reference_position - x)
+                        + 1.5 * (obs.base_velocity - v))
+    assert ros.exit_code == 0, ros.summary()
+    np.testing.assert_array_equal(ros.signals['force_command'], here.signals['force_command'])
+    np.testing.assert_array_equal(ros.signals['x'], here.signals['x'])
+    # the shipped demo_controller matches by stamp too (damping relative to the belt)
+    demo = run_ros_scenario(scenario, 'demo_controller --ros-args -p relative_to_belt:=true '
+                            '-p damping:=0.8', verbose=False)
+    law = run_scenario(scenario, lambda t, x, v, obs: -0.8 * (v - obs.base_velocity))
+    assert demo.exit_code == 0, demo.summary()
+    np.testing.assert_array_equal(demo.signals['force_command'], law.signals['force_command'])

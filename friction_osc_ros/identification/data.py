@@ -154,6 +154,8 @@ def _value(msg: Any, schema: str, steps: list, joint: Optional[str], spec: str) 
     if not steps:
         if schema == 'std_msgs/msg/Float64':
             return float(msg.data)
+        if schema == 'geometry_msgs/msg/TwistStamped':  # base_velocity/state: the belt speed
+            return float(msg.twist.linear.x)
         if schema == 'sensor_msgs/msg/JointState':
             return _joint_field(msg, joint, 'effort')
         raise IdentificationError(f'{spec}: a {schema} is not a number; give a field path '

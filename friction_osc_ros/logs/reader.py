@@ -52,9 +52,11 @@ def read_series(path: str, topic: str, warnings: Optional[list[str]] = None
                 ) -> tuple[np.ndarray, np.ndarray]:
     """(log time [ns], value) of every message on `topic`, in log-time order.
 
-    The value is force.x of a WrenchStamped, data of a Float64, position[0] of a JointState.
+    The value is force.x of a WrenchStamped, twist.linear.x of a TwistStamped, data of a
+    Float64, position[0] of a JointState.
     """
     readers = {'geometry_msgs/msg/WrenchStamped': lambda d: parse_wrench_force_x(d)[1],
+               'geometry_msgs/msg/TwistStamped': lambda d: parse_wrench_force_x(d)[1],
                'std_msgs/msg/Float64': _float64,
                'sensor_msgs/msg/JointState': lambda d: parse_joint_state(d)[1]}
     times, values = [], []

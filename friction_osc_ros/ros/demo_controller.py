@@ -26,10 +26,15 @@ from std_msgs.msg import Float64
 from ..wire import cdr
 from .qos import topic_qos
 from .runner import spin
+from .stamped import StateInputs
 
 
 class DemoController(Node):
-    """Velocity feedback F = -damping x' on the plant's joint_states."""
+    """Velocity feedback F = -damping x' on the plant's joint_states.
+
+    With `relative_to_belt`: F = -damping (x' - v0), v0 the belt speed stamped with the state
+    (matched by the exact stamp: `stamped.StateInputs`).
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('demo_controller', **kwargs)
@@ -38,12 +43,18 @@ class DemoController(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)]))
         self.declare_parameter('enabled', True, ParameterDescriptor(
             description='Publish zero force when false (the open-loop baseline)'))
+        self.declare_parameter('relative_to_belt', False, ParameterDescriptor(
+            description="Damp the velocity relative to the belt, x' - v0 (v0 from "
+            'base_velocity/state, matched to each state by its stamp)', read_only=True))
         self._gain: Optional[float] = None
         self._read_gain()
         self.add_post_set_parameters_callback(lambda _: self._read_gain())
         self._pub = self.create_publisher(Float64, 'force_command', topic_qos())
-        self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos(),
-                                 raw=True)
+        if self.get_parameter('relative_to_belt').value:
+            StateInputs(self, self._on_state_and_belt)
+        else:
+            self.create_subscription(JointState, 'joint_states', self._on_state, topic_qos(),
+                                     raw=True)
 
     def _read_gain(self) -> None:
         """The gain the next answer uses: -damping, or None when disabled (force 0)."""
@@ -69,6 +80,15 @@ class DemoController(Node):
         gain = self._gain
         self._pub.publish(cdr.float64(gain * v if gain is not None and math.isfinite(v)
                                       else 0.0))
+
+
+    def _on_state_and_belt(self, ns: int, inputs: dict[str, Any]) -> None:
+        """Answer a state matched with its belt speed: F = -damping (x' - v0)."""
+        v, belt = inputs['state'][1], inputs['belt']
+        gain = self._gain
+        relative = v - belt
+        self._pub.publish(cdr.float64(gain * relative if gain is not None
+                                      and math.isfinite(relative) else 0.0))
 
 
 def main(args: Optional[list[str]] = None) -> None:

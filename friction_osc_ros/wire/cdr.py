@@ -179,6 +179,14 @@ def wrench_x(ns: int, frame_id: str, force_x: float) -> bytes:
     return bytes(data)
 
 
+def twist_x(ns: int, frame_id: str, linear_x: float) -> bytes:
+    """geometry_msgs/TwistStamped with `linear_x` [m/s] in twist.linear.x, every other 0.
+
+    A TwistStamped is laid out as a WrenchStamped (a header, then two Vector3): the same bytes.
+    """
+    return wrench_x(ns, frame_id, linear_x)
+
+
 def clock(ns: int) -> bytes:
     """rosgraph_msgs/Clock at `ns` nanoseconds."""
     return bytes(_stamped(CLOCK_TEMPLATE, ns))
@@ -255,7 +263,10 @@ def parse_joint_state(data: bytes) -> tuple[int, float, float, float]:
 
 
 def parse_wrench_force_x(data: bytes) -> tuple[int, float]:
-    """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped."""
+    """(stamp ns, wrench.force.x) of a CDR geometry_msgs/WrenchStamped.
+
+    Or (stamp ns, twist.linear.x) of a TwistStamped, laid out alike.
+    """
     order = byte_order(data)
     sec, nsec = order.stamp.unpack_from(data, CDR_BASE)
     o = align(_skip_string(data, CDR_BASE + 8, order), 8)

@@ -56,16 +56,18 @@ def state_messages(ns: int, joint: str, state: PlantState, events: Sequence,
                    origin_ns: int = 0) -> Iterator[Message]:
     """The messages of one state, stamped `ns`, in the order they are published.
 
-    /clock, the reference (before the state, so a controller holds it when the state comes),
-    the transitions that led here (stamped at their times from `origin_ns`), the exact and the
-    measured state (`measured` None: the sensors delivered no sample), friction, stick, the
-    belt speed in effect and (LuGre) the bristle deflection. Only the topics in `has`.
+    /clock; the inputs a controller reads with the state, stamped with the state's stamp and
+    before it (the reference, the belt speed in effect: a controller matches them to the state
+    by the exact stamp); the transitions that led here (stamped at their times from
+    `origin_ns`); the exact and the measured state (`measured` None: the sensors delivered no
+    sample); friction, stick and (LuGre) the bristle deflection. Only the topics in `has`.
     """
     friction = state.friction
     if CLOCK in has:
         yield CLOCK, cdr.clock(ns), ns
     if reference is not None and REFERENCE in has:
         yield REFERENCE, cdr.joint_state(ns, joint, reference[0], reference[1], math.nan), ns
+    yield BELT_SPEED, cdr.twist_x(ns, joint, belt_speed), ns
     for event in events:
         event_ns = origin_ns + round(event.t * 1e9)
         yield EVENTS, cdr.joint_state(event_ns, event.kind, event.x, event.v, friction,
@@ -75,7 +77,6 @@ def state_messages(ns: int, joint: str, state: PlantState, events: Sequence,
         yield JOINT_STATES, cdr.joint_state(ns, joint, measured[0], measured[1], friction), ns
     yield FRICTION, cdr.wrench_x(ns, joint, friction), ns
     yield STICK, cdr.boolean(state.stick), ns
-    yield BELT_SPEED, cdr.float64(belt_speed), ns
     if state.bristle is not None and math.isfinite(state.bristle) and BRISTLE_DEFLECTION in has:
         yield BRISTLE_DEFLECTION, cdr.float64(state.bristle), ns
 

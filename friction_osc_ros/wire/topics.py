@@ -79,9 +79,10 @@ REFERENCE = Topic(
     'reference', 'sensor_msgs/msg/JointState', Direction.OUT, 'position m, velocity m/s',
     "every step, before the state: the scenario's reference (name [joint_name]; NaN where "
     'the scenario gives none)', when=When.REFERENCE)
-BELT_SPEED = Topic('base_velocity/state', 'std_msgs/msg/Float64', Direction.OUT, 'm/s',
-                   'every step: the belt speed v0 in effect (the one owner: the base_velocity '
-                   'topic and parameter command it)')
+BELT_SPEED = Topic('base_velocity/state', 'geometry_msgs/msg/TwistStamped', Direction.OUT,
+                   'twist.linear.x m/s',
+                   'every step, before the state and with its stamp: the belt speed v0 in '
+                   'effect (the one owner: the base_velocity topic and parameter command it)')
 BRISTLE_DEFLECTION = Topic('bristle_deflection', 'std_msgs/msg/Float64', Direction.OUT, 'm',
                            'every step: the mean bristle deflection z', when=When.BRISTLES)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', Direction.OUT, 's',
