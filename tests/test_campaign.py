@@ -715,7 +715,11 @@ def test_a_scheduler_address_that_is_no_scheduler_is_exit_2_within_a_bound(tmp_p
     silent = socket.socket()
     silent.bind(('127.0.0.1', 0))
     silent.listen(8)  # accepts (the kernel does) and never answers
-    web = http.server.ThreadingHTTPServer(('127.0.0.1', 0), http.server.SimpleHTTPRequestHandler)
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):  # (the refused handshakes: not the test's output)
+            pass
+
+    web = http.server.ThreadingHTTPServer(('127.0.0.1', 0), Quiet)
     threading.Thread(target=web.serve_forever, daemon=True).start()
     try:
         for port in (silent.getsockname()[1], web.server_address[1]):

@@ -8,7 +8,6 @@ as the signals the verdicts judge. Pure: no ROS.
 """
 import array
 import collections
-from dataclasses import dataclass, field
 import math
 from typing import NamedTuple, Optional, Protocol
 
@@ -31,8 +30,7 @@ class ControllerError(Exception):
     """The controller failed (raised, answered with no force, went silent): the run stops."""
 
 
-@dataclass(frozen=True)
-class StepView:
+class StepView(NamedTuple):
     """What a controller port is shown at step `k`, before the actuator acts.
 
     `sampled` is the measurement the sensors delivered at the controller's period (None: none
@@ -60,8 +58,7 @@ class ControllerPort(Protocol):
         """The new command [N] for `view`, or None to hold the one in effect."""
 
 
-@dataclass(frozen=True)
-class StepRecord:
+class StepRecord(NamedTuple):
     """What happened at one step: the state at `t`, what the controller got and answered.
 
     `measured` is the measurement the controller holds (x_measured, v_measured; NaN before
@@ -79,8 +76,11 @@ class StepRecord:
     measured: tuple[float, float]
     command: float
     applied: float
-    events: list[Event] = field(default_factory=list)
-    failure: Optional[str] = None
+    events: list[Event]
+    failure: Optional[str]
+
+
+_NO_EVENTS: list[Event] = []  # (shared, never appended to)
 
 
 class ScenarioStepper:
@@ -111,9 +111,8 @@ class ScenarioStepper:
         if sampled is not None:
             self._measured = sampled
         final = k == self._steps
-        reference = plant.reference(t)
         view = StepView(k, t, sampled, sampled is not None and not final,
-                        Observation(reference[0], reference[1], plant.belt_speed(t)),
+                        Observation(*plant.reference(t), plant.belt_speed(t)),
                         self._arriving, final)
         failure: Optional[str] = None
         try:
@@ -122,18 +121,18 @@ class ScenarioStepper:
             answer, failure = None, str(error)
         if answer is not None:
             self.command = answer
-        engine = plant.engine  # the state at t, before the advance
-        state = (engine.x, engine.v, engine.friction, engine.stick,
-                 math.nan if engine.bristle is None else engine.bristle)
-        applied = self.command if failure is not None else plant.actuator.apply(
-            t, self._dt, self.command)
-        events: list[Event] = []
+        engine, command = plant.engine, self.command  # the state at t, before the advance
+        x, v, friction, stick, bristle = (engine.x, engine.v, engine.friction, engine.stick,
+                                          engine.bristle)
+        applied = command if failure is not None else plant.actuator.apply(t, self._dt, command)
+        events = _NO_EVENTS
         if failure is None and not final:
             events, plant_failure = plant.advance(t, (k + 1) * self._dt, applied)
             if plant_failure is not None:
                 failure = f'the plant failed at t = {t:.6g} s: {plant_failure}'
-        record = StepRecord(view, *state, self._measured, self.command, applied, events,
-                            failure)
+        record = StepRecord(view, x, v, friction, stick,
+                            math.nan if bristle is None else bristle, self._measured, command,
+                            applied, events, failure)
         self._arriving, self.k, self.failure = events, k + 1, failure
         return record
 
@@ -218,6 +217,9 @@ class Trace:
         self.scenario = scenario
         n = scenario.steps + 1
         self._rows = {name: np.full(n, np.nan) for name in self.NAMES}
+        (self._t, self._x, self._v, self._friction, self._command, self._applied,
+         self._x_measured, self._v_measured, self._belt, self._bristle) = (
+            self._rows[name] for name in self.NAMES)
         self._stick = np.zeros(n, dtype=bool)
         #: Per step: whether a sample was delivered to the controller and whether it was
         #: asked; the transitions that led to the step's state.
@@ -228,13 +230,12 @@ class Trace:
 
     def add(self, r: StepRecord) -> None:
         """Keep a completed step (a step whose record has a failure is not part of the run)."""
-        k, rows, view = r.view.k, self._rows, r.view
-        for name, value in (('t', view.t), ('x', r.x), ('v', r.v), ('friction', r.friction),
-                            ('force_command', r.command), ('force_applied', r.applied),
-                            ('x_measured', r.measured[0]), ('v_measured', r.measured[1]),
-                            ('base_velocity', view.observation.base_velocity),
-                            ('bristle', r.bristle)):
-            rows[name][k] = value
+        view = r.view
+        k = view.k
+        self._t[k], self._x[k], self._v[k], self._friction[k] = view.t, r.x, r.v, r.friction
+        self._command[k], self._applied[k] = r.command, r.applied
+        self._x_measured[k], self._v_measured[k] = r.measured
+        self._belt[k], self._bristle[k] = view.observation.base_velocity, r.bristle
         self._stick[k] = r.stick
         self.delivered.append(view.sampled is not None)
         self.asked.append(view.asked)

@@ -57,6 +57,8 @@ def _with_observation(controller: Controller) -> Callable[[float, float, float, 
 
 def force_of(answer: Any, t: float) -> float:
     """A controller's answer as a force [N]: a finite real number (not a bool, not text)."""
+    if type(answer) is float and answer - answer == 0.0:  # the common case: finite float
+        return answer
     if isinstance(answer, bool) or not isinstance(answer, numbers.Real):
         raise ControllerError(f'controller returned {type(answer).__name__} {show(answer)} '
                               f'at t = {t:.6g} s: a force is a real number [N]')
