@@ -80,7 +80,7 @@ PROVIDED_BY = {
     **{name: name for name in ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'std_srvs',
                                'rosgraph_msgs', 'diagnostic_msgs', 'builtin_interfaces',
                                'rcl_interfaces', 'ament_index_python', 'launch', 'launch_ros')}}
-OPTIONAL = ('numba', 'dask', 'pyarrow', 'foxglove')
+OPTIONAL = ('numba', 'dask', 'pyarrow', 'foxglove', 'websockets')
 
 
 def test_every_rosdep_key_resolves_on_noble_for_jazzy_and_covers_the_imports():
@@ -108,3 +108,15 @@ def test_every_rosdep_key_resolves_on_noble_for_jazzy_and_covers_the_imports():
     uncovered = sorted(m for m in third_party - set(OPTIONAL)
                        if PROVIDED_BY.get(m) not in keys)
     assert not uncovered, f'imported, but no package.xml key provides them: {uncovered}'
+
+
+def test_the_generated_reference_pages_are_committed_and_current():
+    """docs/_generated/*.md are in the repository and equal what the code's tables make."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        'interface_tables', os.path.join(REPO, 'docs', '_ext', 'interface_tables.py'))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for name, text in module.pages().items():
+        with open(os.path.join(REPO, 'docs', '_generated', name)) as f:
+            assert f.read() == text, f'{name} is stale: python docs/_ext/interface_tables.py'

@@ -1,9 +1,12 @@
-"""Sphinx extension: the ROS interface tables generated from the package's own tables.
+"""Sphinx extension: the reference tables generated from the package's own tables.
 
-At `builder-inited` it writes docs/_generated/topics.md (from `wire.topics.TOPICS`) and
-docs/_generated/parameters.md (from `ros.parameters.SPECS`), which docs/ros_interface.md
-includes, and docs/_generated/scenario_reference.md (from the scenario parser's tables,
-`scenario.schema`), which docs/testing.md includes: the docs cannot drift from the code.
+docs/_generated/topics.md (from `wire.topics.TOPICS`) and parameters.md (from
+`ros.parameters.SPECS`), which docs/ros_interface.md includes, and scenario_reference.md (from
+the scenario parser's tables, `scenario.schema`), which docs/testing.md includes. They are
+committed, so that a reader browsing the repository has them; `pages()` is what they must be
+(tests/test_package.py holds the committed files to it), and the build writes them anew.
+
+    python docs/_ext/interface_tables.py   # rewrite the committed pages
 """
 import os
 from typing import Any
@@ -13,7 +16,8 @@ from friction_osc_ros.wire.topics import Direction, TOPICS, When
 
 _WHEN = {When.ALWAYS: 'always', When.LOCKSTEP: '`time_mode: lockstep`',
          When.ACTUATOR: 'with `realism` or a `scenario`', When.BRISTLES: '`friction_law: lugre`',
-         When.REFERENCE: 'a `scenario` with a reference', When.REALTIME: '`time_mode: realtime`'}
+         When.REFERENCE: 'a `scenario` with a reference', When.REALTIME: '`time_mode: realtime`',
+         When.ANSWERED: 'a `scenario` with `controller.timing: realtime`'}
 
 
 def _cell(text: str) -> str:
@@ -50,12 +54,17 @@ def parameters_table() -> str:
     return '\n'.join(rows) + '\n'
 
 
-def _write(app: Any) -> None:
-    folder = os.path.join(app.srcdir, '_generated')
-    os.makedirs(folder, exist_ok=True)
+def pages() -> dict[str, str]:
+    """The generated pages by file name (under docs/_generated/)."""
     from friction_osc_ros.scenario.schema import reference_markdown
-    for name, text in (('topics.md', topics_table()), ('parameters.md', parameters_table()),
-                       ('scenario_reference.md', reference_markdown())):
+    return {'topics.md': topics_table(), 'parameters.md': parameters_table(),
+            'scenario_reference.md': reference_markdown()}
+
+
+def write(folder: str) -> None:
+    """Write the pages into `folder` (a page unchanged keeps its time: no needless rebuild)."""
+    os.makedirs(folder, exist_ok=True)
+    for name, text in pages().items():
         path = os.path.join(folder, name)
         old = open(path).read() if os.path.exists(path) else None
         if old != text:  # unchanged files keep their time: no needless rebuild
@@ -65,5 +74,10 @@ def _write(app: Any) -> None:
 
 def setup(app: Any) -> dict:
     """Register the generator."""
-    app.connect('builder-inited', _write)
+    app.connect('builder-inited', lambda app: write(os.path.join(app.srcdir, '_generated')))
     return {'parallel_read_safe': True}
+
+
+if __name__ == '__main__':
+    write(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                       '_generated'))
