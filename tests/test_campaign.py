@@ -195,6 +195,14 @@ def test_the_printed_command_reproduces_a_run_alone(tmp_path):
             value = row[assessment_columns(a.name)[0]]
             assert f'{a.name}: value {value:.6g}' in alone.stdout, alone.stdout
     assert len(result.failure_reports) == 1 and not result.unreproducible
+    # the failure report shows the failing run: its index, seed, drawn values, the command
+    (index, report), = result.failure_reports.items()
+    row, text = result.rows_by_index[index], open(report).read()
+    import html as markup
+    assert 'id="campaign-run"' in text and f'<code>{row["seed"]}</code>' in text
+    assert markup.escape(result.reproduce_command(index)) in text
+    mu = row['plant.params.mu_static']
+    assert f'<code>{mu!r}</code>' in text and f'mu_static: {mu!r}' in text  # as it ran
 
 
 # --- executors, the journal, resume ------------------------------------------------------------

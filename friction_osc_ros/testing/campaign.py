@@ -403,7 +403,8 @@ def _failure_reports(result: CampaignResult, controller: ControllerSpec,
     """Re-run the worst failed runs with their reports; check their verdicts are the rows'."""
     worst = result.worst(count) if count > 0 else []
     futures = {row['index']: executor.submit(execute_run, RunTask(
-        result.campaign, row['index'], controller, guard, report=True)) for row in worst}
+        result.campaign, row['index'], controller, guard,
+        report=result.reproduce_command(row['index']))) for row in worst}
     folder = os.path.join(result.out, 'failures')
     for row in worst:
         again, html = futures[row['index']].result()

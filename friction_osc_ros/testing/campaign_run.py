@@ -26,7 +26,8 @@ class RunTask:
     index: int
     controller: ControllerSpec
     guard: Optional[float] = None
-    report: bool = False
+    #: Its single-run report is made, naming the command that reproduces it ('' for none).
+    report: str = ''
     #: The most its worker may grow to [bytes] (0: unbounded; the campaign's own pool only).
     memory: float = 0.0
 
@@ -78,7 +79,11 @@ def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
                 row.update(dict(zip(assessment_columns(base.name), (
                     verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
             if task.report:
-                html = _report_html(result)
+                html = _report_html(result, {
+                    'campaign': f'{campaign.name} ({campaign.path})', 'run': str(index),
+                    'seed': str(row['seed']),
+                    **{path: repr(value) for path, value in campaign.values(index).items()},
+                    'reproduce': task.report})
     row['wall_time'] = time.monotonic() - began
     return row, html
 
@@ -95,11 +100,11 @@ def incomplete_row(task: RunTask, message: str) -> dict[str, Any]:
     return row
 
 
-def _report_html(result: ScenarioResult) -> str:
+def _report_html(result: ScenarioResult, run: dict[str, str]) -> str:
     from .report import write_report
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, 'report.html')
-        write_report(result, path)
+        write_report(result, path, run)
         with open(path, encoding='utf-8') as f:
             return f.read()
 

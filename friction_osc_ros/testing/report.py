@@ -14,6 +14,7 @@ import platform
 from typing import Any, Optional
 
 import numpy as np
+import yaml
 
 from .. import __version__
 from ..dynamics import ExitCode, Verdict
@@ -203,16 +204,21 @@ def _versions() -> str:
             f'matplotlib {matplotlib.__version__}')
 
 
-def write_report(result: ScenarioResult, path: str) -> None:
-    """Write one self-contained HTML file (no external resources)."""
+def write_report(result: ScenarioResult, path: str,
+                 run: Optional[dict[str, str]] = None) -> None:
+    """Write one self-contained HTML file (no external resources).
+
+    `run`: what identifies a campaign's run (its index, seed, drawn values, the command that
+    reproduces it), shown beside its verdict. The scenario shown is the one that ran (a
+    campaign's or `--set`'s keys set), not only its file.
+    """
     import matplotlib
     matplotlib.use('Agg')
     s = result.scenario
-    try:
-        with open(s.path, encoding='utf-8') as f:
-            source = f.read()
-    except OSError:
-        source = ''
+    source = yaml.safe_dump(s.portable_source(), sort_keys=False)
+    identity = '' if not run else '<table id="campaign-run">' + ''.join(
+        f'<tr><th>{html.escape(key)}</th><td><code>{html.escape(value)}</code></td></tr>'
+        for key, value in run.items()) + '</table>'
     status = ExitCode(result.exit_code).name
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(s.name)}: {status}</title>
@@ -221,6 +227,7 @@ def write_report(result: ScenarioResult, path: str) -> None:
 <p>{html.escape(s.description)}</p>
 <p id="run">{html.escape(_run_line(result))}</p>
 <p>{html.escape(_versions())}</p>
+{identity}
 {_verdict_rows(result)}
 {''.join(panel.html() for panel in figures(result))}
 <h2>Scenario</h2><pre>{html.escape(source)}</pre>
