@@ -212,7 +212,7 @@ def test_a_crash_says_when_how_and_where_its_output_is(short, tmp_path):
     assert result.exit_code == 3, result.message
     assert 'exited with code 1 at t = 0.3' in result.message, result.message
     assert 'RuntimeError: boom at the 300th state' in result.message
-    assert str(tmp_path / 'run' / 'controller.log') in result.message
+    assert str(tmp_path / 'run' / 'run.controller.log') in result.message
     assert 'exit 3' in repr(result) and 'signals' not in repr(result)  # the summary, no arrays
     # the traceback once, in the run's message: each assessment says the first line only
     assert all('\n' not in a.message for a in result.assessments)
@@ -458,3 +458,12 @@ def test_a_controller_matching_by_stamp_reads_the_belt_and_reference_of_its_stat
     law = run_scenario(scenario, lambda t, x, v, obs: -0.8 * (v - obs.base_velocity))
     assert demo.exit_code == 0, demo.summary()
     np.testing.assert_array_equal(demo.signals['force_command'], law.signals['force_command'])
+
+
+def test_two_runs_in_one_folder_keep_their_own_logs(short, tmp_path):
+    for name in ('a', 'b'):
+        run_ros_scenario(short, 'demo_controller', log_path=str(tmp_path / f'{name}.mcap'),
+                         verbose=False)
+    for name in ('a', 'b'):
+        for suffix in ('.mcap', '.plant.log', '.controller.log'):
+            assert (tmp_path / f'{name}{suffix}').is_file(), f'{name}{suffix}'

@@ -151,14 +151,13 @@ def _exit_text(code: int) -> str:
     return f'code {code}'
 
 
-def _portable(scenario: Scenario, folder: str) -> str:
-    """The path of the scenario's file, written to `folder` if it has none.
+def _portable(scenario: Scenario, path: str) -> str:
+    """The path of the scenario's file, written to `path` if it has none.
 
     Written: a dict's scenario, or a file's with keys set by `--set` or a campaign.
     """
     if os.path.isfile(scenario.path) and read_yaml(scenario.path)[0] == scenario.source:
         return os.path.abspath(scenario.path)
-    path = os.path.join(folder, 'scenario.yaml')
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump(scenario.portable_source(), f, sort_keys=False)
     return path
@@ -177,16 +176,19 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
               f'log {log_path}', flush=True)
     logs_dir = os.path.dirname(os.path.abspath(log_path))
     os.makedirs(logs_dir, exist_ok=True)
+    # each run's files are named after its log: two runs in one folder keep theirs
+    stem = os.path.splitext(os.path.abspath(log_path))[0]
     plant_cmd = [sys.executable, '-m', 'friction_osc_ros.ros.sim_node', '--ros-args',
-                 '-p', f'scenario:={_portable(scenario, logs_dir)}', '-p', 'record:=true',
+                 '-p', f'scenario:={_portable(scenario, f"{stem}.scenario.yaml")}',
+                 '-p', 'record:=true',
                  '-p', f'record_path:={log_path}', '-p', 'clock_check_timeout:=0.0']
     if seed is not None:
         plant_cmd += ['-p', f'seed:={seed}']
     if command_wait_timeout is not None:
         plant_cmd += ['-p', f'command_wait_timeout:={command_wait_timeout!r}']
     controller_cmd = shlex.split(command) + ['--ros-args', '-p', 'use_sim_time:=true']
-    controller_log = os.path.join(logs_dir, 'controller.log')
-    plant_out = open(os.path.join(logs_dir, 'plant.log'), 'w')
+    controller_log, plant_log = f'{stem}.controller.log', f'{stem}.plant.log'
+    plant_out = open(plant_log, 'w')
     controller_out = open(controller_log, 'w')
     message = ''
     start = time.monotonic()
@@ -215,7 +217,7 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
         plant_out.close()
         controller_out.close()
     if not message and plant_code != 0:
-        with open(os.path.join(logs_dir, 'plant.log')) as f:
+        with open(plant_log) as f:
             lines = [line.strip() for line in f if line.startswith('sim_node:')]
         message = lines[-1].removeprefix('sim_node: ') if lines else \
             f'the plant exited with code {plant_code}'
