@@ -515,11 +515,11 @@ def test_the_runs_whose_worker_dies_are_rows_and_the_rest_are_the_clean_runs(tmp
     flag.write_text('')
     module = tmp_path / 'crashing.py'
     module.write_text(
-        'import os\n'
+        'import os, signal\n'
         'def make(flag):\n'
         '    def control(t, x, v):\n'
         '        if t > 0.5 and x > 0.3 and os.path.exists(flag):\n'
-        '            os._exit(7)  # the worker process dies, as under the OOM killer\n'
+        '            os.kill(os.getpid(), signal.SIGKILL)  # as the OOM killer does\n'
         '        return 20.0 * (0.5 - x) - 5.0 * v\n'
         '    return control\n')
     spec = f'python:{module}:make({str(flag)!r})'
@@ -531,7 +531,7 @@ def test_the_runs_whose_worker_dies_are_rows_and_the_rest_are_the_clean_runs(tmp
     rows = read_table(out)
     assert [r['index'] for r in rows] == list(range(8))  # every run journaled once
     dead = [r for r in rows if r['exit_code'] == 3]
-    assert dead and all('its worker exited with 7' in r['message'] for r in dead), [
+    assert dead and all('its worker died: signal 9' in r['message'] for r in dead), [
         r['message'] for r in dead]
     flag.unlink()
     clean = cli(path, '--controller', spec, '--quiet', '--out', str(tmp_path / 'clean'),
@@ -634,7 +634,8 @@ def _short_scenario(tmp_path, duration=1.0):
         'assessments': [{'kind': 'max_abs', 'signal': 'x', 'limit': 100.0}]}))
 
 
-@pytest.mark.parametrize('how, said', [('segfault', 'signal 11'), ('exit', 'exited with 7')])
+@pytest.mark.parametrize('how, said', [('segfault', 'signal 11'),  # the worker dies
+                                       ('exit', 'SystemExit')])  # os._exit: fails its run
 def test_a_run_that_kills_its_worker_is_its_row_and_the_campaign_goes_on(tmp_path, how, said):
     from friction_osc_ros.testing.pool import RenewingPool
     _short_scenario(tmp_path)

@@ -350,3 +350,26 @@ def test_runs_cut_by_the_guard_are_incomplete_not_unreproducible(tmp_path):
     assert not result.unreproducible and sorted(result.guard_cut) == [0, 1]
     assert 'incomplete (guard)' in result.summary()
     assert 'NOT REPRODUCIBLE' not in result.summary()
+
+
+class ExitsStartingAt:
+    """A controller that calls os._exit(7) on the plant that starts at x0 (picklable)."""
+
+    def __init__(self, x0):
+        self.x0 = x0
+
+    def __call__(self, t, x, v):
+        import os
+        if t == 0.0 and abs(x - self.x0) < 0.01:
+            os._exit(7)
+        return 0.0
+
+
+def test_os_exit_in_an_in_process_controller_fails_its_run_not_the_tool(tmp_path):
+    campaign = {'scenario': scenario_file(tmp_path),
+                'vary': {'plant.params.initial_position': {'grid': [0.0, 0.5, 0.0]}},
+                'require': {'pass_rate': 0.5}}
+    result = run_campaign(campaign, ExitsStartingAt(0.5), SerialExecutor(),
+                          out=str(tmp_path / 'out'), failure_reports=0)
+    assert [row['exit_code'] for row in result.rows] == [0, 3, 0]
+    assert 'SystemExit' in result.rows[1]['message'] and result.complete

@@ -29,7 +29,7 @@ from ..scenario.stepper import StepView, Trace
 from ..yamlfile import show
 from .ros_run import run_ros_scenario
 from .specs import ControlKind, ControllerSpec, parse_controller
-from .watchdog import bounded, GUARD_CUT, Overrun
+from .watchdog import bounded, exits_raise, GUARD_CUT, Overrun
 
 Controller = Callable[..., float]
 
@@ -141,7 +141,7 @@ def run_scenario(scenario: Scenario,
     stepper = ScenarioStepper(ScenarioPlant(scenario, seed), port)
     trace, text = Trace(scenario), ''
     try:
-        with bounded(guard):  # a controller call that never returns is cut too
+        with bounded(guard), exits_raise():  # a call that never returns is cut too
             while not stepper.done:
                 record = stepper.step()
                 if record.failure is not None:

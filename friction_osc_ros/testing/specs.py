@@ -19,7 +19,7 @@ import shlex
 from typing import Any, Callable, Optional, Sequence, Union
 
 from ..yamlfile import show
-from .watchdog import bounded, Overrun
+from .watchdog import bounded, exits_raise, Overrun
 
 #: How long importing a controller's module and calling its factory may take [s].
 BUILD_TIMEOUT = 60.0
@@ -123,7 +123,7 @@ def python_controller(spec: str):
                          'python:MODULE:FACTORY(ARGS)')
     module_name, name, call, args = match.groups()
     try:
-        with bounded(BUILD_TIMEOUT):
+        with bounded(BUILD_TIMEOUT), exits_raise():
             target = getattr(_module(module_name), name)
             if call is not None:
                 values, keywords = _arguments(spec, args)

@@ -9,10 +9,11 @@ the thread's next bytecode (a Python loop; a C call that blocks is not interrupt
 import contextlib
 import ctypes
 import math
+import os
 import signal
 import threading
 import time
-from typing import Any, Iterator, Optional
+from typing import Any, Iterator, NoReturn, Optional
 
 #: What the message of a run cut by its wall-clock guard says (the campaign reads it).
 GUARD_CUT = 'the wall-clock guard of'
@@ -84,3 +85,29 @@ def _async(seconds: float) -> Iterator[None]:
         timer.cancel()
         timer.join()
         interrupt(target, None)  # one set between the block's end and `done`: never raised
+
+
+_REAL_EXIT = os._exit
+_EXIT_RAISES: set[int] = set()  # the threads in which os._exit raises (`exits_raise`)
+
+
+def _exit(status: int) -> NoReturn:
+    if threading.get_ident() in _EXIT_RAISES:
+        raise SystemExit(status)
+    _REAL_EXIT(status)
+
+
+@contextlib.contextmanager
+def exits_raise() -> Iterator[None]:
+    """In this thread, `os._exit(code)` raises SystemExit(code) for the block.
+
+    A controller under test that calls it fails its run instead of ending the tool (a serial
+    campaign, friction_osc_test); every other thread exits as it always does.
+    """
+    os._exit = _exit  # (once installed, it is the real one for every thread not in a block)
+    thread = threading.get_ident()
+    _EXIT_RAISES.add(thread)
+    try:
+        yield
+    finally:
+        _EXIT_RAISES.discard(thread)
