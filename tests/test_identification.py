@@ -228,3 +228,19 @@ def test_our_own_scenario_logs_give_their_belt_speed(tmp_path):
     rec = read_recording(path)
     assert rec.topics['base_velocity'] == '/base_velocity/state'
     assert rec.base_velocity is not None and len(set(rec.base_velocity.value)) > 1
+
+
+def test_a_parameter_the_data_do_not_pin_is_a_warning_or_exit_1():
+    from types import SimpleNamespace
+
+    from friction_osc_ros.identification.fit import _pinning_notes, unidentified
+    free = ('mu_static', 'mass', 'delay')
+    notes = _pinning_notes(free, {'mu_static': 1.0, 'mass': 2.0, 'delay': 0.0},
+                           {'mu_static': 0.5, 'mass': 0.01, 'delay': 1e-4})
+    assert len(notes) == 1 and 'mu_static = 1 +- 0.5 is poorly pinned' in notes[0]
+    fit = SimpleNamespace(free=free, params=SimpleNamespace(mu_static=10.0, mass=2.0),
+                          delay=0.0, standard_errors={'mu_static': 18.3, 'mass': 0.01,
+                                                      'delay': 1e-4})
+    assert unidentified(fit) == ['mu_static = 10 +- 18.3']  # a delay of 0 is no failure
+    fit.standard_errors['mass'] = math.nan
+    assert len(unidentified(fit)) == 2

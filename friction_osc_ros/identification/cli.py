@@ -14,7 +14,7 @@ from .data import (
     DEFAULT_STATE_TOPIC,
     IdentificationError,
 )
-from .fit import identify, LAW_PARAMETERS
+from .fit import identify, LAW_PARAMETERS, unidentified
 
 
 def _fixed(text: str) -> dict[str, float]:
@@ -66,7 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[list[str]] = None) -> int:
-    """Entry point: 0 on a fit (warnings printed), 2 on unusable input."""
+    """Entry point: 0 on a fit (warnings printed), 1 when one is not identified, 2 on bad input.
+
+    Not identified: a fitted parameter whose standard error is above its value (named).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -99,6 +102,11 @@ def main(argv: Optional[list[str]] = None) -> int:
     for warning in fit.warnings:
         print(f'warning: {warning}', file=sys.stderr)
     print(f'wrote {args.output}' + (f' and {args.report}' if args.report else ''))
+    missing = unidentified(fit)
+    if missing:  # a fit that does not know: exit 1, naming what it does not know
+        print(f'friction_osc_identify: not identified by the data (standard error above the '
+              f'value): {"; ".join(missing)}', file=sys.stderr)
+        return ExitCode.FAILED
     return ExitCode.PASSED
 
 

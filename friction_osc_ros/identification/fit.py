@@ -181,6 +181,8 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     free = names + (('delay',) if problem.fit_delay else ())
     errors, correlation, diagnostics = _uncertainty(problem, result, free, p)
     notes.extend(diagnostics)
+    notes.extend(_pinning_notes(free, {n: delay if n == 'delay' else float(getattr(p, n))
+                                       for n in free}, errors))
     notes.extend(_solution_notes(problem, result, free))
     curves, nrmse_fit, nrmse_validation = _curves(problem, result, p, delay, feats, step)
     notes.extend(_quality_warnings(nrmse_fit, nrmse_validation, feats, names))
@@ -429,6 +431,39 @@ def _physical(problem: ShootingProblem, theta: np.ndarray, free: tuple[str, ...]
     except ValueError:
         return np.full(len(free), np.nan)
     return np.array([delay if name == 'delay' else getattr(p, name) for name in free])
+
+
+#: A parameter whose standard error exceeds this fraction of its value is poorly pinned (a
+#: warning), one whose error exceeds its value (or is not finite) is not identified (exit 1).
+POORLY_PINNED, UNIDENTIFIED = 0.2, 1.0
+
+
+#: The parameters with a positive natural scale, judged against their value (a delay or a
+#: damping may be 0: only warned about).
+SCALED = ('mass', 'stiffness', 'mu_kinetic', 'mu_static', 'decay', 'stribeck_velocity',
+          'bristle_stiffness')
+
+
+def unidentified(fit: 'Fit') -> list[str]:
+    """The parameters the data do not pin: standard error above the value, or not finite."""
+    out = []
+    for name in (n for n in fit.free if n in SCALED):
+        value = fit.delay if name == 'delay' else float(getattr(fit.params, name))
+        error = fit.standard_errors.get(name, math.nan)
+        if not math.isfinite(error) or error > UNIDENTIFIED * abs(value):
+            out.append(f'{name} = {value:.6g} +- {error:.3g}')
+    return out
+
+
+def _pinning_notes(free: tuple[str, ...], values: dict[str, float],
+                   errors: dict[str, float]) -> list[str]:
+    """A warning for each parameter the data pin poorly (a relative error over 20 %)."""
+    return [f'{name} = {values[name]:.6g} +- {errors[name]:.3g} is poorly pinned by the data '
+            f'(a relative standard error of {errors[name] / abs(values[name]):.0%}): more '
+            'excitation, longer records, or --fix it'
+            for name in free if math.isfinite(errors.get(name, math.nan)) and values[name]
+            and POORLY_PINNED * abs(values[name]) < errors[name] <= UNIDENTIFIED
+            * abs(values[name])]
 
 
 def _solution_notes(problem: ShootingProblem, result: Any, free: tuple[str, ...]) -> list[str]:
