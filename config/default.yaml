@@ -35,6 +35,7 @@ friction_oscillator:
     joint_name: 'mass'
     record: false
     record_path: ''
+    controller_name: ''
     scenario: ''
     realism: ''
     seed: -1

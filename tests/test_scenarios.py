@@ -397,3 +397,18 @@ def test_one_value_per_metric_in_process_from_the_log_and_recomputed_alone(tmp_p
     assert here.assessments[0].value == pytest.approx(float(np.mean(errors)), rel=1e-12)
     assert here.assessments[2].value == pytest.approx(max(errors), rel=1e-12)
     assert len(errors) == 1001  # 2.000 ... 3.000 s: the sample at t = after is in
+
+
+def test_compare_names_both_controllers_times_them_and_shows_the_differences(tmp_path, capsys):
+    from friction_osc_ros.testing import cli
+    s = scenario(tmp_path, name='belt')
+    runs = [str(tmp_path / f'{n}.mcap') for n in ('a', 'b')]
+    run_scenario(s, controller=controllers.damping(0.5), log_path=runs[0])
+    run_scenario(s, controller=controllers.damping(2.0), log_path=runs[1])
+    report = tmp_path / 'c.html'
+    assert cli.main(['compare', *runs, '--scenario', s.path, '--report', str(report)]) == 0
+    text = report.read_text()
+    assert text.count('friction_osc_ros.testing.controllers.damping') >= 2
+    assert 'nan s of wall time' not in text and 's of wall time' in text
+    assert 'id="differences"' in text and 'difference' in text
+    capsys.readouterr()

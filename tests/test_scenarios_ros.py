@@ -74,6 +74,11 @@ def test_a_ros_controller_gives_the_same_run_and_log_as_the_same_law_in_process(
             '/actuator/force', '/base_velocity/state', '/clock', '/events'} <= set(ros_channels)
     assert ros_meta.pop('node') == '/friction_oscillator'
     assert local_meta.pop('node') == '(in-process)'
+    # and for what controlled it (compare names both)
+    assert ros_meta.pop('controller') == ros_params.pop('controller_name') == \
+        'demo_controller --ros-args -p damping:=0.8 (ROS 2)'
+    assert local_meta.pop('controller') == local_params.pop('controller_name') == \
+        local.controller
     assert ros_meta == local_meta and ros_meta['joint_name'] == 'mass'
     assert ros_params == local_params
     from friction_osc_ros.logs import load_log

@@ -280,8 +280,9 @@ def _iter_indexed(f, path: str, summary, wanted: dict, warnings: list[str],
         yield heapq.heappop(pending)[2]
 
 
-def read_metadata(path: str, warnings: Optional[list[str]] = None) -> dict:
-    """The `friction_osc_ros` metadata record of a log ({} if absent or unreadable).
+def read_metadata(path: str, warnings: Optional[list[str]] = None,
+                  name: str = 'friction_osc_ros') -> dict:
+    """The `friction_osc_ros` metadata record of a log, or record `name` ({} if absent).
 
     From the summary's index when there is one; else from a scan (the recorder writes the record
     first, so a killed recorder's file still has it). A record the summary lists but that cannot
@@ -294,13 +295,13 @@ def read_metadata(path: str, warnings: Optional[list[str]] = None) -> dict:
             reader = make_reader(f)
             summary = reader.get_summary()
             if summary is not None:
-                listed = any(index.name == 'friction_osc_ros'
+                listed = any(index.name == name
                              for index in summary.metadata_indexes)
                 if not listed:
                     return {}
                 try:
                     for metadata in reader.iter_metadata():
-                        if metadata.name == 'friction_osc_ros':
+                        if metadata.name == name:
                             return dict(metadata.metadata)
                 except Exception:  # listed but unreadable: the scan may still find it
                     pass
@@ -309,7 +310,7 @@ def read_metadata(path: str, warnings: Optional[list[str]] = None) -> dict:
     try:
         with open(path, 'rb') as f:
             for record in StreamReader(f, validate_crcs=True).records:
-                if isinstance(record, Metadata) and record.name == 'friction_osc_ros':
+                if isinstance(record, Metadata) and record.name == name:
                     return dict(record.metadata)
     except Exception:  # damaged before the record: no metadata
         if warnings is not None:

@@ -6,6 +6,7 @@ on a steady clock (`pacing.RealtimePacer`); lockstep steps the grid k * step_siz
 the answer to each state with wait_for_command (PX4-style); scenario mode plays a scenario
 against a controller and stops at its end.
 """
+import math
 import os
 import time
 from typing import Any, Callable, Iterator, Optional
@@ -247,6 +248,8 @@ class ScenarioLoop(PlantLoop):
         self._scenario, self._logger = scenario, logger
         #: Realtime timing: the age of every step's command in effect (None in lockstep).
         self.answers: Optional[AnswerWatch] = None
+        #: The wall time the scenario took [s] (NaN until it is done).
+        self.wall_time = math.nan
 
     def run(self) -> None:  # noqa: D102
         sc, core, outputs = self._scenario, self.core, self.outputs
@@ -287,7 +290,7 @@ class ScenarioLoop(PlantLoop):
                 outputs.forces(core.grid.stamp_ns(record.view.k), record.command,
                                record.applied)
                 self.health.stats['steps'] += 1
-        wall = max(time.monotonic() - started, 1e-9)
+        wall = self.wall_time = max(time.monotonic() - started, 1e-9)
         self._logger.info(f'scenario {sc.name} done: {sc.duration:g} s simulated in '
                           f'{wall:.2f} s of wall time ({sc.duration / wall:.2f}x real time)')
         self.done = True

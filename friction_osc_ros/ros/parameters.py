@@ -183,6 +183,9 @@ class Settings:
         '',
         "MCAP file to write ('' = bags/friction_oscillator_<time>.mcap); never overwritten",
         read_only=True)
+    controller_name: str = _param(
+        '', "What controls the plant, for the log's metadata (friction_osc_test sets it to the "
+        "controller's command in a scenario run)", read_only=True)
     scenario: str = _param(
         '',
         "A controller-test scenario (YAML, config/scenarios/) to play: its plant, inputs "

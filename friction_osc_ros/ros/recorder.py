@@ -320,7 +320,8 @@ def plant_metadata(s: Settings, *, origin_ns: int, node: str,
              'scenario': scenario.name if scenario is not None else '',
              'scenario_fingerprint': scenario.fingerprint() if scenario is not None else '',
              # what ran: a scenario's plant steps on the wall clock with realtime timing
-             'controller_timing': scenario.controller_timing if scenario is not None else ''}
+             'controller_timing': scenario.controller_timing if scenario is not None else '',
+             'controller': s.controller_name}
     seeded = scenario or realism
     if seeded is not None:
         extra['seed'] = str(seeded.seed if s.seed < 0 else s.seed)

@@ -8,6 +8,7 @@ steady clock; the executor thread receives commands, parameters and service call
 over. Services: ~/reset (Trigger), ~/pause (SetBool), ~/step (Trigger). The interface table is
 in the docs (generated from `wire.topics`). No physics here: `friction_osc_ros.dynamics`.
 """
+import math
 import threading
 from typing import Any, Optional
 
@@ -270,6 +271,9 @@ class FrictionOscillatorNode(Node):
         records['friction_osc_ros_commands'] = {
             key: str(self._health.stats[key]) for key in (
                 'rejected_commands', 'lost_commands', 'dropped_commands')}
+        wall = getattr(self._plant_loop, 'wall_time', math.nan)
+        if math.isfinite(wall):
+            records['friction_osc_ros_run'] = {'wall_time_s': f'{wall:.9g}'}
         answers = getattr(self._plant_loop, 'answers', None)
         if answers is not None and len(answers.ages):
             records['friction_osc_ros_answers'] = {

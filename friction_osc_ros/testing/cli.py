@@ -58,8 +58,12 @@ def _assignment(text: str) -> tuple[str, Any]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line interface."""
-    parser = argparse.ArgumentParser(prog='friction_osc_test', description=__doc__.split(
-        '\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='friction_osc_test', description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='friction_osc_test compare RUN_A.mcap RUN_B.mcap --report FILE.html: two runs '
+               'of one scenario side by side (verdicts, differences, overlaid states); '
+               'friction_osc_test compare --help for its options')
     parser.add_argument('scenario', help='scenario YAML file')
     parser.add_argument('--controller', default='none',
                         help="a command starting a ROS 2 node, 'python:MODULE:NAME[(ARGS)]' or "
@@ -134,7 +138,10 @@ def compare_main(argv: list[str]) -> int:
                                  f'{" (other keys)" if recorded[0] == scenario.name else ""}, '
                                  f'not of {show(scenario.name)} ({show(path)})')
             seed = int(metadata.get('seed', scenario.seed))
-            result = result_from_log(run, scenario, seed, controller=metadata.get('node', run))
+            timing = read_metadata(run, name='friction_osc_ros_run')
+            result = result_from_log(run, scenario, seed,
+                                     controller=metadata.get('controller') or '(not recorded)',
+                                     wall_time=float(timing.get('wall_time_s', 'nan')))
             if not len(result.signals['t']) or result.log.warnings:  # nothing, or damaged
                 why = result.log.warnings[0] if result.log.warnings else result.message
                 raise UsageError(f'{show(run)}: not a readable run ({why})')

@@ -26,7 +26,8 @@ def settings_of(result: ScenarioResult, path: str) -> parameters.Settings:
     s = result.scenario
     seed = -1 if result.seed == s.seed else result.seed  # (the runner passes only another)
     values = dict(parameters.defaults(), scenario=os.path.abspath(s.path), record=True,
-                  record_path=path, clock_check_timeout=0.0, seed=seed)
+                  record_path=path, clock_check_timeout=0.0, seed=seed,
+                  controller_name=result.controller)
     return parameters.settings(parameters.scenario_values(values, s))
 
 
@@ -60,6 +61,6 @@ def write_log(result: ScenarioResult, path: str, trace: Trace) -> None:
                                            float(sig['force_applied'][k]))
         for topic, data, stamp in messages:
             recorder.write(names[topic], data, stamp)
-    recorder.close()
+    recorder.close({'friction_osc_ros_run': {'wall_time_s': f'{result.wall_time:.9g}'}})
     if recorder.error:
         raise OSError(recorder.error)

@@ -176,11 +176,12 @@ def _verdict_rows(result: ScenarioResult) -> str:
 def _run_line(result: ScenarioResult) -> str:
     s = result.scenario
     simulated = float(result.signals['t'][-1]) if len(result.signals['t']) else 0.0
-    factor = simulated / result.wall_time if result.wall_time > 0 else math.nan
-    return (f'Controller {result.controller}; exit code {result.exit_code}; seed '
+    wall = (f'in {result.wall_time:.2f} s of wall time ({simulated / result.wall_time:.3g}x '
+            'real time)' if result.wall_time > 0 else '(wall time not recorded)')
+    return (f'Controller {result.controller}; exit code {int(result.exit_code)}; seed '
             f'{result.seed}; {simulated:g} of {s.duration:g} s simulated at {s.step_size:g} s '
-            f'steps (controller every {s.controller_period:g} s) in {result.wall_time:.2f} s of '
-            f'wall time ({factor:.3g}x real time) with {s.controller_timing} controller timing. '
+            f'steps (controller every {s.controller_period:g} s) {wall} with '
+            f'{s.controller_timing} controller timing. '
             + (f'The {describe_answers(result.answers)}. ' if result.answers else '')
             + result.message)
 
@@ -190,7 +191,8 @@ table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.3em .6em}
 tr.pass td:nth-child(2){color:#1a7f37;font-weight:bold}
 tr.fail td:nth-child(2){color:#cf222e;font-weight:bold}
 tr.error td:nth-child(2){color:#6e7781}img{max-width:100%}pre{background:#f6f6f6;padding:1em}
-.side{display:flex;gap:2em}.side>div{flex:1}"""
+.side{display:flex;flex-wrap:wrap;gap:2em}.side>div{flex:1 1 28em;min-width:0;overflow-x:auto}
+td{overflow-wrap:anywhere}"""
 _SCRIPT = """<script>/* for headless checks: how many figures decoded */
 window.addEventListener('load', () => {document.body.dataset.figures =
   [...document.images].filter(i => i.complete && i.naturalWidth > 0).length;});</script>"""
@@ -264,15 +266,22 @@ def write_comparison(a: ScenarioResult, b: ScenarioResult, labels: tuple[str, st
     for ax in axes:
         ax.legend(loc='best', fontsize='x-small')
     panel = Panel(f'{labels[0]} (solid) against {labels[1]} (dashed)', fig)
-    sides = ''.join(f'<div><h2>{html.escape(label)}: exit {r.exit_code}</h2>'
+    sides = ''.join(f'<div><h2>{html.escape(label)}: exit {int(r.exit_code)}</h2>'
                     f'<p>{html.escape(_run_line(r))}</p>{_verdict_rows(r)}</div>'
                     for r, label in ((a, labels[0]), (b, labels[1])))
+    head = ''.join(f'<th>{html.escape(label)}</th>' for label in labels)
+    differences = (f'<table id="differences"><tr><th>assessment</th>{head}<th>difference</th>'
+                   '</tr>') + ''.join(
+        f'<tr><td>{html.escape(x.name)}</td><td>{x.value:.6g} ({Verdict.of(x.passed)})</td>'
+        f'<td>{y.value:.6g} ({Verdict.of(y.passed)})</td><td>{y.value - x.value:+.6g}</td></tr>'
+        for x, y in zip(a.assessments, b.assessments, strict=True)) + '</table>'
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>{html.escape(a.scenario.name)}: {html.escape(labels[0])} vs {html.escape(labels[1])}</title>
 <style>{_STYLE}</style></head><body>
 <h1 id="verdict">{html.escape(a.scenario.name)}: two runs</h1>
 <p>{html.escape(_versions())}</p>
+{differences}
 <div class="side">{sides}</div>
 {panel.html()}
 {_SCRIPT}

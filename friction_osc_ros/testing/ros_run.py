@@ -178,7 +178,12 @@ def _run(scenario: Scenario, command: str, seed: Optional[int], log_path: Option
     os.makedirs(logs_dir, exist_ok=True)
     # each run's files are named after its log: two runs in one folder keep theirs
     stem = os.path.splitext(os.path.abspath(log_path))[0]
+    names = f'{stem}.params.yaml'  # (a command line is any text: YAML-quoted in a file)
+    with open(names, 'w', encoding='utf-8') as f:
+        yaml.safe_dump({'/**': {'ros__parameters': {'controller_name': f'{command} (ROS 2)'}}},
+                       f)
     plant_cmd = [sys.executable, '-m', 'friction_osc_ros.ros.sim_node', '--ros-args',
+                 '--params-file', names,
                  '-p', f'scenario:={_portable(scenario, f"{stem}.scenario.yaml")}',
                  '-p', 'record:=true',
                  '-p', f'record_path:={log_path}', '-p', 'clock_check_timeout:=0.0']
