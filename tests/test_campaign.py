@@ -261,21 +261,27 @@ def test_a_stateful_controller_object_starts_every_run_afresh(tmp_path):
     assert without_wall_time(first.rows) == strip  # the same law as the pid spec
 
 
+def _campaign_running(path, out, lines, **popen):
+    """The campaign CLI on 2 workers, once its journal has `lines` lines (a count, not a time)."""
+    proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
+                             '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
+                             '--failure-reports', '0'], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, **popen)
+    journal = out / 'runs.jsonl'
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (
+            journal.exists() and journal.read_text().count('\n') >= lines):
+        time.sleep(0.05)
+    return proc, journal
+
+
 def test_a_campaign_killed_with_sigkill_resumes_to_the_same_table(tmp_path):
     path = campaign_file(tmp_path, samples=16)
     whole = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'whole'),
                 '--workers', '2', '--failure-reports', '0')
     assert whole.returncode in (0, 1), whole.stderr
     out = tmp_path / 'killed'
-    proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
-                             '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
-                             '--failure-reports', '0'], start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    journal = out / 'runs.jsonl'
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (
-            journal.exists() and journal.read_text().count('\n') >= 8):
-        time.sleep(0.05)
+    proc, journal = _campaign_running(path, out, lines=8, start_new_session=True)
     os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its workers
     proc.wait(30)
     done = journal.read_text().count('\n') - 1
@@ -689,17 +695,7 @@ def _children(pid):
 
 
 def test_workers_end_when_the_campaign_is_killed(tmp_path):
-    path = campaign_file(tmp_path, samples=16)
-    out = tmp_path / 'out'
-    proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
-                             '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
-                             '--failure-reports', '0'],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    journal = out / 'runs.jsonl'
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (
-            journal.exists() and journal.read_text().count('\n') >= 3):
-        time.sleep(0.05)
+    proc, _ = _campaign_running(campaign_file(tmp_path, samples=16), tmp_path / 'out', lines=3)
     children = _children(proc.pid)
     assert children, 'no workers seen'
     proc.kill()  # the campaign alone: its workers must follow

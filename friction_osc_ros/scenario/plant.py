@@ -5,7 +5,6 @@ applied exactly at its breakpoints (a step is split there), parameter changes co
 engine's state, the sensors measure the true state, the actuator shapes the command, and the
 disturbance force acts on the mass beside it.
 """
-from dataclasses import dataclass, field
 import math
 from typing import Optional
 
@@ -34,19 +33,6 @@ def reference_signals(scenario: Scenario, t: np.ndarray, x: np.ndarray,
         for item in (scenario.reference_position, scenario.reference_velocity))
     return {'reference': position, 'reference_velocity': velocity,
             'error': position - x, 'velocity_error': velocity - v}
-
-
-@dataclass
-class RunRecord:
-    """What a run's log needs beyond its signals.
-
-    The engine's transitions at their exact times, and per step whether the sensors delivered
-    a sample and whether the controller was asked.
-    """
-
-    events: list[Event] = field(default_factory=list)
-    delivered: list[bool] = field(default_factory=list)
-    asked: list[bool] = field(default_factory=list)
 
 
 class ScenarioPlant:

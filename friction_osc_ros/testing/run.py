@@ -33,12 +33,7 @@ from .watchdog import bounded, exits_raise, GUARD_CUT, Overrun
 
 Controller = Callable[..., float]
 
-__all__ = ['CallablePort', 'Controller', 'describe', 'force_of', 'Observation', 'run_scenario']
-
-
-def describe(controller: Any) -> str:
-    """A controller's name for reports (`specs.ControllerSpec.describe`)."""
-    return parse_controller(controller).describe()
+__all__ = ['CallablePort', 'Controller', 'force_of', 'Observation', 'run_scenario']
 
 
 def _with_observation(controller: Controller) -> Callable[[float, float, float, Observation],
