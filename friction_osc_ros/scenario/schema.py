@@ -43,7 +43,9 @@ KEYS: tuple[tuple[str, str, str, str, str], ...] = (
     ('inputs.disturbance_force', 'profile', 'N', '0', 'a force on the mass beside the '
      "actuator's"),
     ('inputs.reference_position', 'profile, or {file: CSV of t, position[, velocity]}', 'm',
-     'none', "the controller's position reference (signal `reference`)"),
+     'none', "the controller's position reference (signal `reference`); a CSV (UTF-8, a "
+     'byte-order mark allowed, an optional header of names, # comments) is interpolated '
+     'linearly between its rows and held before the first and after the last'),
     ('inputs.reference_velocity', 'profile, or {file: CSV}', 'm/s',
      "the CSV's velocity column, or none", 'the velocity reference'),
     ('inputs.parameters', 'list of {at, set: {field: value}}', 's; SI', 'none',
