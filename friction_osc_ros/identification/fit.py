@@ -180,10 +180,8 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     p, delay = problem.to_params(result.x[:problem.n_global])
     free = names + (('delay',) if problem.fit_delay else ())
     errors, correlation, diagnostics = _uncertainty(problem, result, free, p)
-    notes.extend(diagnostics)
-    notes.extend(_pinning_notes(free, {n: delay if n == 'delay' else float(getattr(p, n))
-                                       for n in free}, errors))
-    notes.extend(_solution_notes(problem, result, free))
+    notes += diagnostics + _pinning_notes(free, {n: delay if n == 'delay' else float(
+        getattr(p, n)) for n in free}, errors) + _solution_notes(problem, result, free)
     curves, nrmse_fit, nrmse_validation = _curves(problem, result, p, delay, feats, step)
     notes.extend(_quality_warnings(nrmse_fit, nrmse_validation, feats, names))
     return Fit(params=p, free=free, standard_errors=errors, correlation=correlation,

@@ -23,7 +23,7 @@ from .cli import check_arguments, write_outputs, write_text
 from .pool import capped, MAX_WORKERS_PER_CORE, RenewingPool, WORKER_MEMORY
 from .specs import parse_controller, UsageError
 
-#: How long connecting to a dask scheduler may take [s] (its handshake included, +5 s).
+#: How long connecting to a dask scheduler may take [s] (its handshake included; x 1.5).
 SCHEDULER_TIMEOUT = 10.0
 
 EXECUTORS = ('serial', 'process', 'dask-local')
@@ -96,12 +96,12 @@ def connect_scheduler(client_class: Any, address: str, timeout: float) -> Any:
 
     thread = threading.Thread(target=connect, name='dask-connect', daemon=True)
     thread.start()
-    thread.join(timeout + 5.0)
+    thread.join(1.5 * timeout)
     if 'client' in result:
         return result['client']
     if thread.is_alive():
         raise UsageError(f'--executor {address}: no dask scheduler answered there within '
-                         f'{timeout + 5.0:g} s')
+                         f'{1.5 * timeout:g} s')
     error = result['error']
     reason = f'{error.__class__.__name__}: {error}'.splitlines()[0][:200]
     raise UsageError(f'--executor {address}: no dask scheduler there ({reason})')
