@@ -373,3 +373,19 @@ def test_os_exit_in_an_in_process_controller_fails_its_run_not_the_tool(tmp_path
                           out=str(tmp_path / 'out'), failure_reports=0)
     assert [row['exit_code'] for row in result.rows] == [0, 3, 0]
     assert 'SystemExit' in result.rows[1]['message'] and result.complete
+
+
+def test_a_files_errors_carry_the_key_and_its_line_as_fields(tmp_path):
+    from friction_osc_ros.campaign import CampaignError
+    from friction_osc_ros.scenario import ScenarioError
+    from friction_osc_ros.yamlfile import FileError
+    path = tmp_path / 'bad.yaml'
+    path.write_text('plant:\n  preset: nope\nduration: -1\nassessments: []\n')
+    with pytest.raises(ScenarioError) as caught:
+        Scenario.load(str(path))
+    error = caught.value
+    assert isinstance(error, FileError) and len(error.errors) == 3
+    keys = {e.key: e.line for e in error.errors}
+    assert keys == {'plant.preset': 2, 'duration': 3, 'assessments': 4}
+    assert all(e.path == str(path) for e in error.errors)
+    assert issubclass(CampaignError, FileError)
