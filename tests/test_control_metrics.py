@@ -261,3 +261,37 @@ def test_a_stuck_mass_fails_overshoot_saying_it_did_not_reach(tmp_path):
     verdict = result.assessments[0]
     assert verdict.passed is False and math.isnan(verdict.value)
     assert 'did not reach 90 % of the step' in verdict.message
+
+
+def test_a_settling_band_relative_to_each_step(tmp_path):
+    import yaml
+
+    from friction_osc_ros.scenario import ScenarioError
+    from friction_osc_ros.testing import run_scenario, Scenario
+    data = {'plant': {'preset': 'moving_base_coulomb', 'params': {'base_velocity': 0.0}},
+            'duration': 4.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 0.5, 'value': 0.2},
+                                              {'at': 2.0, 'value': 0.6}]},
+            'assessments': [{'kind': 'settling_time', 'signal': 'x', 'tolerance': '2 %',
+                             'below': 2.0}]}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    s = Scenario.load(str(tmp_path / 's.yaml'))
+    assert s.assessments[0].options['tolerance'] == 0.02
+    state = {'i': 0.0}
+
+    def pi(t, x, v, obs):
+        state['i'] += (obs.reference_position - x) * 0.001
+        return 80.0 * (obs.reference_position - x) + 150.0 * state['i'] - 20.0 * v
+
+    result = run_scenario(s, pi)
+    t, x = result.signals['t'], result.signals['x']
+    steps = s.reference_position.steps(float(t[-1]))
+    by_hand = [metrics.settling_time(t, x, step, 0.02 * abs(step.r1 - step.r0))
+               for step in steps]  # 4 mm about 0.2 m, then 8 mm about 0.6 m
+    assert result.assessments[0].value == max(by_hand)
+    for bad in ('2', 'x %', '-1 %', '0 %'):
+        data['assessments'][0]['tolerance'] = bad
+        (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+        with pytest.raises(ScenarioError, match="percentage such as '2 %'"):
+            Scenario.load(str(tmp_path / 's.yaml'))

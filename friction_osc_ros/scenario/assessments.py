@@ -82,6 +82,9 @@ class AssessmentKind:
     drawing: Drawing = field(default_factory=Drawing)
     #: True if it compares a signal with the scenario's reference (it needs one).
     needs_reference: bool = False
+    #: Keys that may be given as a percentage of the step ('2 %'): kept as a fraction, with
+    #: `<key>_relative` True.
+    percent_keys: tuple[str, ...] = ()
     closed_form: Optional[ClosedForm] = None
 
 
@@ -304,6 +307,13 @@ def _settles(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> Assessmen
                   (0.0, o['by'] + o['hold']))
 
 
+def band_of(o: dict, step: metrics.Step) -> float:
+    """The settling band of a step: `tolerance` as given, or its percentage of the step."""
+    if o.get('tolerance_relative'):
+        return o['tolerance'] * abs(step.r1 - step.r0)
+    return o['tolerance']
+
+
 def _worst(values: list[float]) -> int:
     """The index of the worst value: NaN first (not judged), then the largest (inf too)."""
     for i, value in enumerate(values):
@@ -387,10 +397,12 @@ for _kind in (
                    drawing=Drawing(mark='from_window'), needs_reference=True),
     AssessmentKind('settling_time', ('signal', 'tolerance', 'below'), 'the worst settling time '
                    "into +-tolerance of each step's final value [s] (inf: not settled at the "
-                   "window's end)", _BELOW,
-                   _per_step(lambda t, y, s, o: metrics.settling_time(t, y, s, o['tolerance']),
-                             's'),
-                   drawing=Drawing(band=True, mark='from_window'), needs_reference=True),
+                   "window's end); `tolerance` in the signal's unit, or a percentage of each "
+                   "step ('2 %')", _BELOW,
+                   _per_step(lambda t, y, s, o: metrics.settling_time(
+                       t, y, s, band_of(o, s)), 's'),
+                   drawing=Drawing(band=True, mark='from_window'), needs_reference=True,
+                   percent_keys=('tolerance',)),
     AssessmentKind('steady_state_error', _ERROR, 'mean |reference - signal| after `after`',
                    _BELOW, _against_reference(lambda t, e, o: (
                        metrics.mean_abs(t, e, o['after']), 'mean |error|')),

@@ -100,6 +100,9 @@ def _assessment(kind: str) -> dict[str, Any]:
             properties[key] = {'enum': list(choices[key])}
         elif key in NON_NEGATIVE_KEYS:
             properties[key] = {'type': 'number', 'minimum': 0}
+            if key in spec.percent_keys:  # or a percentage of the step, '2 %'
+                properties[key] = {'oneOf': [properties[key], {
+                    'type': 'string', 'pattern': r'^\s*[0-9]*\.?[0-9]+\s*%\s*$'}]}
         else:
             properties[key] = NUMBER
     out = _strict(properties, ('kind',) + spec.keys)

@@ -362,6 +362,18 @@ class _Parser(InputsParser):
                 out[name] = self.profile(item, f'inputs.{name}', math.nan)
         return out
 
+    def percentage(self, value: str, key: str) -> float:
+        """'2 %' as the fraction 0.02 (a finite, positive percentage)."""
+        text = value.strip()
+        try:
+            percent = float(text.removesuffix('%').strip()) if text.endswith('%') else math.nan
+        except ValueError:
+            percent = math.nan
+        if not (math.isfinite(percent) and percent > 0):
+            raise self.fail(key, f"must be a number or a positive percentage such as '2 %', "
+                            f'got {show(value)}')
+        return percent / 100.0
+
     def sensor(self, value: Any, key: str) -> SensorSpec:
         value = self.mapping(value, key, ('noise', 'delay', 'dropout'))
         noise = self.spec(NoiseSpec, value.get('noise', {}), f'{key}.noise')
@@ -404,6 +416,9 @@ class _Parser(InputsParser):
                     raise self.fail(f'{key}.{name}', f'must be one of {choices[name]}, got '
                                     f'{show(value[name])}')
                 options[name] = value[name]
+            elif name in spec.percent_keys and isinstance(value[name], str):
+                options[name] = self.percentage(value[name], f'{key}.{name}')
+                options[f'{name}_relative'] = True
             else:
                 low = 0.0 if name in NON_NEGATIVE_KEYS else -math.inf
                 options[name] = self.number(value[name], f'{key}.{name}', low)

@@ -88,6 +88,11 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     inside = m & (t < window[1])
     target = o.get('target', reference[inside][-1] if reference is not None and inside.any()
                    else None)
+    before = t < window[0]
+    if band is not None and o.get('tolerance_relative') and reference is not None:
+        # a percentage of the step: from the reference before the window to the target
+        start = reference[before][-1] if before.any() else math.nan
+        band = band * abs(target - start) if target is not None else math.nan
     if target is not None and math.isfinite(target):
         if drawing.target:
             ax.axhline(target, color='k', ls='--', lw=0.8, label='target')
