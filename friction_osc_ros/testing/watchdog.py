@@ -47,12 +47,14 @@ def _alarm(seconds: float) -> Iterator[None]:
         raise Overrun()
 
     previous = signal.signal(signal.SIGALRM, ring)
-    began = time.monotonic()
-    outer, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
+    began, outer = time.monotonic(), 0.0
+    try:  # (the alarm may ring at any point from here: the handler is restored whatever)
+        outer, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
         if outer:  # an enclosing bound (pytest-timeout's, say) goes on with what it has left
             signal.setitimer(signal.ITIMER_REAL,
@@ -106,8 +108,8 @@ def exits_raise() -> Iterator[None]:
     """
     os._exit = _exit  # (once installed, it is the real one for every thread not in a block)
     thread = threading.get_ident()
-    _EXIT_RAISES.add(thread)
     try:
+        _EXIT_RAISES.add(thread)
         yield
     finally:
         _EXIT_RAISES.discard(thread)
