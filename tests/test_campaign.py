@@ -764,3 +764,15 @@ def test_after_a_full_disk_the_summary_says_what_was_written(tmp_path, monkeypat
                          failure_reports=0)
     assert again.exit_code in (0, 1) and len(read_table(out)) == 4
     assert f'table: {os.path.join(out, "runs.parquet")}\n' in again.summary() + '\n'
+
+
+def test_an_isolated_rerun_has_a_deadline():
+    from friction_osc_ros.testing.pool import RenewingPool, WorkerDeathError
+    pool = RenewingPool(1)
+    started = time.monotonic()
+    try:
+        with pytest.raises(WorkerDeathError, match='did not answer within 2 s'):
+            pool.isolated(time.sleep, 600, timeout=2.0)
+    finally:
+        pool.shutdown()
+    assert time.monotonic() - started < 120.0

@@ -33,6 +33,7 @@ from ..campaign.stats import worst_first
 from ..dynamics import ExitCode
 from ..scenario import (
     BAD_SCENARIO,
+    default_guard,
     FAILED,
     INCOMPLETE,
     PASSED,
@@ -388,11 +389,17 @@ def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Ex
             future.cancel()
 
 
+#: What an isolated re-run may take beyond its run's guard [s] (a process to spawn, imports).
+ISOLATED_MARGIN = 120.0
+
+
 def _rerun_alone(pool: RenewingPool, tasks: list[RunTask]) -> Iterator[dict[str, Any]]:
     """The rows of the runs a worker death lost, each run alone: a death is its run's row."""
     for task in sorted(tasks, key=lambda t: t.index):
         try:
-            row, _ = pool.isolated(execute_run, task)
+            guard = task.guard if task.guard is not None else default_guard(
+                task.campaign.scenario)
+            row, _ = pool.isolated(execute_run, task, timeout=guard + ISOLATED_MARGIN)
         except WorkerDeathError as died:
             row = incomplete_row(task, f'the run could not complete: {died}')
         yield row

@@ -122,8 +122,11 @@ class RenewingPool(cf.Executor):
         self._pool.shutdown(wait=True, cancel_futures=True)
         self._pool = process_pool(self.workers)
 
-    def isolated(self, fn: Callable[..., Any], /, *args: Any) -> Any:
-        """fn(*args) alone in a spawned process of its own; WorkerDeathError if it dies."""
+    def isolated(self, fn: Callable[..., Any], /, *args: Any, timeout: float) -> Any:
+        """fn(*args) alone in a spawned process of its own, within `timeout` [s].
+
+        WorkerDeathError if the process dies, or does not answer in time (it is killed).
+        """
         context = multiprocessing.get_context('spawn')
         receive, send = context.Pipe(duplex=False)
         process = context.Process(target=_send_result, args=(send, os.getpid(), fn, args),
@@ -131,6 +134,10 @@ class RenewingPool(cf.Executor):
         process.start()
         send.close()
         try:
+            if not receive.poll(timeout):  # (the run's own guard has ended it by then)
+                process.kill()
+                process.join()
+                raise WorkerDeathError(f'its worker did not answer within {timeout:g} s')
             outcome = receive.recv()  # the result, or EOF: the process died first
         except EOFError:
             process.join()
