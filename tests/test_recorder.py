@@ -1,5 +1,8 @@
 """The recorder on its own: a failing disk, a full queue, close after failure (no DDS)."""
 import errno
+import os
+import subprocess
+import sys
 import time
 
 from mcap.opcode import Opcode
@@ -202,7 +205,12 @@ def test_the_fast_mcap_writer_writes_what_the_mcap_library_writes(tmp_path):
     with open(fast, 'rb') as f:
         for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
             if isinstance(record, Chunk):
-                chunk = zstandard.decompress(record.data)
+                assert record.compression in ('zstd', '')
+                if record.compression:
+                    assert len(record.data) < record.uncompressed_size
+                    chunk = zstandard.decompress(record.data)
+                else:
+                    chunk = record.data
             elif isinstance(record, MessageIndex):
                 for log_time, offset in record.records:
                     opcode, _, channel, _, stamp, _ = MESSAGE_RECORD.unpack_from(chunk, offset)
@@ -210,6 +218,42 @@ def test_the_fast_mcap_writer_writes_what_the_mcap_library_writes(tmp_path):
                                                         log_time)
                     checked += 1
     assert checked == len(messages)
+
+
+def test_a_chunk_zstd_would_not_shrink_is_stored_raw(tmp_path):
+    """A flush that closes a chunk of one short message (a stop, a periodic flush on a loaded
+    machine): zstd would grow it, which MCAP doctor warns of (CHUNK_COMPRESSION_INEFFICIENT)."""
+    from mcap.reader import make_reader
+
+    from friction_osc_ros.wire.mcapwriter import FastMcapWriter
+    path = tmp_path / 'small.mcap'
+    with open(path, 'wb') as f:
+        writer = FastMcapWriter(f)
+        writer.start(profile='ros2', library='test')
+        schema = writer.register_schema(name='std_msgs/msg/Float64', encoding='ros2msg',
+                                        data=b'float64 data')
+        channel = writer.register_channel(topic='/t', message_encoding='cdr', schema_id=schema,
+                                          metadata={})
+        start = 1_766_590_000_123_456_789  # a wall-clock stamp (ns): its bytes do not repeat
+        writer.add_message(channel_id=channel, log_time=start, publish_time=start,
+                           data=b'\x00\x01\x00\x00' + np.random.default_rng(1).bytes(16))
+        writer.flush()
+        for k in range(2000):  # a chunk that shrinks stays zstd
+            writer.add_message(channel_id=channel, log_time=start + 10 + k,
+                               data=b'\x00\x01\x00\x00' + bytes(8), publish_time=start + 10 + k)
+        writer.finish()
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        chunks = reader.get_summary().chunk_indexes
+        assert [c.compression for c in chunks] == ['', 'zstd']
+        assert chunks[0].compressed_size == chunks[0].uncompressed_size
+        assert [m.log_time - start for _, _, m in reader.iter_messages()] == \
+            [0] + list(range(10, 2010))
+    doctor = os.path.join(os.path.dirname(sys.executable), 'pymcap-cli')
+    result = subprocess.run([doctor, 'doctor', str(path)], capture_output=True, text=True,
+                            timeout=120)
+    text = ' '.join((result.stdout + result.stderr).split())
+    assert result.returncode == 0 and 'passed MCAP doctor checks' in text, text
 
 
 def test_a_damaged_metadata_record_is_reported_and_the_states_still_load(tmp_path):

@@ -148,7 +148,8 @@ def test_mcap_doctor_passes_a_finalised_recording(launch, probe, tmp_path):
     out = result.stdout + result.stderr
     assert result.returncode == 0, out
     text = ' '.join(out.split())  # rich wraps its lines
-    assert 'passed MCAP doctor checks' in text and 'SUMMARY_OFFSET_WITHOUT_GROUP' not in text
+    assert 'passed MCAP doctor checks' in text and 'SUMMARY_OFFSET_WITHOUT_GROUP' not in text, \
+        text[-3000:]
 
 
 def test_record_never_overwrites(launch, probe, tmp_path):

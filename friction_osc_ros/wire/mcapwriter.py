@@ -9,7 +9,8 @@ pack of the entries (the library writes each entry by two calls in Python); ever
 (header, schema, channel, metadata, chunk, chunk index, statistics, summary offsets, footer) is
 written by the `mcap` library's own record classes, so the file layout is the library's (zstd
 chunks, CRCs of the uncompressed chunks and of the summary, repeated schemas and channels,
-statistics and chunk, metadata and message indexes, summary offsets). Held to `mcap.writer.Writer`
+statistics and chunk, metadata and message indexes, summary offsets); a chunk zstd would not
+shrink is stored raw. Held to `mcap.writer.Writer`
 by tests/test_recorder.py: the same calls give a file the library reads back identically.
 
 Schema and channel records are written to the data section as they are registered (outside
@@ -152,11 +153,15 @@ class FastMcapWriter:
             return
         data = bytes(self._chunk)
         compressed = zstandard.compress(data)
+        # A small chunk (the last, or one a flush closes) may not shrink: store it raw.
+        compression = 'zstd' if len(compressed) < len(data) else ''
+        if not compression:
+            compressed = data
         if self._message_count == 0 or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
         self._message_count += self._chunk_messages
-        chunk_start = self._write(Chunk(compression='zstd', data=compressed,
+        chunk_start = self._write(Chunk(compression=compression, data=compressed,
                                         message_start_time=self._chunk_start,
                                         message_end_time=self._chunk_end,
                                         uncompressed_crc=zlib.crc32(data),
@@ -175,7 +180,7 @@ class FastMcapWriter:
             message_start_time=self._chunk_start, message_end_time=self._chunk_end,
             chunk_start_offset=chunk_start, chunk_length=index_start - chunk_start,
             message_index_offsets=offsets,
-            message_index_length=self._stream.tell() - index_start, compression='zstd',
+            message_index_length=self._stream.tell() - index_start, compression=compression,
             compressed_size=len(compressed), uncompressed_size=len(data)))
         self._new_chunk()
 
