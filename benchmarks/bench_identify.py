@@ -2,7 +2,8 @@
 
 The log is the plant with known parameters, 1 mm / 1 cm/s sensor noise and a 12 ms input delay
 (friction_osc_ros/testing/rigs.py). The peer of the compiled rollout (`kernel.rollout`) is the
-same rollout through the engine's `advance_to`, point by point, timed the same way (medians).
+same rollout through the engine's `advance_to`, point by point, timed the same way (medians). Then
+how often the fit's 95 % intervals cover the truth over 20 rigs (testing/fit_coverage.py).
 """
 import os
 import tempfile
@@ -11,8 +12,9 @@ import time
 from common import median_time, row
 
 from friction_osc_ros.dynamics import make_engine, OscillatorParams
-from friction_osc_ros.identification import fit as fitting
 from friction_osc_ros.identification import identify, read_recording
+from friction_osc_ros.identification.problem import ShootingProblem
+from friction_osc_ros.testing.fit_coverage import coverage
 from friction_osc_ros.testing.rigs import excitation, simulate_rig, write_bag
 
 RIG = OscillatorParams(mass=1.2, stiffness=2.5, normal_force=1.0, mu_static=0.9, mu_kinetic=0.6,
@@ -40,7 +42,7 @@ def main() -> None:
     row('identify', 'largest relative error of mu_s, mu_k, m, k',
         f'{max(errors.values()):.2e}', '<= 2e-2')
     row('identify', 'delay found / true [ms]', f'{fit.delay * 1e3:.2f} / {DELAY * 1e3:g}')
-    problem = fitting._Problem(recording, fit.params, (), False, fit.delay, 0.05, [0],
+    problem = ShootingProblem(recording, fit.params, (), False, fit.delay, 0.05, [0],
                                len(recording.t) - 1, 1e-3, 1e-2, 'switch')
     n = len(recording.t) - 1
     compiled = median_time(lambda: problem.rollout(fit.params, fit.delay, 0, n, 0.0, 0.0), 3)
@@ -53,6 +55,20 @@ def main() -> None:
     row('identify', 'the same, event engine, one advance_to per input change [s]',
         f'{event:.3f}', f'{event / compiled:.1f}x')
     lugre()
+    honest_intervals()
+
+
+def honest_intervals() -> None:
+    """How often the 95 % intervals cover the truth over 20 rigs (own excitation and noise)."""
+    truth = OscillatorParams(mass=1.0, stiffness=2.0, normal_force=1.0, mu_static=1.15,
+                             mu_kinetic=0.8, base_velocity=0.4)
+    start = time.perf_counter()
+    counts, _ = coverage(truth, range(1, 21), 60.0, 0.005, (1e-4, 1e-3))
+    seconds = time.perf_counter() - start
+    row('identify', '95 % intervals covering the truth of 20 rigs (mu_s, mu_k, m, k)',
+        ' '.join(str(counts[n]) for n in ('mu_static', 'mu_kinetic', 'mass', 'stiffness')),
+        '17-20 each')
+    row('identify', '20 fits of 60 s rigs on 2 workers [s]', f'{seconds:.0f}')
 
 
 def lugre() -> None:
@@ -74,7 +90,7 @@ def lugre() -> None:
     row('identify', 'fit, LuGre, 20 s at 1 kHz (Stribeck pre-fit included) [s]', f'{total:.1f}')
     row('identify', 'LuGre: largest relative error (mu_s, mu_k, m, k, v_s, sigma_2)',
         f'{max(errors):.2e}', '<= 3e-2')
-    problem = fitting._Problem(recording, fit.params, (), False, fit.delay, 0.05, [0],
+    problem = ShootingProblem(recording, fit.params, (), False, fit.delay, 0.05, [0],
                                len(recording.t) - 1, 1e-3, 1e-2, 'switch')
     n = len(recording.t) - 1
     compiled = median_time(lambda: problem.rollout(fit.params, fit.delay, 0, n, 0.0, 0.0), 3)

@@ -438,6 +438,29 @@ def test_the_fit_covariance_round_trips_into_draws(tmp_path):
         Campaign.load(twice)
 
 
+def test_from_fit_keeps_the_fitted_delay_and_scales_the_covariance(tmp_path):
+    """The fitted delay is drawn by default (a fit's lag is part of the rig), never below 0;
+    `scale` multiplies the covariance (a fit's errors judged too small by the engineer)."""
+    names = ('mu_static', 'delay')
+    fitted = tmp_path / 'fitted.yaml'
+    fitted.write_text('/**:\n  ros__parameters:\n    mass: 1.0\n' + uncertainty_yaml(
+        names, {'mu_static': 1.0, 'delay': 0.002}, np.eye(2),
+        {'mu_static': 0.02, 'delay': 0.002}))
+    c = Campaign.load(campaign_file(tmp_path, vary=None, from_fit='fitted.yaml', samples=4096))
+    assert c.paths == ('plant.params.mu_static', 'actuator.force.delay')
+    delays = c.draws[:, 1]
+    assert delays.min() == 0.0 and np.mean(delays == 0.0) == pytest.approx(0.16, abs=0.02)
+    np.testing.assert_allclose(np.std(c.draws[:, 0]), 0.02, rtol=0.05)
+    scaled = Campaign.load(campaign_file(tmp_path, vary=None, samples=4096, from_fit={
+        'file': 'fitted.yaml', 'parameters': ['mu_static'], 'scale': 4.0}))
+    assert scaled.paths == ('plant.params.mu_static',)
+    np.testing.assert_allclose(np.std(scaled.draws[:, 0]), 0.04, rtol=0.05)
+    for bad in (0.0, -1.0, math.inf, 'big'):
+        with pytest.raises(CampaignError, match='from_fit.scale'):
+            Campaign.load(campaign_file(tmp_path, vary=None, from_fit={
+                'file': 'fitted.yaml', 'scale': bad}))
+
+
 
 @needs_chromium
 def test_the_report_opens_in_a_headless_browser_and_maps_the_boundary(tmp_path):

@@ -210,6 +210,9 @@ def test_the_fit_says_when_its_figures_say_it_does_not_know():
     assert any('mu_static rests on 3 breakaway' in n for n in notes)
     assert not _quality_warnings(0.01, 0.02, SimpleNamespace(stick=np.array([False] * 9)),
                                  ('mu_static',))
+    # A fit at the noise floor: its validation segments start from smoothed states (no alarm).
+    assert not _quality_warnings(0.0006, 0.0032, SimpleNamespace(stick=np.array([False] * 9)),
+                                 ('mu_static',))
     assert _quality_warnings(math.nan, math.nan, feats, ('mass',))
 
 
@@ -244,3 +247,55 @@ def test_a_parameter_the_data_do_not_pin_is_a_warning_or_exit_1():
     assert unidentified(fit) == ['mu_static = 10 +- 18.3']  # a delay of 0 is no failure
     fit.standard_errors['mass'] = math.nan
     assert len(unidentified(fit)) == 2
+
+
+# --- honest uncertainty ----------------------------------------------------------------------
+#: The rig of the trust issue: 60 s, noise 0.1 mm / 1 mm/s, a 5 ms input delay.
+HONEST_RIG = OscillatorParams(mass=1.0, stiffness=2.0, normal_force=1.0, mu_static=1.15,
+                              mu_kinetic=0.8, base_velocity=0.4)
+
+
+def test_the_95_percent_intervals_cover_the_truth_over_20_rigs():
+    """Each rig has its own excitation and independent noise; an honest 95 % interval covers
+    the truth 17-20 times of 20 (probability 0.98). Before: standard errors 27-93x too small
+    (a solver that stopped on a kink, a textbook covariance), 0-3 of 20."""
+    from friction_osc_ros.testing.fit_coverage import coverage
+    counts, fits = coverage(HONEST_RIG, range(1, 21), 60.0, 0.005, (1e-4, 1e-3))
+    table = '\n'.join(f'{f.seed}: ' + ', '.join(f'{n} {z:+.2f}' for n, z in f.z.items())
+                      for f in fits)
+    assert all(17 <= c <= 20 for c in counts.values()), f'{counts}\n{table}'
+    assert all(abs(f.delay - 0.005) < 2e-4 for f in fits), table
+    # No false alarm on a right model: white residuals, and held-out data predicted.
+    assert not [w for f in fits for w in f.warnings if 'white' in w or 'validation' in w]
+
+
+def test_a_model_error_widens_the_errors_and_warns_that_the_residuals_are_not_white(tmp_path):
+    """A Stribeck rig fitted with Coulomb's law: correlated residuals, a warning naming them,
+    and standard errors wider than the white-noise formula's (the sandwich)."""
+    from friction_osc_ros.identification import covariance
+    truth = HONEST_RIG.replace(friction_law='stribeck', stribeck_velocity=0.05,
+                               viscous_damping=0.1)
+    bag = rig_bag(tmp_path / 'stribeck.mcap', truth, duration=30.0, delay=0.005,
+                  noise=(1e-4, 1e-3), excite={'force': 0.3})
+    fit = identify(bag, law='coulomb')
+    notes = [w for w in fit.warnings if 'far from white' in w]
+    assert len(notes) == 1 and 'x the white-noise figure' in notes[0], fit.warnings
+    widening = float(notes[0].split('up to ')[1].split('x')[0])
+    assert widening > 3
+    rho = float(notes[0].split('position error ')[1].split(')')[0])
+    assert rho > covariance.NOT_WHITE
+
+
+def test_the_sandwich_is_the_textbook_covariance_for_white_residuals_and_wider_for_runs():
+    """Newey-West of independent scores is J^T J s^2 (to sampling error); AR(1) scores of
+    rho = 0.9 widen the variance by about (1 + rho) / (1 - rho) = 19."""
+    from friction_osc_ros.identification.covariance import andrews_bandwidth, newey_west
+    rng = np.random.default_rng(4)
+    white = rng.normal(size=(20000, 1))
+    assert newey_west(white, andrews_bandwidth(white))[0, 0] / 20000 == pytest.approx(1, abs=0.05)
+    ar = np.zeros((20000, 1))
+    for t in range(1, 20000):
+        ar[t] = 0.9 * ar[t - 1] + white[t]
+    lags = andrews_bandwidth(ar)
+    ratio = newey_west(ar, lags)[0, 0] / float(ar[:, 0] @ ar[:, 0])
+    assert lags > 10 and 12 < ratio < 22, (lags, ratio)

@@ -8,6 +8,7 @@ One YAML file = one campaign (strict keys, errors name the key, its line and the
       plant.params.mass: {normal: {mean: 1.0, stddev: 0.05}, bounds: [0.8, 1.2]}
       sensors.position.noise.stddev: {grid: [1.0e-5, 1.0e-4]}
     from_fit: fitted.yaml        # a multivariate normal over friction_osc_identify's fit
+                                 # ({file, parameters: [...], scale: 4} to choose, inflate)
     samples: 512
     sampling: sobol              # sobol | lhs | random
     seeds: {per_run: true}
@@ -31,7 +32,6 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from ..dynamics.params import FIELD_NAMES
 from ..identification.uncertainty import FitFileError, read_uncertainty
 from ..scenario import Scenario, ScenarioError
 from ..scenario.overrides import path_tokens, with_overrides
@@ -97,16 +97,21 @@ class FitPrior:
     file: str
     paths: tuple[str, ...]
     mean: np.ndarray
-    covariance: np.ndarray
+    covariance: np.ndarray  # the file's, times `scale`
 
     def from_unit(self, u: np.ndarray) -> np.ndarray:
         """Draws at probabilities `u` (n x k): mean + A z with A A^T = covariance, z = Phi^-1(u).
 
-        A is the symmetric square root (eigh), defined for a singular covariance too.
+        A is the symmetric square root (eigh), defined for a singular covariance too. A delay
+        drawn below 0 is 0 (no delay; a plant cannot answer early).
         """
         w, vectors = np.linalg.eigh(self.covariance)
         root = vectors * np.sqrt(np.clip(w, 0.0, None))
-        return self.mean + stats.norm.ppf(u) @ root.T
+        draws = self.mean + stats.norm.ppf(u) @ root.T
+        for i, path in enumerate(self.paths):
+            if path == FIT_PATHS['delay']:
+                draws[:, i] = np.maximum(draws[:, i], 0.0)
+        return draws
 
 
 @dataclass
@@ -341,7 +346,8 @@ class _CampaignParser(KeyedParser):
     def from_fit(self, value: Any, varied: set[str]) -> FitPrior:
         if isinstance(value, str):
             value = {'file': value}
-        value = self.mapping(value, 'from_fit', ('file', 'parameters'))
+        value = self.mapping(value, 'from_fit', ('file', 'parameters', 'scale'))
+        scale = self.number(value.get('scale', 1.0), 'from_fit.scale', 0.0, strict_low=True)
         if not isinstance(value.get('file'), str):
             raise self.fail('from_fit.file', 'is required: the file friction_osc_identify wrote')
         file = os.path.join(os.path.dirname(os.path.abspath(self.path)), value['file'])
@@ -351,7 +357,7 @@ class _CampaignParser(KeyedParser):
             fit = read_uncertainty(file)
         except FitFileError as error:
             raise self.fail('from_fit', str(error)) from None
-        wanted = value.get('parameters', [n for n in fit.names if n in FIELD_NAMES])
+        wanted = value.get('parameters', list(fit.names))  # the fitted delay too
         if not isinstance(wanted, list) or not wanted or any(n not in fit.names
                                                              for n in wanted):
             raise self.fail('from_fit.parameters', f'must be a non-empty list of the fitted '
@@ -361,7 +367,8 @@ class _CampaignParser(KeyedParser):
         twice = sorted(set(paths) & varied)
         if twice:
             raise self.fail(f'vary.{twice[0]}', 'is drawn from the fit too (from_fit): once only')
-        return FitPrior(file, paths, fit.mean[index], fit.covariance[np.ix_(index, index)])
+        return FitPrior(file, paths, fit.mean[index],
+                        scale * fit.covariance[np.ix_(index, index)])
 
     def report(self, value: Any, variations: tuple[Variation, ...],
                fit: Optional[FitPrior]) -> Optional[tuple[str, str]]:

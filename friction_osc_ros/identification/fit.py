@@ -6,8 +6,8 @@ inputs (held, shifted by the delay) is compared with the measured states, and th
 end is tied to the next segment's initial state by continuity residuals (Bock's multiple
 shooting: a wrong guess cannot drift across the whole record). scipy's bounded trust-region
 least squares solves it, with finite differences grouped by the Jacobian's sparsity (one
-rollout per parameter, four for all the segment states). Standard errors and correlations come
-from the Jacobian at the optimum (s^2 (J^T J)^-1, the delta method for mapped parameters).
+rollout per parameter, four for all the segment states), then polishes the optimum. Standard
+errors and correlations are covariance.py's sandwich (residuals that correlate widen them).
 """
 from dataclasses import dataclass, field
 import math
@@ -15,13 +15,13 @@ import time
 from typing import Any, Optional
 
 import numpy as np
-from scipy import sparse
 from scipy.optimize import least_squares
 
 from ..dynamics import (
     OscillatorParams,
 )
 from ..dynamics.params import FIELD_NAMES
+from .covariance import parameter_covariance, physical
 from .data import (
     DEFAULT_BASE_VELOCITY_TOPIC,
     DEFAULT_COMMAND_TOPIC,
@@ -45,9 +45,6 @@ LAW_PARAMETERS = {
     'lugre': ('mass', 'stiffness', 'mu_kinetic', 'mu_static', 'stribeck_velocity',
               'viscous_damping', 'bristle_stiffness', 'bristle_damping'),
 }
-#: A correlation beyond this, a condition number beyond `ILL_CONDITIONED`: warnings.
-HIGH_CORRELATION = 0.99
-ILL_CONDITIONED = 1e10
 
 
 @dataclass
@@ -146,7 +143,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     max_delay : float
         Upper bound of the input delay [s].
     max_iterations : int
-        Function evaluations of the least-squares solver (its Jacobians not counted).
+        Function evaluations of each solver stage (the solve, each polish).
 
     Raises
     ------
@@ -179,7 +176,7 @@ def identify(source: Any, law: str = 'coulomb', joint: Optional[str] = None,
     result = _solve(problem, guess, delay0, feats, starts, max_iterations)
     p, delay = problem.to_params(result.x[:problem.n_global])
     free = names + (('delay',) if problem.fit_delay else ())
-    errors, correlation, diagnostics = _uncertainty(problem, result, free, p)
+    errors, correlation, diagnostics = parameter_covariance(problem, result, free)
     notes += diagnostics + _pinning_notes(free, {n: delay if n == 'delay' else float(
         getattr(p, n)) for n in free}, errors) + _solution_notes(problem, result, free)
     curves, nrmse_fit, nrmse_validation = _curves(problem, result, p, delay, feats, step)
@@ -287,13 +284,37 @@ def _solve(problem: ShootingProblem, guess: OscillatorParams, delay0: float, fea
     z0 = np.concatenate((theta0, states0))
     z_low = np.concatenate((low, np.full(len(states0), -np.inf)))
     z_high = np.concatenate((high, np.full(len(states0), np.inf)))
-    result = least_squares(problem.residuals, z0, jac='2-point',
-                           jac_sparsity=problem.sparsity(), bounds=(z_low, z_high),
-                           x_scale='jac', max_nfev=max_iterations,
-                           diff_step=(LUGRE_DIFF_STEP if problem.base.law_traits.bristles
-                                      else DIFF_STEP),
-                           method='trf', tr_solver='lsmr')
+    step = LUGRE_DIFF_STEP if problem.base.law_traits.bristles else DIFF_STEP
+    options = dict(jac=lambda z: problem.jacobian(z, step, z_high),
+                   bounds=(z_low, z_high), x_scale=1.0, max_nfev=max_iterations, method='trf',
+                   tr_solver='exact')
+    result = least_squares(problem.residuals, z0, **options)
+    evaluations = result.nfev
+    for _ in range(MAX_POLISHES):  # a fresh trust region steps on where the last one stalled
+        polished = least_squares(problem.residuals, result.x, **options)
+        evaluations += polished.nfev
+        improved = polished.cost < result.cost - POLISH_GAIN
+        if polished.cost <= result.cost:
+            result = polished
+        if not improved:
+            break
+    result.nfev = evaluations
     return result
+
+
+#: The solver's restarts from its own optimum, and the cost gain that earns another one (the
+#: cost is half the chi-square of the noise-scaled residuals: 0.01 moves a parameter by about
+#: a tenth of its standard error). Stick-slip makes the cost kinked (a breakaway moves with
+#: mu_s); scipy's trust region stops on such a kink as converged (xtol) while the optimum lies
+#: a few per mille further along the weakly pinned direction (mass, stiffness and mu together):
+#: the fit was then tens of its standard errors from the truth. The unknowns are unscaled
+#: (x_scale 1: log10 of the wide-ranging ones); scaling by the Jacobian stalled more often.
+MAX_POLISHES, POLISH_GAIN = 4, 0.01
+
+
+#: The multiples of the guessed mu_s - mu_k gap `_scan_static` tries: coarse, and fine near the
+#: guess (a breakaway that the spring force only just reaches is lost by a gap 3 % too wide).
+SCAN_FACTORS = (0.25, 0.5, 0.75, *np.round(np.linspace(0.8, 1.2, 17), 3).tolist(), 1.5, 2.0, 3.0)
 
 
 def _scan_static(problem: ShootingProblem, theta: np.ndarray, states: np.ndarray, low: np.ndarray,
@@ -306,7 +327,7 @@ def _scan_static(problem: ShootingProblem, theta: np.ndarray, states: np.ndarray
     i = problem.names.index('mu_static')
     gap = max(theta[i], 0.05 * max(problem.base.mu_kinetic, 0.01))
     best = (math.inf, theta)
-    for factor in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0):
+    for factor in SCAN_FACTORS:
         trial = theta.copy()
         trial[i] = min(max(gap * factor, low[i] + 1e-9), high[i] - 1e-9)
         cost = float(np.sum(problem.residuals(np.concatenate((trial, states))) ** 2))
@@ -321,8 +342,10 @@ def _nrmse(simulated: np.ndarray, measured: np.ndarray) -> float:
         else math.nan
 
 
-#: Validation error above this multiple of the fit error: the model does not generalise.
-VALIDATION_RATIO = 3.0
+#: Validation error above this multiple of the fit error, and above `VALIDATION_FLOOR` (1 % of
+#: the position's spread: a validation segment starts from the smoothed measured state, whose
+#: error alone is several times a fit at the noise floor), says the model does not generalise.
+VALIDATION_RATIO, VALIDATION_FLOOR = 3.0, 0.01
 #: Fewer breakaways than this leave mu_static resting on a handful of events.
 MIN_BREAKAWAYS = 5
 
@@ -333,8 +356,8 @@ def _quality_warnings(nrmse_fit: float, nrmse_validation: float, feats: '_Featur
     notes = []
     if not math.isfinite(nrmse_fit):
         notes.append('the fit error is not finite: the fitted model did not follow the record')
-    if math.isfinite(nrmse_validation) and nrmse_validation > VALIDATION_RATIO * max(
-            nrmse_fit, 1e-12):
+    if math.isfinite(nrmse_validation) and nrmse_validation > max(
+            VALIDATION_FLOOR, VALIDATION_RATIO * nrmse_fit):
         notes.append(f'the validation error (NRMSE {nrmse_validation:.3g}) is '
                      f'{nrmse_validation / max(nrmse_fit, 1e-12):.3g}x the fit error '
                      f'({nrmse_fit:.3g}): the model does not predict the held-out data '
@@ -359,76 +382,45 @@ def _shooting_curves(problem: ShootingProblem, z: np.ndarray, p: OscillatorParam
     return np.concatenate(ts), np.concatenate(xs)
 
 
+def _validation_start(problem: ShootingProblem, p: OscillatorParams, delay: float, a: int,
+                      b: int, x0: float, v0: float) -> tuple[float, float]:
+    """The initial state of a validation segment that fits it best (the parameters held).
+
+    A smoothed measured state is off by its noise, and a stick-slip model turns a start a
+    hair off into a breakaway missed or made, a prediction lost for the whole segment: the
+    model's prediction is judged from the start that suits it, as its fitting segments are.
+    """
+    rec = problem.recording
+
+    def errors(state: np.ndarray) -> np.ndarray:
+        x, v = problem.rollout(p, delay, a, b, float(state[0]), float(state[1]))
+        out = [(x - rec.x[a:b + 1]) / problem.sigma_x]
+        if rec.v is not None:
+            out.append((v - rec.v[a:b + 1]) / problem.sigma_v)
+        r = np.concatenate(out)
+        return np.where(np.isfinite(r), r, 1e6)
+
+    start = least_squares(errors, np.array([x0, v0]), x_scale=np.array(
+        [problem.sigma_x, problem.sigma_v]), max_nfev=VALIDATION_EVALUATIONS)
+    return float(start.x[0]), float(start.x[1])
+
+
+#: Function evaluations for a validation segment's initial state.
+VALIDATION_EVALUATIONS = 30
+
+
 def _validation(problem: ShootingProblem, feats: _Features, p: OscillatorParams, delay: float,
                 step: int) -> tuple[np.ndarray, np.ndarray]:
     n = len(problem.recording.t)
     ts, xs = [], []
     for a in range(problem.stop, n - 1, step):
         b = min(a + step, n - 1)
-        x, _ = problem.rollout(p, delay, a, b, feats.x[a], feats.v[a])
+        x0, v0 = _validation_start(problem, p, delay, a, b, feats.x[a], feats.v[a])
+        x, _ = problem.rollout(p, delay, a, b, x0, v0)
         last = b if b == n - 1 else b - 1
         ts.append(problem.recording.t[a:last + 1])
         xs.append(x[:last - a + 1])
     return np.concatenate(ts), np.concatenate(xs)
-
-
-def _uncertainty(problem: ShootingProblem, result: Any, free: tuple[str, ...], p: OscillatorParams
-                 ) -> tuple[dict[str, float], np.ndarray, list[str]]:
-    """Standard errors and correlations of the physical free parameters, and warnings."""
-    notes: list[str] = []
-    J = result.jac.toarray() if sparse.issparse(result.jac) else np.asarray(result.jac)
-    m, n = J.shape
-    dof = max(m - n, 1)
-    s2 = 2.0 * result.cost / dof
-    scale = np.linalg.norm(J, axis=0)
-    k = problem.n_global
-    zero = [free[i] for i in range(k) if scale[i] == 0.0]
-    for name in zero:
-        notes.append(f'{name}: the data do not depend on it at all (zero Jacobian column): '
-                     'it cannot be identified from this record')
-    scale = np.where(scale > 0, scale, 1.0)
-    Js = J / scale
-    u, sv, vt = np.linalg.svd(Js, full_matrices=False)
-    condition = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
-    if condition > ILL_CONDITIONED and not zero:
-        weakest = vt[-1, :k]
-        involved = [free[i] for i in np.argsort(-np.abs(weakest))[:2]
-                    if abs(weakest[i]) > 0.3]
-        notes.append(f'the Jacobian is ill-conditioned (condition number {condition:.3g}): the '
-                     f'data cannot pin {" and ".join(involved) or "the segment states"} '
-                     'separately')
-    inverse = (vt.T / np.where(sv > sv[0] * 1e-14, sv ** 2, np.inf)) @ vt
-    covariance_theta = s2 * inverse[:k, :k] / np.outer(scale[:k], scale[:k])
-    # The physical parameters as functions of the fitted coordinates (delta method).
-    theta = result.x[:k]
-    G = np.zeros((k, k))
-    for j in range(k):
-        h = 1e-7 * max(1.0, abs(theta[j]))
-        up, down = theta.copy(), theta.copy()
-        up[j] += h
-        down[j] -= h
-        G[:, j] = (_physical(problem, up, free) - _physical(problem, down, free)) / (2 * h)
-    covariance = G @ covariance_theta @ G.T
-    errors = {}
-    for i, name in enumerate(free):
-        errors[name] = math.inf if name in zero else float(math.sqrt(max(covariance[i, i], 0.0)))
-    sd = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    with np.errstate(invalid='ignore', divide='ignore'):
-        correlation = covariance / np.outer(sd, sd)
-    for i in range(k):
-        for j in range(i + 1, k):
-            if abs(correlation[i, j]) > HIGH_CORRELATION:
-                notes.append(f'{free[i]} and {free[j]} are correlated at '
-                             f'{correlation[i, j]:.4f}: the data pin a combination of them')
-    return errors, correlation, notes
-
-
-def _physical(problem: ShootingProblem, theta: np.ndarray, free: tuple[str, ...]) -> np.ndarray:
-    try:
-        p, delay = problem.to_params(theta)
-    except ValueError:
-        return np.full(len(free), np.nan)
-    return np.array([delay if name == 'delay' else getattr(p, name) for name in free])
 
 
 #: A parameter whose standard error exceeds this fraction of its value is poorly pinned (a
@@ -476,7 +468,7 @@ def _solution_notes(problem: ShootingProblem, result: Any, free: tuple[str, ...]
 
 def _bounds_hit(problem: ShootingProblem, theta: np.ndarray, free: tuple[str, ...]):
     low, high = problem.bounds()
-    values = _physical(problem, theta, free)
+    values = physical(problem, theta, free)
     for i, name in enumerate(free):
         span = high[i] - low[i]
         if theta[i] - low[i] < 1e-6 * span:

@@ -63,7 +63,7 @@ def _initial_guess(rec: Recording, base: OscillatorParams, feats: _Features, nam
     best = None
     sign = np.sign(feats.belt - feats.v)
     for lag in candidates:
-        columns = [-feats.x, sign, np.ones(len(rec.t))]
+        columns = [-feats.x, sign]
         if has_force:
             columns.insert(1, rec.force.at(rec.t - lag))
         if base.law_traits.slip_curve is SlipCurve.STRIBECK:

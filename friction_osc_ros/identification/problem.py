@@ -206,6 +206,60 @@ class ShootingProblem:
         n = self.stop - self.starts[0] + 1
         return n * (2 if self.recording.v is not None else 1) + 2 * (len(self.starts) - 1)
 
+    def _blocks(self):
+        """Per segment: (first sample, last sample counted, has a continuity pair)."""
+        ends = list(self.starts[1:]) + [self.stop]
+        for s, (a, b) in enumerate(zip(self.starts, ends, strict=True)):
+            yield int(a), int(b if s == len(self.starts) - 1 else b - 1), s + 1 < len(self.starts)
+
+    def row_samples(self) -> np.ndarray:
+        """The sample index of each residual (a continuity pair: the next segment's first)."""
+        per = 2 if self.recording.v is not None else 1
+        rows = []
+        for a, last, joined in self._blocks():
+            rows += [np.arange(a, last + 1)] * per
+            if joined:
+                rows.append(np.full(2, last + 1))
+        return np.concatenate(rows)
+
+    def position_autocorrelation(self, residuals: np.ndarray) -> float:
+        """The lag-1 autocorrelation of the position residuals, pooled over the segments."""
+        per = 2 if self.recording.v is not None else 1
+        row, products, squares = 0, 0.0, 0.0
+        for a, last, joined in self._blocks():
+            x = residuals[row:row + last - a + 1]
+            products += float(x[1:] @ x[:-1])
+            squares += float(x @ x)
+            row += per * (last - a + 1) + (2 if joined else 0)
+        return products / squares if squares > 0 else math.nan
+
+    def jacobian(self, z: np.ndarray, step: float, high: np.ndarray) -> np.ndarray:
+        """The residuals' Jacobian at `z` (dense), by forward differences grouped by sparsity.
+
+        The step is relative (h = step max(1, |z|)), backwards where it would pass `high`. One
+        rollout of every segment per global unknown, four for all the segment states (the x or
+        v of every other segment at once: their residuals do not overlap). Dense, for scipy's
+        exact trust-region solver: its iterative lsmr solver crawled along the weakly pinned
+        direction (mass, stiffness and mu together) for hundreds of iterations where the exact
+        one converges in tens.
+        """
+        base = self.residuals(z)
+        n = len(z)
+        h = step * np.where(z >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(z))
+        h = np.where(z + h > high, -np.abs(h), h)
+        pattern = self.sparsity().tocsc()
+        J = np.zeros((len(base), n))
+        k = self.n_global
+        groups = [[j] for j in range(k)] + [list(range(k + first, n, 4)) for first in range(4)]
+        for group in (g for g in groups if g):
+            shifted = z.copy()
+            shifted[group] += h[group]
+            difference = self.residuals(shifted) - base
+            for j in group:
+                rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
+                J[rows, j] = difference[rows] / h[j]
+        return J
+
     def sparsity(self) -> sparse.csr_matrix:
         """Which unknowns each residual depends on (for the sparse finite differences)."""
         per = 2 if self.recording.v is not None else 1
