@@ -295,3 +295,64 @@ def test_a_settling_band_relative_to_each_step(tmp_path):
         (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
         with pytest.raises(ScenarioError, match="percentage such as '2 %'"):
             Scenario.load(str(tmp_path / 's.yaml'))
+
+
+# --- planned moves ---------------------------------------------------------------------------
+
+def test_move_metrics_by_hand():
+    """A ramp 0 -> 1 over [1, 2] s followed 0.1 s late, overshooting to 1.1 and back by 2.5 s."""
+    r = np.clip(T - 1.0, 0.0, 1.0)
+    y = np.clip(T - 1.1, 0.0, 1.1)
+    y[T >= 2.5] = 1.0
+    move = metrics.Move(1.0, 2.0, 0.0, 1.0, 4.0)
+    assert metrics.following_error(T, y, r, move) == pytest.approx(0.1)
+    assert metrics.settling_time(T, y, move.arrival(), 0.05) == pytest.approx(0.5)  # 2.5 - 2
+    assert metrics.settling_time(T, y, move.arrival(), 0.15) == pytest.approx(0.0)
+    assert math.isnan(metrics.following_error(T, y, r, metrics.Move(5.0, 6.0, 0, 1, 7.0)))
+
+
+def test_profiles_and_trajectories_know_their_moves(tmp_path):
+    from friction_osc_ros.scenario.inputs import Profile, Segment, Table
+    ramps = Profile((Segment(0.0, value=0.1), Segment(1.0, ramp_to=0.5, over=2.0),
+                     Segment(2.0, value=0.3), Segment(4.0, ramp_to=0.3, over=1.0),
+                     Segment(6.0, ramp_to=0.0, over=1.0)))
+    # the first ramp is cut by the step at 2 s (at 0.3); a ramp to where it is is no move
+    assert ramps.moves(10.0) == [metrics.Move(1.0, 2.0, 0.1, 0.3, 2.0),
+                                 metrics.Move(6.0, 7.0, 0.3, 0.0, 10.0)]
+    table = Table(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0]),
+                  np.array([0.0, 0.0, 0.2, 0.4, 0.4, 0.1]))
+    assert table.moves(9.0) == [metrics.Move(1.0, 3.0, 0.0, 0.4, 4.0),
+                                metrics.Move(4.0, 5.0, 0.4, 0.1, 9.0)]
+
+
+MOVE_SCENARIO = {
+    'name': 'planned_move', 'plant': {'preset': 'moving_base_coulomb',
+                                      'params': {'base_velocity': 0.0}},
+    'duration': 6.0, 'step_size': 0.001,
+    'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                      {'at': 1.0, 'ramp_to': 0.3, 'over': 1.5}]},
+    'assessments': [
+        {'kind': 'following_error', 'signal': 'x', 'below': 0.1},
+        {'kind': 'move_settling_time', 'signal': 'x', 'tolerance': '10 %', 'below': 3.0},
+        {'kind': 'overshoot', 'signal': 'x', 'below': 20.0}]}
+
+
+def test_a_planned_move_is_judged_by_following_error_and_settling_after_it(tmp_path):
+    scenario = Scenario.from_dict(MOVE_SCENARIO, str(tmp_path / 's.yaml'))
+    tracked = {a.kind: a for a in run_scenario(scenario, controller=_pid()).assessments}
+    assert tracked['following_error'].passed, tracked['following_error'].message
+    assert tracked['move_settling_time'].passed, tracked['move_settling_time'].message
+    assert tracked['move_settling_time'].window == (2.5, 6.0)
+    assert tracked['overshoot'].passed is None and 'following_error' in \
+        tracked['overshoot'].message  # a ramp has no step: pointed to the move metrics
+    stuck = {a.kind: a for a in run_scenario(scenario, controller=lambda t, x, v: 0.0
+                                             ).assessments}
+    assert stuck['following_error'].passed is False
+    assert stuck['following_error'].value == pytest.approx(0.3)  # the whole move, at its end
+    assert stuck['move_settling_time'].value == math.inf
+    # An independent figure: the max |r - x| of the tracked run's samples within the ramp.
+    result = run_scenario(scenario, controller=_pid())
+    sig = result.signals
+    inside = (sig['t'] >= 1.0) & (sig['t'] <= 2.5)
+    by = {a.kind: a for a in result.assessments}
+    assert by['following_error'].value == np.max(np.abs(sig['reference'] - sig['x'])[inside])

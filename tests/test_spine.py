@@ -17,7 +17,7 @@ from friction_osc_ros.scenario import (
     ScenarioPlant,
     ScenarioStepper,
 )
-from friction_osc_ros.scenario.assessments import below
+from friction_osc_ros.scenario.kinds import below
 from friction_osc_ros.scenario.schema import json_schema, reference_markdown
 from friction_osc_ros.scenario.stepper import Trace
 from friction_osc_ros.testing import (
@@ -246,7 +246,7 @@ def test_the_kinds_the_report_and_the_campaign_report_read_are_the_rows():
     assert closed == ['no_stick_after', 'stick_count', 'stick_fraction', 'stick_time']
     assert {k for k, row in ASSESSMENTS.items() if row.needs_reference} == {
         'overshoot', 'rise_time', 'settling_time', 'steady_state_error', 'tracking_error',
-        'iae', 'ise', 'itae'}
+        'iae', 'ise', 'itae', 'following_error', 'move_settling_time'}
 
 
 # ----------------------------------------------------------------------------- watchdog

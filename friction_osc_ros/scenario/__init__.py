@@ -5,15 +5,13 @@ in-process runner and sim_node's scenario mode both drive.
 
 No ROS: the runners that start and record the plant are `friction_osc_ros.testing`.
 """
-from .assessments import (
+from .assessments import closed_form_margin, evaluate, reference_of
+from .kinds import (
     Assessment,
     AssessmentKind,
     AssessmentResult,
     ASSESSMENTS,
-    closed_form_margin,
     Drawing,
-    evaluate,
-    reference_of,
     register,
 )
 from .plant import reference_at, reference_signals, ScenarioPlant

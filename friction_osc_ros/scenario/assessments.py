@@ -5,7 +5,6 @@ the JSON Schema and the docs read them), its evaluation on a completed run, what
 draws, whether it needs a reference and the closed form that decides it where one does
 (eqs. 12-14). `register` adds a kind; nothing else names the kinds.
 """
-from dataclasses import dataclass, field
 import math
 from typing import Any, Callable, Optional
 
@@ -13,111 +12,19 @@ import numpy as np
 
 from ..dynamics import closed_form, Trajectory
 from . import metrics
-
-Signals = dict[str, np.ndarray]
-
-
-@dataclass(frozen=True)
-class Assessment:
-    """One assessment of a scenario: its `kind`, its name and its options (the row's keys)."""
-
-    kind: str
-    name: str
-    options: dict
-
-
-@dataclass(frozen=True)
-class AssessmentResult:
-    """One verdict: passed (None if it could not be evaluated), measured value, limit, margin.
-
-    `margin` is positive when passing (how far from the limit); `expected` is a closed-form
-    value where one exists; `window` the span of simulated time judged.
-    """
-
-    name: str
-    kind: str
-    passed: Optional[bool]
-    value: float
-    limit: float
-    margin: float
-    message: str
-    expected: Optional[float] = None
-    window: tuple[float, float] = (0.0, math.inf)
-
-
-@dataclass(frozen=True)
-class Drawing:
-    """What the report draws in a kind's panel.
-
-    `signal`: drawn when the assessment has no `signal` key; `band`: +-tolerance about the
-    target (or the reference's value at the window's end); `target`: a line at `target`;
-    `limit`: lines at +-`limit`; `mark`: the value is a time, marked from 0 ('time') or from
-    the window's start ('from_window').
-    """
-
-    signal: str = 'x'
-    band: bool = False
-    target: bool = False
-    limit: bool = False
-    mark: Optional[str] = None
-
-
-#: evaluate(assessment, signals, log, scenario) -> AssessmentResult (a completed run).
-Evaluate = Callable[[Assessment, Signals, Trajectory, Any], AssessmentResult]
-#: closed_form(assessment, scenario) -> (margin, equation) or None where none applies.
-ClosedForm = Callable[[Assessment, Any], Optional[tuple[float, str]]]
-
-
-@dataclass(frozen=True)
-class AssessmentKind:
-    """One kind of assessment: everything every part of the package needs of it."""
-
-    name: str
-    keys: tuple[str, ...]
-    value: str
-    passes: str
-    evaluate: Evaluate
-    optional: tuple[tuple[str, Any], ...] = ()
-    choices: tuple[tuple[str, tuple[str, ...]], ...] = ()
-    drawing: Drawing = field(default_factory=Drawing)
-    #: True if it compares a signal with the scenario's reference (it needs one).
-    needs_reference: bool = False
-    #: Keys that may be given as a percentage of the step ('2 %'): kept as a fraction, with
-    #: `<key>_relative` True.
-    percent_keys: tuple[str, ...] = ()
-    closed_form: Optional[ClosedForm] = None
-
-
-#: Keys of an assessment that are non-negative numbers (the others are any finite number).
-NON_NEGATIVE_KEYS = ('tolerance', 'below', 'limit', 'hold', 'bound')
-#: Every assessment kind by name (besides `kind`, each takes an optional `name`).
-ASSESSMENTS: dict[str, AssessmentKind] = {}
-
-
-def register(kind: AssessmentKind) -> AssessmentKind:
-    """Add `kind` to the registry (parsed, judged, drawn, in the schema and the docs)."""
-    ASSESSMENTS[kind.name] = kind
-    return kind
-
-
-def result(a: Assessment, passed: bool, value: float, limit: float, margin: float, text: str,
-           window: tuple[float, float], expected: Optional[float] = None) -> AssessmentResult:
-    """A judged verdict of `a`."""
-    return AssessmentResult(a.name, a.kind, bool(passed), float(value), float(limit),
-                            float(margin), text, expected, window)
-
-
-def unjudged(a: Assessment, limit: float, reason: str) -> AssessmentResult:
-    """A verdict that could not be evaluated (never a pass)."""
-    return AssessmentResult(a.name, a.kind, None, math.nan, limit, math.nan,
-                            f'not evaluated: {reason}')
-
-
-def below(a: Assessment, value: float, text: str,
-          window: tuple[float, float], expected: Optional[float] = None) -> AssessmentResult:
-    """The verdict of a kind that passes when its value is below `below` (NaN never does)."""
-    limit = a.options['below']
-    return result(a, value < limit, value, limit, limit - value, text, window, expected)
+from .kinds import (
+    Assessment,
+    AssessmentKind,
+    AssessmentResult,
+    ASSESSMENTS,
+    below,
+    Drawing,
+    Evaluate,
+    register,
+    result,
+    Signals,
+    unjudged,
+)
 
 
 def _end(signals: Signals) -> float:
@@ -336,26 +243,63 @@ def _against_reference(evaluate: Callable[[np.ndarray, np.ndarray, dict], tuple[
     return judge
 
 
+def _worst_piece(a: Assessment, sig: Signals, sc: Any, pieces: str, none: str,
+                 measure: Callable[..., float]) -> Any:
+    """(value, piece, count) of the worst step or move of the signal's reference.
+
+    `pieces` names the reference's method ('steps', 'moves'); a verdict where it cannot be
+    judged.
+    """
+    o = a.options
+    reference = reference_of(o['signal'], sig, sc)
+    if reference is None:
+        return unjudged(a, o['below'], f'{o["signal"]} has no reference in the scenario')
+    source = (sc.reference_velocity if o['signal'] in ('v', 'v_measured')
+              else sc.reference_position)
+    found = getattr(source, pieces)(_end(sig)) if source is not None else []
+    if not found:
+        return unjudged(a, o['below'], none)
+    y = sig[o['signal']].astype(float)
+    values = [measure(sig['t'], y, reference, piece, o) for piece in found]
+    worst = _worst(values)
+    return values[worst], found[worst], len(found)
+
+
 def _per_step(measure: Callable[[np.ndarray, np.ndarray, metrics.Step, dict], float],
               unit: str) -> Evaluate:
     """A kind judged on each step of the reference, the worst step deciding."""
     def judge(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
-        o, t = a.options, sig['t']
-        if reference_of(o['signal'], sig, sc) is None:
-            return unjudged(a, o['below'], f'{o["signal"]} has no reference in the scenario')
-        source = (sc.reference_velocity if o['signal'] in ('v', 'v_measured')
-                  else sc.reference_position)
-        steps = source.steps(_end(sig)) if source is not None else []
-        if not steps:
-            return unjudged(a, o['below'], 'the reference has no step')
-        y = sig[o['signal']].astype(float)
-        values = [measure(t, y, step, o) for step in steps]
-        worst = _worst(values)
-        value, step = values[worst], steps[worst]
+        worst = _worst_piece(a, sig, sc, 'steps', 'the reference has no step (a planned move '
+                             'is judged by following_error and move_settling_time)',
+                             lambda t, y, r, step, o: measure(t, y, step, o))
+        if isinstance(worst, AssessmentResult):
+            return worst
+        value, step, count = worst
         what = ('did not reach 90 % of the step' if math.isnan(value) else
                 f'{a.kind.replace("_", " ")} {value:.6g} {unit}')
         return below(a, value, f'{what} of the step {step.r0:g} -> {step.r1:g} at t = '
-                     f'{step.at:g} s (the worst of {len(steps)})', (step.at, step.until))
+                     f'{step.at:g} s (the worst of {count})', (step.at, step.until))
+    return judge
+
+
+def _per_move(measure: Callable[[np.ndarray, np.ndarray, np.ndarray, metrics.Move, dict],
+                                 float], unit: Optional[str], after_move: bool) -> Evaluate:
+    """A kind judged on each planned move of the reference, the worst move deciding.
+
+    Judged over the move (ramps, trajectory rows), or from its end (`after_move`). No `unit`:
+    the signal's (m, m/s).
+    """
+    def judge(a: Assessment, sig: Signals, log: Trajectory, sc: Any) -> AssessmentResult:
+        worst = _worst_piece(a, sig, sc, 'moves', 'the reference has no planned move (a ramp, '
+                             'or trajectory rows that change)', measure)
+        if isinstance(worst, AssessmentResult):
+            return worst
+        value, move, count = worst
+        shown = unit or ('m/s' if a.options['signal'] in ('v', 'v_measured', 'velocity_error')
+                         else 'm')
+        return below(a, value, f'{a.kind.replace("_", " ")} {value:.6g} {shown} of the move '
+                     f'{move.r0:g} -> {move.r1:g} over {move.at:g}-{move.end:g} s (the worst of '
+                     f'{count})', (move.end, move.until) if after_move else (move.at, move.end))
     return judge
 
 
@@ -401,6 +345,20 @@ for _kind in (
                    "step ('2 %')", _BELOW,
                    _per_step(lambda t, y, s, o: metrics.settling_time(
                        t, y, s, band_of(o, s)), 's'),
+                   drawing=Drawing(band=True, mark='from_window'), needs_reference=True,
+                   percent_keys=('tolerance',)),
+    AssessmentKind('following_error', ('signal', 'below'), 'the worst max |reference - '
+                   "signal| while the reference's planned moves run (ramps, trajectory rows "
+                   'that change) [unit of the signal]', _BELOW,
+                   _per_move(lambda t, y, r, m, o: metrics.following_error(t, y, r, m), None,
+                             after_move=False),
+                   needs_reference=True),
+    AssessmentKind('move_settling_time', ('signal', 'tolerance', 'below'), 'the worst time '
+                   "after the end of each planned move to settle into +-tolerance of the move's "
+                   "final value [s] (inf: not settled before the reference's next change or the "
+                   "end); `tolerance` in the signal's unit, or a percentage of the move ('2 %')",
+                   _BELOW, _per_move(lambda t, y, r, m, o: metrics.settling_time(
+                       t, y, m.arrival(), band_of(o, m.arrival())), 's', after_move=True),
                    drawing=Drawing(band=True, mark='from_window'), needs_reference=True,
                    percent_keys=('tolerance',)),
     AssessmentKind('steady_state_error', _ERROR, 'mean |reference - signal| after `after`',

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..wire.cdr import CdrError, float64_value, parse_joint_state
 from ..yamlfile import KeyedParser, MAX_FILE_SIZE, regular_file, show
-from .metrics import Step
+from .metrics import Move, Step
 
 #: The largest CSV trajectory read [bytes].
 MAX_TABLE_SIZE = 64 * MAX_FILE_SIZE
@@ -77,8 +77,24 @@ class Profile:
             before = self.value_at(segment.at - 1e-9) if segment.at > 0 else self.initial
             if math.isfinite(before) and before != segment.value:
                 jumps.append((segment.at, before, segment.value))
-        ends = [at for at, _, _ in jumps[1:]] + [end]
+        ends = [at for at, _, _ in jumps[1:]] + [end] if jumps else []
         return [Step(at, r0, r1, until) for (at, r0, r1), until in zip(jumps, ends, strict=True)]
+
+    def moves(self, end: float) -> list[Move]:
+        """The ramps of the profile that change its value, cut at the next segment.
+
+        Each is judged until the next segment or `end` [s].
+        """
+        out = []
+        starts = [s.at for s in self.segments[1:]] + [end]
+        for segment, following in zip(self.segments, starts, strict=True):
+            if segment.ramp_to is None or segment.over <= 0:
+                continue
+            stop = min(segment.at + segment.over, following)
+            r0, r1 = self.value_at(segment.at), self.value_at(stop)
+            if stop > segment.at and r0 != r1:
+                out.append(Move(segment.at, stop, r0, r1, max(following, stop)))
+        return out
 
     def breakpoints(self) -> list[float]:
         """The times [s] at which the profile changes its law (applied exactly there)."""
@@ -108,6 +124,16 @@ class Table:
     def steps(self, end: float) -> list[Step]:
         """None: a table has no steps."""
         return []
+
+    def moves(self, end: float) -> list[Move]:
+        """The runs of rows whose values change, each judged until the next run or `end`."""
+        changing = np.diff(self.values) != 0
+        edges = np.diff(np.concatenate(([0], changing.astype(np.int8), [0])))
+        firsts, lasts = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        until = [float(self.times[i]) for i in firsts[1:]] + [end]
+        return [Move(float(self.times[a]), float(self.times[b]), float(self.values[a]),
+                     float(self.values[b]), max(u, float(self.times[b])))
+                for a, b, u in zip(firsts, lasts, until, strict=True)]
 
 
 #: An input over simulated time: a profile of segments or a table.

@@ -10,6 +10,10 @@ ts, judged until the next step (or the end):
 * settling time = the time after ts from which |y - r1| stays within the tolerance to the end of
   the window, minus ts [s] (inf if it never settles).
 
+For a planned move of the reference (a ramp, or trajectory rows that change) from r0 at ta to
+r1 at te: the following error is max |r - y| over ta <= t <= te; settling after the move is the
+settling time of the step to r1 at te (judged until the reference's next change).
+
 One window rule for every metric and assessment: a window from `after` to `before` holds the
 samples with after <= t <= before (`window`), to within WINDOW_EPS, so that the grids of an
 in-process run (t = k h) and of its log (t = stamp x 1e-9) give the same samples.
@@ -28,6 +32,25 @@ class Step:
     r0: float
     r1: float
     until: float
+
+
+@dataclass(frozen=True)
+class Move:
+    """A planned move of the reference: from `r0` at `at` to `r1` at `end` [s].
+
+    A ramp, or rows of a trajectory that change; judged until `until` [s] (the reference's
+    next change).
+    """
+
+    at: float
+    end: float
+    r0: float
+    r1: float
+    until: float
+
+    def arrival(self) -> Step:
+        """The move's end as a step to `r1` (what settling after the move is judged on)."""
+        return Step(self.end, self.r0, self.r1, self.until)
 
 
 #: How far a sample may stand outside a window's ends and be in it [s] (far below a step, the
@@ -81,6 +104,12 @@ def settling_time(t: np.ndarray, y: np.ndarray, step: Step, tolerance: float) ->
     last_out = np.flatnonzero(outside)
     start = tt[0] if not len(last_out) else tt[last_out[-1] + 1]
     return float(start - step.at)
+
+
+def following_error(t: np.ndarray, y: np.ndarray, r: np.ndarray, move: Move) -> float:
+    """max |r - y| while the reference moves, at <= t <= end (NaN: no sample in it)."""
+    m = window(t, move.at, move.end) & np.isfinite(y)
+    return float(np.max(np.abs(r[m] - y[m]))) if m.any() else math.nan
 
 
 def mean_abs(t: np.ndarray, e: np.ndarray, after: float) -> float:

@@ -12,7 +12,7 @@ from typing import Any
 from ..dynamics import EngineMethod
 from ..dynamics.params import FIELD_NAMES, FRICTION_LAWS, UNITS
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
-from .assessments import ASSESSMENTS, NON_NEGATIVE_KEYS
+from .kinds import ASSESSMENTS, NON_NEGATIVE_KEYS
 from .spec import MAX_DEPTH, PLANT_EXTRAS, PRESETS, SIGNALS, TIMINGS
 
 NUMBER = {'type': 'number'}

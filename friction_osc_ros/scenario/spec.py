@@ -25,8 +25,8 @@ from ..presets import (
 )
 from ..realism import ActuatorSpec, NoiseSpec, SensorSpec
 from ..yamlfile import FileError, MAX_DEPTH, read_yaml, show
-from .assessments import Assessment, ASSESSMENTS, NON_NEGATIVE_KEYS
 from .inputs import Input, InputsParser, Profile, Segment, Table
+from .kinds import Assessment, ASSESSMENTS, NON_NEGATIVE_KEYS
 
 __all__ = ['Assessment', 'default_guard', 'Input', 'load_realism', 'MAX_DEPTH', 'Profile',
            'Realism', 'Scenario', 'ScenarioError', 'Segment', 'SIGNALS', 'Table', 'TIMINGS']

@@ -9,7 +9,8 @@ from typing import Optional
 import numpy as np
 
 from ..dynamics import Event, ExitCode, Trajectory, Verdict
-from .assessments import Assessment, AssessmentResult, evaluate
+from .assessments import evaluate
+from .kinds import Assessment, AssessmentResult
 from .spec import Scenario
 from .stepper import describe_answers
 
