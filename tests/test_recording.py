@@ -187,24 +187,45 @@ def test_signals_leave_a_readable_file(launch, probe, tmp_path, sig):
         assert len(data.t) > 0.9 * (end - first_seen) * 1000  # no gaps before the loss
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, '-m', 'friction_osc_ros.plotting.cli', *args,
-                           '--no-progress'], capture_output=True, text=True, timeout=120)
+def _cli_argv(*args):
+    return [sys.executable, '-m', 'friction_osc_ros.plotting.cli', *args, '--no-progress']
+
+
+def _concurrently(*commands, timeout=240):
+    """Run the commands at once, each its own process: their results, in order (every process
+    stopped on the way out)."""
+    procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for c in commands]
+    results = []
+    try:
+        for command, proc in zip(commands, procs, strict=True):
+            stdout, stderr = proc.communicate(timeout=timeout)
+            results.append(subprocess.CompletedProcess(command, proc.returncode, stdout, stderr))
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return results
 
 
 def test_plot_tool_every_kind_and_the_data_it_plots(launch, probe, tmp_path):
     path = tmp_path / 'forced.mcap'
     record_lockstep(launch, probe, path, seconds=3.0, drive_amplitude=0.5,
                     drive_frequency=1.25, engine='event')
-    for kind in ('phase', 'time', 'hysteresis', 'poincare', '3d'):
-        out = tmp_path / f'{kind}.png'
-        result = _cli(str(path), '-o', str(out), '--plots', kind, '--overlay')
+    kinds = ('phase', 'time', 'hysteresis', 'poincare', '3d')
+    results = _concurrently(
+        *[_cli_argv(str(path), '-o', str(tmp_path / f'{kind}.png'), '--plots', kind, '--overlay')
+          for kind in kinds],
+        *[_cli_argv(str(path), '-o', str(tmp_path / f'all.{fmt}')) for fmt in ('svg', 'pdf')])
+    for result in results:
         assert result.returncode == 0, result.stderr
+    for kind in kinds:
+        out = tmp_path / f'{kind}.png'
         assert out.stat().st_size > 5000
         assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     for fmt in ('svg', 'pdf'):
-        out = tmp_path / f'all.{fmt}'
-        assert _cli(str(path), '-o', str(out)).returncode == 0 and out.stat().st_size > 5000
+        assert (tmp_path / f'all.{fmt}').stat().st_size > 5000
     # The plotted phase portrait is the log's data.
     import matplotlib
     matplotlib.use('Agg')
@@ -228,44 +249,57 @@ def test_damaged_logs_give_clear_errors(launch, probe, tmp_path):
     truncated = tmp_path / 'truncated.mcap'
     data = path.read_bytes()
     truncated.write_bytes(data[:len(data) * 2 // 3])
-    result = _cli(str(truncated), '-o', str(tmp_path / 't.png'), '--plots', 'phase')
-    assert result.returncode == 0 and 'warning' in result.stderr
-    assert 'Traceback' not in result.stderr
     corrupt = tmp_path / 'corrupt.mcap'
     corrupt.write_bytes(data[:64] + bytes(range(256)) * 40 + data[64 + 10240:])
     empty = tmp_path / 'empty.mcap'
     empty.write_bytes(b'')
     text = tmp_path / 'text.mcap'
     text.write_text('not a bag')
-    for bad in (corrupt, empty, text, tmp_path / 'missing.mcap'):
-        result = _cli(str(bad), '-o', str(tmp_path / 'x.png'))
+    bad_files = (corrupt, empty, text, tmp_path / 'missing.mcap')
+    bad_params = ((['-p', 'remap:=[nonsense]'], 'remap'),
+                  (['-p', 'remap:=["/joint_states:=9bad name"]'], 'remap'),
+                  (['-p', 'start_offset:=1e300'], 'past the end'),
+                  (['-p', 'start_offset:=100.0'], 'past the end'),
+                  (['-p', 'rate:=-1.0'], 'rate'))
+    # The plotting runs at once; the replays (each a DDS participant) one after the other.
+    results = iter(_concurrently(
+        _cli_argv(str(truncated), '-o', str(tmp_path / 't.png'), '--plots', 'phase'),
+        *[_cli_argv(str(bad), '-o', str(tmp_path / f'x{i}.png'))
+          for i, bad in enumerate(bad_files)]) + [
+        _replay(bad) for bad in (text, empty)] + [
+        _replay(truncated, '-p', 'rate:=50.0')] + [
+        _replay(path, *params) for params, _ in bad_params])
+    result = next(results)
+    assert result.returncode == 0 and 'warning' in result.stderr
+    assert 'Traceback' not in result.stderr
+    for _ in bad_files:
+        result = next(results)
         assert 'Traceback' not in result.stderr
         assert result.returncode == 2 or 'warning' in result.stderr
         if result.returncode == 2:
             assert len(result.stderr.strip().splitlines()) == 1
-    for bad in (text, empty):
-        replay = _replay(bad)
+    for _ in (text, empty):
+        replay = next(results)
         assert replay.returncode == 2 and 'Traceback' not in replay.stdout + replay.stderr
         assert 'replay_node:' in replay.stdout
     # A killed recorder's file (no summary) is replayed up to its end, then the node exits 0.
-    replay = _replay(truncated)
+    replay = next(results)
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert 'end of the bag' in replay.stdout + replay.stderr
-    for params, reason in ((['-p', 'remap:=[nonsense]'], 'remap'),
-                           (['-p', 'remap:=["/joint_states:=9bad name"]'], 'remap'),
-                           (['-p', 'start_offset:=1e300'], 'past the end'),
-                           (['-p', 'start_offset:=100.0'], 'past the end'),
-                           (['-p', 'rate:=-1.0'], 'rate')):
-        replay = _replay(path, *params)
+    for _, reason in bad_params:
+        replay = next(results)
         out = replay.stdout + replay.stderr
         assert replay.returncode == 2 and 'Traceback' not in out, out
         assert reason in out and len(replay.stdout.strip().splitlines()) == 1, out
 
 
+def _replay_argv(bag, *params):
+    return [sys.executable, '-m', 'friction_osc_ros.ros.replay_node', '--ros-args', '-p',
+            f'bag:={bag}', '-p', 'wait_for_subscribers:=0.0', *params]
+
+
 def _replay(bag, *params):
-    return subprocess.run([sys.executable, '-m', 'friction_osc_ros.ros.replay_node',
-                           '--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_subscribers:=0.0',
-                           *params], capture_output=True, text=True, timeout=60)
+    return subprocess.run(_replay_argv(bag, *params), capture_output=True, text=True, timeout=60)
 
 
 def test_replay_skips_bad_topic_names_in_a_bag_and_is_named_replay_node(probe, tmp_path):
