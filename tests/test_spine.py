@@ -375,6 +375,29 @@ def test_os_exit_in_an_in_process_controller_fails_its_run_not_the_tool(tmp_path
     assert 'SystemExit' in result.rows[1]['message'] and result.complete
 
 
+@pytest.mark.parametrize('body', ['os._exit(7)', 'sys.exit(7)', 'raise SystemExit(7)'])
+def test_a_factory_that_ends_its_process_is_exit_3_in_one_line_at_each_door(tmp_path, body):
+    """A crash of the code under test (not a bad command line, exit 2), before any run."""
+    import subprocess
+    import sys
+    factory = tmp_path / 'crashing.py'
+    factory.write_text(f'import os, sys\n\ndef make():\n    {body}\n')
+    scenario = scenario_file(tmp_path)
+    campaign = tmp_path / 'c.yaml'
+    campaign.write_text(yaml.safe_dump({'scenario': scenario, 'samples': 2,
+                                        'require': {'pass_rate': 0.5}}))
+    spec = f'python:{factory}:make()'
+    for module, target in (('friction_osc_ros.testing.cli', scenario),
+                           ('friction_osc_ros.testing.campaign_cli', str(campaign))):
+        run = subprocess.run([sys.executable, '-m', module, target, '--controller', spec,
+                              '--out' if 'campaign' in module else '--log',
+                              str(tmp_path / ('out' if 'campaign' in module else 'run.mcap'))],
+                             capture_output=True, text=True, timeout=300)
+        lines = run.stderr.strip().splitlines()
+        assert run.returncode == 3 and len(lines) == 1, (module, run.returncode, run.stderr)
+        assert 'ended its process (exit status 7)' in lines[0] and 'crashed' in lines[0]
+
+
 def test_a_files_errors_carry_the_key_and_its_line_as_fields(tmp_path):
     from friction_osc_ros.campaign import CampaignError
     from friction_osc_ros.scenario import ScenarioError

@@ -21,7 +21,7 @@ from ..scenario import BAD_SCENARIO, INCOMPLETE, ScenarioError
 from ..yamlfile import show
 from .cli import check_arguments, write_outputs, write_text
 from .pool import capped, MAX_WORKERS_PER_CORE, RenewingPool, WORKER_MEMORY
-from .specs import parse_controller, UsageError
+from .specs import ControllerCrashError, parse_controller, UsageError
 
 #: How long connecting to a dask scheduler may take [s] (its handshake included; x 1.5).
 SCHEDULER_TIMEOUT = 10.0
@@ -144,6 +144,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     except (CampaignError, ScenarioError, UsageError) as error:
         print(f'friction_osc_campaign: {str(error).splitlines()[0]}', file=sys.stderr)
         return BAD_SCENARIO
+    except ControllerCrashError as error:
+        print(f'friction_osc_campaign: {error}', file=sys.stderr)
+        return INCOMPLETE
     from .campaign import run_campaign
     bar = None
     if not args.quiet:

@@ -25,7 +25,7 @@ from ..scenario.overrides import parse_assignment, with_overrides
 from ..yamlfile import show
 from .junit import junit_xml
 from .run import run_scenario
-from .specs import ControlKind, parse_controller, UsageError
+from .specs import ControlKind, ControllerCrashError, parse_controller, UsageError
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -178,6 +178,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     except (ScenarioError, UsageError) as error:
         print(f'friction_osc_test: {error}', file=sys.stderr)
         return BAD_SCENARIO
+    except ControllerCrashError as error:
+        print(f'friction_osc_test: {error}', file=sys.stderr)
+        return INCOMPLETE
     start = time.perf_counter()
     if ros:
         from .ros_run import run_ros_scenario

@@ -33,6 +33,13 @@ class UsageError(ValueError):
     """A bad command line (exit 2)."""
 
 
+class ControllerCrashError(Exception):
+    """The controller's code ended its process while being imported or built (exit 3).
+
+    os._exit or sys.exit in a factory: not a bad command line but a crash of the code under test.
+    """
+
+
 class ControlKind(enum.StrEnum):
     """The three kinds of controller a run can have."""
 
@@ -134,6 +141,10 @@ def python_controller(spec: str):
     except Overrun:
         raise UsageError(f'--controller {show(spec)}: importing or building it did not return '
                          f'within {BUILD_TIMEOUT:g} s') from None
+    except SystemExit as error:
+        raise ControllerCrashError(f'--controller {show(spec)}: importing or building it ended '
+                                f'its process (exit status {show(error.code)}): the controller '
+                                'crashed') from None
     except (ImportError, AttributeError, OSError, SyntaxError) as error:
         raise UsageError(f'--controller {show(spec)}: {error}') from None
     if not callable(target):
@@ -146,10 +157,13 @@ def python_controller(spec: str):
 
 def _built(spec: str, factory: Callable[..., Any], values: list[Any],
            keywords: dict[str, Any]) -> Any:
-    """`factory(*values, **keywords)`: any error of the user's factory is a bad command line."""
+    """`factory(*values, **keywords)`: an exception of the user's factory is a bad command line.
+
+    An exit of its process is not (`python_controller` makes it ControllerCrashError).
+    """
     try:
         return factory(*values, **keywords)
-    except (Exception, SystemExit) as error:
+    except Exception as error:
         raise UsageError(f'--controller {show(spec)}: {error.__class__.__name__}: {error}'
                          ) from None
 
