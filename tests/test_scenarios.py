@@ -412,3 +412,32 @@ def test_compare_names_both_controllers_times_them_and_shows_the_differences(tmp
     assert 'nan s of wall time' not in text and 's of wall time' in text
     assert 'id="differences"' in text and 'difference' in text
     capsys.readouterr()
+
+
+def test_the_overshoot_panel_draws_the_limit_and_the_peak_and_band_panels_zoom_on_the_band():
+    """The limit at `below` % of the step past its final value, the peak at the run's own
+    maximum; a settling band far narrower than the signal's swing is zoomed on."""
+    from friction_osc_ros.testing.report import assessment_panel
+    data = {'name': 'steps', 'plant': {'preset': 'moving_base_coulomb',
+                                       'params': {'base_velocity': 0.0}}, 'duration': 4.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 1.0, 'value': 0.2}]},
+            'assessments': [{'kind': 'overshoot', 'signal': 'x', 'below': 10.0},
+                            {'kind': 'settling_time', 'signal': 'x', 'tolerance': 0.002,
+                             'below': 2.0}]}
+    s = Scenario.from_dict(data)
+    result = run_scenario(s, controller=lambda t, x, v, obs: 60.0 * (
+        obs.reference_position - x) - 2.0 * v)  # an underdamped P-D: it overshoots
+    sig = result.signals
+    inside = (sig['t'] >= 1.0) & (sig['t'] <= 4.0)
+    k = int(np.argmax(np.where(inside, sig['x'], -np.inf)))
+    overshoot = assessment_panel(result, result.assessments[0])
+    ax = overshoot.figure.axes[0]
+    limits = [line for line in ax.get_lines() if line.get_label().startswith('limit')]
+    peaks = [line for line in ax.get_lines() if line.get_label().startswith('peak')]
+    assert len(limits) == 1 and limits[0].get_ydata()[0] == pytest.approx(0.2 * 1.1)
+    assert len(peaks) == 1 and peaks[0].get_xdata()[0] == sig['t'][k] \
+        and peaks[0].get_ydata()[0] == sig['x'][k]
+    assert sig['x'][k] > 0.2 and result.assessments[0].value > 0
+    settling = assessment_panel(result, result.assessments[1]).figure.axes[0]
+    assert settling.get_ylim() == pytest.approx((0.2 - 0.01, 0.2 + 0.01))

@@ -334,7 +334,7 @@ for _kind in (
                    'steps [% of the step] (NaN, failing, where the signal never reached 90 % '
                    'of a step)', _BELOW,
                    _per_step(lambda t, y, s, o: metrics.overshoot(t, y, s), '%'),
-                   needs_reference=True),
+                   drawing=Drawing(peak=True), needs_reference=True),
     AssessmentKind('rise_time', ('signal', 'below'), 'the worst 10-90 % rise time over the '
                    "reference's steps [s] (inf: never)", _BELOW,
                    _per_step(lambda t, y, s, o: metrics.rise_time(t, y, s), 's'),

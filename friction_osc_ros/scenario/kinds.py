@@ -49,7 +49,8 @@ class Drawing:
     `signal`: drawn when the assessment has no `signal` key; `band`: +-tolerance about the
     target (or the reference's value at the window's end); `target`: a line at `target`;
     `limit`: lines at +-`limit`; `mark`: the value is a time, marked from 0 ('time') or from
-    the window's start ('from_window').
+    the window's start ('from_window'); `peak`: the step's overshoot limit (`below` percent of
+    the step past its final value) and the signal's peak.
     """
 
     signal: str = 'x'
@@ -57,6 +58,7 @@ class Drawing:
     target: bool = False
     limit: bool = False
     mark: Optional[str] = None
+    peak: bool = False
 
 
 #: evaluate(assessment, signals, log, scenario) -> AssessmentResult (a completed run).

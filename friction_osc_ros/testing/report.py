@@ -31,9 +31,10 @@ COLOURS = {True: '#1a7f37', False: '#cf222e', None: '#6e7781'}
 
 
 class Panel:
-    """One figure of the report: its caption, PNG and the x range its first axes show."""
+    """One figure of the report: its caption, PNG, the x range its first axes show, the figure."""
 
     def __init__(self, caption: str, fig: Any, window: Optional[tuple[float, float]] = None):
+        self.figure = fig
         buffer = io.BytesIO()
         fig.savefig(buffer, format='png', dpi=90, edgecolor=fig.get_edgecolor())
         self.caption, self.png = caption, base64.b64encode(buffer.getvalue()).decode()
@@ -96,9 +97,12 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
     if target is not None and math.isfinite(target):
         if drawing.target:
             ax.axhline(target, color='k', ls='--', lw=0.8, label='target')
-        if band is not None:
+        if band is not None and math.isfinite(band):
             ax.axhspan(target - band, target + band, color='#d0d7de', alpha=0.6, lw=0,
                        label=f'+-{band:g}')
+            _zoom_on_band(ax, y[m], target, band)
+        if drawing.peak and before.any():
+            _draw_peak(ax, t[m], y[m], float(reference[before][-1]), target, o['below'])
     if drawing.limit:
         for sign in (1, -1):
             ax.axhline(sign * o['limit'], color=COLOURS[False], ls=':', lw=1.0)
@@ -111,6 +115,26 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
                  color=COLOURS[a.passed], fontsize='medium', loc='left')
     ax.legend(loc='best', fontsize='x-small')
     return Panel(f'{a.name}: {Verdict.of(a.passed)} - {a.message}', fig, window)
+
+
+def _zoom_on_band(ax: Any, y: np.ndarray, target: float, band: float) -> None:
+    """Y limits of 5 bands about the target where the signal strays further (the band shows)."""
+    finite = y[np.isfinite(y)]
+    if band > 0 and finite.size and np.max(np.abs(finite - target)) > 5 * band:
+        ax.set_ylim(target - 5 * band, target + 5 * band)
+
+
+def _draw_peak(ax: Any, t: np.ndarray, y: np.ndarray, start: float, target: float,
+               below: float) -> None:
+    """The overshoot limit (`below` % of the step past its final value) and the peak."""
+    if not (math.isfinite(start) and start != target) or not np.isfinite(y).any():
+        return
+    up = target > start
+    limit = target + (1 if up else -1) * below / 100.0 * abs(target - start)
+    ax.axhline(limit, color=COLOURS[False], ls=':', lw=1.0, label=f'limit ({below:g} %)')
+    k = int(np.nanargmax(y) if up else np.nanargmin(y))
+    ax.plot([t[k]], [y[k]], marker='o', ms=5, color=COLOURS[False], ls='none',
+            label=f'peak {y[k]:.4g} at {t[k]:.4g} s')
 
 
 def figures(result: ScenarioResult) -> list[Panel]:
