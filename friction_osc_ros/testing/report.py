@@ -101,7 +101,7 @@ def assessment_panel(result: ScenarioResult, a: AssessmentResult) -> Optional[Pa
             ax.axhspan(target - band, target + band, color='#d0d7de', alpha=0.6, lw=0,
                        label=f'+-{band:g}')
             _zoom_on_band(ax, y[m], target, band)
-        if drawing.peak and before.any():
+        if drawing.peak and reference is not None and before.any():
             _draw_peak(ax, t[m], y[m], float(reference[before][-1]), target, o['below'])
     if drawing.limit:
         for sign in (1, -1):
