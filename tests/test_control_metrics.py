@@ -356,3 +356,47 @@ def test_a_planned_move_is_judged_by_following_error_and_settling_after_it(tmp_p
     inside = (sig['t'] >= 1.0) & (sig['t'] <= 2.5)
     by = {a.kind: a for a in result.assessments}
     assert by['following_error'].value == np.max(np.abs(sig['reference'] - sig['x'])[inside])
+
+
+# --- the shipped controllers: one formula for a number and for a batch ----------------------
+
+def test_the_shipped_controllers_answer_numbers_as_before_and_arrays_per_plant():
+    from types import SimpleNamespace
+
+    from friction_osc_ros.testing import controllers
+    rng = np.random.default_rng(2)
+    n, steps = 7, 50
+    xs, vs = rng.normal(0, 0.3, (steps, n)), rng.normal(0, 0.5, (steps, n))
+    xs[10, 3] = vs[10, 3] = math.nan  # one plant's bad sample: 0 N for it alone
+    obs = [SimpleNamespace(reference_position=rng.normal(0, 0.2, n),
+                           reference_velocity=np.where(rng.random(n) < 0.5, math.nan, 0.1),
+                           base_velocity=rng.choice([-0.3, 0.0, 0.4], n)) for _ in range(steps)]
+    for make in (lambda: controllers.damping(0.7),
+                 lambda: controllers.pid(0.2, 30.0, 12.0, 4.0, 0.001),
+                 lambda: controllers.pid_coulomb(30.0, 12.0, 4.0, 0.001, coulomb=0.6)):
+        assert make().vectorized
+        batch, singles = make(), [make() for _ in range(n)]
+        four = isinstance(batch, controllers.PIDCoulomb)
+        for k in range(steps):
+            args = (obs[k],) if four else ()
+            forces = batch(k * 0.001, xs[k], vs[k], *args)
+            assert forces.shape == (n,)
+            if k == 10:
+                assert forces[3] == 0.0 and np.isfinite(forces).all()
+            for i in range(n):
+                one = (SimpleNamespace(**{f: float(getattr(obs[k], f)[i]) for f in (
+                    'reference_position', 'reference_velocity', 'base_velocity')}),) \
+                    if four else ()
+                scalar = singles[i](k * 0.001, float(xs[k, i]), float(vs[k, i]), *one)
+                assert isinstance(scalar, float) and scalar == forces[i]  # bit for bit
+    # The scalar laws as written before (bit for bit).
+    p = controllers.pid(0.2, 30.0, 12.0, 4.0, 0.001)
+    integral = 0.0
+    for x, v in zip(xs[:, 0], vs[:, 0], strict=True):
+        integral += (0.2 - x) * 0.001
+        assert p(0.0, float(x), float(v)) == 30.0 * (0.2 - x) + 12.0 * integral - 4.0 * v
+    assert controllers.damping(0.7)(0.0, 0.1, -0.5) == 0.35
+    ff = controllers.pid_coulomb(0.0, 0.0, 0.0, 0.001, coulomb=0.6)
+    belt = SimpleNamespace(reference_position=math.nan, reference_velocity=math.nan,
+                           base_velocity=0.4)
+    assert ff(0.0, 0.0, 0.0, belt) == -0.6  # cancels the belt's drag F_C sgn(v_belt)

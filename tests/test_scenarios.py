@@ -253,7 +253,8 @@ def test_the_report_opens_in_a_headless_browser_with_its_figures(tmp_path):
     assert f'data-figures="{figures}"' in dom.stdout, dom.stderr[-2000:]
     assert 'disturbance_rejection: PASSED' in dom.stdout
     assert dom.stdout.count('<tr class="pass">') == 3
-    assert 'pid.&lt;locals&gt;.control (in-process)' in dom.stdout  # the controller named
+    assert ('friction_osc_ros.testing.controllers.pid(target=0.5, kp=20.0, ki=0.0, kd=6.0, '
+            'period=0.002) (in-process)') in dom.stdout  # the controller named, gains too
     assert 'x real time' in dom.stdout and 'exit code 0' in dom.stdout
 
 
@@ -408,7 +409,8 @@ def test_compare_names_both_controllers_times_them_and_shows_the_differences(tmp
     report = tmp_path / 'c.html'
     assert cli.main(['compare', *runs, '--scenario', s.path, '--report', str(report)]) == 0
     text = report.read_text()
-    assert text.count('friction_osc_ros.testing.controllers.damping') >= 2
+    assert 'friction_osc_ros.testing.controllers.damping(gain=0.5)' in text
+    assert 'friction_osc_ros.testing.controllers.damping(gain=2.0)' in text
     assert 'nan s of wall time' not in text and 's of wall time' in text
     assert 'id="differences"' in text and 'difference' in text
     capsys.readouterr()

@@ -115,7 +115,11 @@ def parse_controller(value: Union[None, str, Sequence[str], Callable[..., Any],
         line = value if isinstance(value, str) else shlex.join(words)
         return ControllerSpec(ControlKind.ROS_COMMAND, line, line)
     if callable(value):
-        name = getattr(value, '__qualname__', None) or type(value).__name__
+        # a function by its qualified name; an object by its class's repr if it has one
+        # (the shipped controllers: 'damping(gain=0.5)'), else by its class
+        own_repr = type(value).__repr__ is not object.__repr__
+        name = getattr(value, '__qualname__', None) or (
+            repr(value) if own_repr else type(value).__name__)
         module = getattr(value, '__module__', '') or ''
         return ControllerSpec(ControlKind.IN_PROCESS, f'{module}.{name}'.lstrip('.'), value)
     raise UsageError(f'controller {show(value)}: expected a callable (t, x, v) -> force, '
