@@ -16,16 +16,10 @@ Controller = Callable[..., Any]
 Number = Union[float, np.ndarray]
 
 
-def _finite(value: Number) -> Any:
-    """math.isfinite of a number, np.isfinite of an array (one formula for both)."""
-    return math.isfinite(value) if isinstance(value, (int, float)) else np.isfinite(value)
 
-
-def _where(condition: Any, value: Number, otherwise: Number) -> Number:
-    """`value` where `condition` holds, else `otherwise` (a number, or element-wise)."""
-    if isinstance(condition, (bool, np.bool_)):
-        return value if condition else otherwise
-    return np.where(condition, value, otherwise)
+def _batch(*values: Any) -> bool:
+    """True if any value is an array (a batch of plants), False for one plant's numbers."""
+    return any(isinstance(value, np.ndarray) for value in values)
 
 
 class Damping:
@@ -41,8 +35,10 @@ class Damping:
 
     def __call__(self, t: float, x: Number, v: Number) -> Number:
         """The force [N] for x [m] and x' [m/s] (numbers, or arrays of a batch)."""
-        finite = _finite(v)
-        return _where(finite, -self.gain * _where(finite, v, 0.0), 0.0)
+        if not isinstance(v, np.ndarray):  # one plant
+            return -self.gain * v if math.isfinite(v) else 0.0
+        finite = np.isfinite(v)
+        return np.where(finite, -self.gain * np.where(finite, v, 0.0), 0.0)
 
 
 class PID:
@@ -62,16 +58,25 @@ class PID:
         return (f'pid(target={self.target!r}, kp={self.kp!r}, ki={self.ki!r}, kd={self.kd!r}, '
                 f'period={self.period!r})')
 
+    def law(self, error: Number, integral: Number, v: Number) -> Number:
+        """kp e + ki integral(e) - kd x' (for numbers and arrays alike)."""
+        return self.kp * error + self.ki * integral - self.kd * v
+
     def __call__(self, t: float, x: Number, v: Number) -> Number:
         """The force [N] for x [m] and x' [m/s] (numbers, or arrays of a batch)."""
-        finite = _finite(x) & _finite(v)
-        error = _where(finite, self.target - x, 0.0)
-        self.integral = self.integral + error * self.period
-        return _where(finite, self.kp * error + self.ki * self.integral
-                      - self.kd * _where(finite, v, 0.0), 0.0)
+        if not (isinstance(x, np.ndarray) or isinstance(v, np.ndarray)):  # one plant
+            if not (math.isfinite(x) and math.isfinite(v)):
+                return 0.0
+            error = self.target - x
+            self.integral += error * self.period
+            return self.law(error, self.integral, v)
+        finite = np.isfinite(x) & np.isfinite(v)
+        errors = np.where(finite, self.target - x, 0.0)
+        self.integral = self.integral + errors * self.period
+        return np.where(finite, self.law(errors, self.integral, np.where(finite, v, 0.0)), 0.0)
 
 
-class PIDCoulomb:
+class PIDCoulomb(PID):
     """A PID on the reference with Coulomb feed-forward (friction compensation).
 
     e = r - x with r the scenario's reference position (else `target`); the damping acts on
@@ -81,30 +86,39 @@ class PIDCoulomb:
         F = kp e + ki integral(e) - kd (v - v_r) - coulomb sgn(v_belt - v_r)
     """
 
-    vectorized = True
-
     def __init__(self, kp: float, ki: float, kd: float, period: float, coulomb: float,
                  target: float = 0.0):
-        self.kp, self.ki, self.kd, self.period = kp, ki, kd, period
-        self.coulomb, self.target = coulomb, target
-        self.integral: Number = 0.0
+        super().__init__(target, kp, ki, kd, period)
+        self.coulomb = coulomb
 
     def __repr__(self) -> str:
         return (f'pid_coulomb(kp={self.kp!r}, ki={self.ki!r}, kd={self.kd!r}, '
                 f'period={self.period!r}, coulomb={self.coulomb!r}, target={self.target!r})')
 
-    def __call__(self, t: float, x: Number, v: Number, obs: Any) -> Number:
+    def __call__(self, t: float, x: Number, v: Number, obs: Any) -> Number:  # type: ignore[override]
         """The force [N] for x [m], x' [m/s] and the observation (numbers, or arrays)."""
-        finite = _finite(x) & _finite(v)
-        reference = _where(_finite(obs.reference_position), obs.reference_position,
-                           self.target)
-        planned = _where(_finite(obs.reference_velocity), obs.reference_velocity, 0.0)
-        error = _where(finite, reference - x, 0.0)
-        self.integral = self.integral + error * self.period
-        relative = obs.base_velocity - planned
-        feed_forward = self.coulomb * _where(_finite(relative), np.sign(relative), 0.0)
-        return _where(finite, self.kp * error + self.ki * self.integral
-                      - self.kd * (_where(finite, v, 0.0) - planned) - feed_forward, 0.0)
+        r, vr, belt = obs.reference_position, obs.reference_velocity, obs.base_velocity
+        if not _batch(x, v, r, vr, belt):  # one plant
+            if not (math.isfinite(x) and math.isfinite(v)):
+                return 0.0
+            r = r if math.isfinite(r) else self.target
+            vr = vr if math.isfinite(vr) else 0.0
+            error = r - x
+            self.integral += error * self.period
+            relative = belt - vr
+            sign = math.copysign(1.0, relative) if relative else 0.0
+            return self.law(error, self.integral, v - vr) - self.coulomb * (
+                sign if math.isfinite(relative) else 0.0)
+        finite = np.isfinite(x) & np.isfinite(v)
+        reference = np.where(np.isfinite(r), r, self.target)
+        planned = np.where(np.isfinite(vr), vr, 0.0)
+        errors = np.where(finite, reference - x, 0.0)
+        self.integral = self.integral + errors * self.period
+        drift = belt - planned
+        signs = np.where(np.isfinite(drift), np.sign(drift), 0.0)
+        return np.where(finite, self.law(errors, self.integral,
+                                         np.where(finite, v, 0.0) - planned)
+                        - self.coulomb * signs, 0.0)
 
 
 def damping(gain: float = 0.8) -> Damping:
