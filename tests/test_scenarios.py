@@ -443,3 +443,43 @@ def test_the_overshoot_panel_draws_the_limit_and_the_peak_and_band_panels_zoom_o
     assert sig['x'][k] > 0.2 and result.assessments[0].value > 0
     settling = assessment_panel(result, result.assessments[1]).figure.axes[0]
     assert settling.get_ylim() == pytest.approx((0.2 - 0.01, 0.2 + 0.01))
+
+
+def test_the_move_metrics_are_one_value_in_process_from_the_log_and_recomputed_alone(tmp_path):
+    """following_error and move_settling_time: in-process, from the run's MCAP
+    (result_from_log) and recomputed from the MCAP with mcap + mcap-ros2-support alone."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from friction_osc_ros.testing.ros_run import result_from_log
+    data = {'name': 'moves', 'plant': {'preset': 'moving_base_coulomb',
+                                       'params': {'base_velocity': 0.0}}, 'duration': 4.0,
+            'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
+                                              {'at': 0.5, 'ramp_to': 0.3, 'over': 1.0}]},
+            'assessments': [
+                {'kind': 'following_error', 'signal': 'x', 'below': 1.0},
+                {'kind': 'move_settling_time', 'signal': 'x', 'tolerance': 0.015,
+                 'below': 3.0}]}
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    s = Scenario.load(str(tmp_path / 's.yaml'))
+    log = str(tmp_path / 'run.mcap')
+    # a P-D: it sticks 11.5 mm short (the Coulomb dead band), inside the 15 mm band
+    here = run_scenario(s, controller=lambda t, x, v, obs: 40.0 * (obs.reference_position - x)
+                        - 6.0 * v, log_path=log)
+    logged = result_from_log(log, s, s.seed)
+    assert [a.value for a in here.assessments] == [a.value for a in logged.assessments]
+    truth, reference = {}, {}
+    with open(log, 'rb') as f:
+        for _, channel, _, decoded in make_reader(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            if channel.topic in ('/ground_truth/joint_states', '/reference'):
+                stamp = round(decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec)
+                (truth if channel.topic != '/reference' else reference)[stamp] = \
+                    decoded.position[0]
+    times = sorted(truth)
+    during = [abs(reference[k] - truth[k]) for k in times if 0.5e9 <= k <= 1.5e9]
+    assert here.assessments[0].value == max(during)
+    outside = [k for k in times if k >= 1.5e9 and abs(truth[k] - 0.3) > 0.015]
+    settled = next(k for k in times if k > (outside[-1] if outside else 1.5e9 - 1))
+    assert here.assessments[1].value == pytest.approx((settled - 1.5e9) * 1e-9, abs=1e-12)
+    assert 0 < here.assessments[1].value < 2.5
