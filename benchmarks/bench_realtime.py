@@ -1,7 +1,8 @@
 """sim_node's deadlines at 1 kHz with recording: no load and a CPU hog on every core, each
 without options, with the loop's real-time options (SCHED_FIFO, a core, locked memory, the
-deadline GC), and with those and the GIL measures (the other threads at a lower SCHED_FIFO
-priority, a 0.2 ms switch interval), beside the floor under the same conditions - a plain
+deadline GC), with those and the GIL measures (the other threads at a lower SCHED_FIFO
+priority, a 0.2 ms switch interval), and with those and a Foxglove client subscribed to every
+channel the plant serves, beside the floor under the same conditions - a plain
 Python sleep-to-deadline loop with the same options, and cyclictest (Debian's rt-tests) as the
 OS's own floor.
 
@@ -34,8 +35,12 @@ CORE = max(os.sched_getaffinity(0))
 OPTIONS = {'thread_priority': PRIORITY, 'cpu_affinity': str(CORE), 'lock_memory': True,
            'gc_policy': 'deadline'}
 GIL_MEASURES = {**OPTIONS, 'helper_priority': PRIORITY - 10, 'gil_switch_interval': 2e-4}
+#: The GIL measures with a Foxglove client subscribed to every channel (the Foxglove server
+#: and its relay run in the plant's process group; their threads at the helpers' priority).
+WITH_VIEWER = {**GIL_MEASURES, 'foxglove_port': 18765}
 CONFIGURATIONS = (('without options', {}), ('with the real-time options', OPTIONS),
-                  ('with the options and the GIL measures', GIL_MEASURES))
+                  ('with the options and the GIL measures', GIL_MEASURES),
+                  ('with the GIL measures and a Foxglove client', WITH_VIEWER))
 FLOOR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'floor.py')
 
 
@@ -103,12 +108,72 @@ def plant(options: dict, folder: str, probe: LatencyProbe) -> tuple[tuple[str, f
     params = {'rate': RATE, 'record': True, 'record_path': path, 'command_timeout': 0.0,
               'base_velocity': 0.0, **options}
     node = NodeProcess('friction_osc_ros.ros.sim_node', params)
+    viewer = FoxgloveViewer(params['foxglove_port']) if 'foxglove_port' in params else None
     time.sleep(3.0)
     latency = probe.measure(SECONDS)
+    if viewer is not None:
+        latency += f'; the Foxglove client read {viewer.close()}'
     node.stop()
     lateness = step_lateness(path)[1000:]  # (the first second: start-up)
     stamps = load_log(path, ground_truth=True).t[1000:]
     return figures(lateness, np.diff(stamps)), latency
+
+
+class FoxgloveViewer:
+    """A Foxglove client subscribed to every channel the plant serves, reading all it gets
+    (as Foxglove or Lichtblick with the shipped layout open), in a thread of its own."""
+
+    def __init__(self, port: int) -> None:
+        import threading
+        self.port, self.messages, self.error = port, 0, ''
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import asyncio
+        try:
+            asyncio.run(self._session())
+        except Exception as error:  # reported beside the figures, not raised in the thread
+            self.error = f'{type(error).__name__}: {error}'
+
+    async def _session(self) -> None:
+        import asyncio
+        import json
+
+        import websockets
+        deadline = time.monotonic() + 60.0
+        while True:  # the server starts with the plant
+            try:
+                ws = await websockets.connect(f'ws://127.0.0.1:{self.port}', max_size=None,
+                                              subprotocols=['foxglove.websocket.v1'])
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                await asyncio.sleep(0.2)
+        async with ws:
+            subscribed: set[int] = set()
+            while not self._stop.is_set():
+                try:
+                    raw = await asyncio.wait_for(ws.recv(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                if isinstance(raw, bytes):
+                    self.messages += raw[0] == 0x01
+                    continue
+                msg = json.loads(raw)
+                if msg.get('op') == 'advertise':
+                    new = [c['id'] for c in msg['channels'] if c['id'] not in subscribed]
+                    subscribed.update(new)
+                    await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                        {'id': channel, 'channelId': channel} for channel in new]}))
+
+    def close(self) -> str:
+        """Stop reading; what it read."""
+        self._stop.set()
+        self._thread.join(10.0)
+        return self.error or f'{self.messages} messages'
 
 
 def floor(options: bool) -> tuple[str, float]:
@@ -153,8 +218,10 @@ def main() -> None:
         hogs = hog() if load != 'no load' else []
         try:
             floors = {False: floor(False), True: floor(True)}
+            p99s = {}
             for what, options in CONFIGURATIONS:
                 (periods, p99), latency = plant(options, folder, probe)
+                p99s[what] = p99
                 row('realtime', f'{load}, sim_node {what}: |period error| p50/p99/p99.9/max',
                     periods, '<= 0.25 ms p99, <= 0.1 % overruns, >= 0.999'
                     if options is GIL_MEASURES and hogs else '')
@@ -164,6 +231,10 @@ def main() -> None:
                     row('realtime', f"{load}, sim_node {what}: p99 against the floor's",
                         f'{p99 / floors[True][1]:.2f}x ({p99:.3f} / {floors[True][1]:.3f} ms)',
                         '<= 2x' if options is GIL_MEASURES and hogs else '')
+                if options is WITH_VIEWER:  # beside the same options without a client
+                    alone = p99s['with the options and the GIL measures']
+                    row('realtime', f'{load}, sim_node {what}: p99 against no client',
+                        f'{p99 / alone:.2f}x ({p99:.3f} / {alone:.3f} ms)')
             for options, (text, _) in floors.items():
                 what = 'with the real-time options' if options else 'without options'
                 row('realtime', f'{load}, floor: Python sleep loop {what}', text)

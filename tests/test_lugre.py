@@ -1,6 +1,7 @@
 """LuGre friction: the engine against solve_ivp, its consistency checks, dissipativity, and the
 reference experiments of Canudas de Wit et al. (1995) with Table I's parameters."""
 import math
+import subprocess
 import warnings
 
 import numpy as np
@@ -211,9 +212,10 @@ def test_the_node_runs_records_and_guards_the_lugre_law(launch, probe, tmp_path)
     assert np.abs(log.bristle).max() <= F_S / SIGMA_0 * (1 + 1e-9)
     assert log.stick.any() and (~log.stick).any()
     assert bristle and all(math.isfinite(z) for z in bristle)
-    from test_recording import _cli
+    from test_recording import _cli_argv
     picture = tmp_path / 'lugre.png'
-    result = _cli(str(path), '-o', str(picture))
+    result = subprocess.run(_cli_argv(str(path), '-o', str(picture)), capture_output=True,
+                            text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert picture.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
