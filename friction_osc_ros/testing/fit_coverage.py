@@ -1,20 +1,20 @@
 """Do the fit's intervals cover the truth? Synthetic rigs with known parameters, refitted.
 
 Each rig is `rigs.excitation` + `rigs.simulate_rig` of the same truth with its own seed (its own
-excitation and independent sensor noise), written as a bag and identified; a parameter's 95 %
+excitation and independent sensor noise, `rigs.measured`), identified from the recording (the
+samples a bag of it holds, without the bag's writing and reading); a parameter's 95 %
 interval is `value +- 1.96 standard errors`. Over n rigs an honest interval covers the truth
 about 0.95 n times (17-20 of 20 holds with probability 0.98).
 """
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import multiprocessing
-import os
-import tempfile
 from typing import Sequence
 
 from ..dynamics import OscillatorParams
 from ..identification import identify
-from .rigs import excitation, simulate_rig, write_bag
+from ..identification.data import Recording, Series
+from .rigs import excitation, measured, simulate_rig
 
 #: The two-sided 95 % quantile of the standard normal.
 Z95 = 1.959963984540054
@@ -36,10 +36,11 @@ def fit_rig(truth: OscillatorParams, seed: int, duration: float, delay: float,
     """Simulate, record and identify one rig; the standardised error of each of `names`."""
     forces, belts = excitation(duration, seed, force=force)
     t, x, v = simulate_rig(truth, duration, delay, forces, belts)
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, 'rig.mcap')
-        write_bag(path, t, x, v, forces, belts, noise=noise, seed=seed)
-        fit = identify(path, law=law)
+    xm, vm = measured(x, v, noise, seed)  # as write_bag records them (the bag path: tested apart)
+    recording = Recording(t, xm, vm, Series(*forces), Series(*belts), 'mass',
+                          {'state': '/joint_states', 'command': '/force_command',
+                           'base_velocity': '/base_velocity'})
+    fit = identify(recording, law=law)
     z = {name: (getattr(fit.params, name) - getattr(truth, name)) / fit.standard_errors[name]
          for name in names}
     return RigFit(seed, z, fit.delay, tuple(fit.warnings))

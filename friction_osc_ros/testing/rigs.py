@@ -53,6 +53,13 @@ def simulate_rig(params: OscillatorParams, duration: float, delay: float, forces
     return t, np.array(xs), np.array(vs)
 
 
+def measured(x: np.ndarray, v: np.ndarray, noise: tuple[float, float], seed: int
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """What the rig's sensors report: x and v with independent gaussian noise (stddevs)."""
+    rng = np.random.default_rng(seed + 1)
+    return x + rng.normal(0.0, noise[0], len(x)), v + rng.normal(0.0, noise[1], len(v))
+
+
 def write_bag(path: str, t: np.ndarray, x: np.ndarray, v: np.ndarray, forces: Series,
               belts: Series, joint: str = 'mass', joints: Optional[list[str]] = None,
               state_topic: str = '/joint_states', command_topic: Optional[str] = '/force_command',
@@ -60,10 +67,8 @@ def write_bag(path: str, t: np.ndarray, x: np.ndarray, v: np.ndarray, forces: Se
               noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
               origin_ns: int = 1_000_000_000) -> None:
     """A rosbag2-layout MCAP: JointState (several joints), Float64 inputs at their stamps."""
-    rng = np.random.default_rng(seed + 1)
     joints = joints or [joint]
-    xm = x + rng.normal(0.0, noise[0], len(x))
-    vm = v + rng.normal(0.0, noise[1], len(v))
+    xm, vm = measured(x, v, noise, seed)
     with open(path, 'wb') as f:
         writer = Writer(f)
         state = writer.register_msgdef('sensor_msgs/msg/JointState',
