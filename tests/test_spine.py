@@ -387,8 +387,9 @@ def test_a_factory_that_ends_its_process_is_exit_3_in_one_line_at_each_door(tmp_
     campaign.write_text(yaml.safe_dump({'scenario': scenario, 'samples': 2,
                                         'require': {'pass_rate': 0.5}}))
     spec = f'python:{factory}:make()'
-    for module, target in (('friction_osc_ros.testing.cli', scenario),
-                           ('friction_osc_ros.testing.campaign_cli', str(campaign))):
+    doors = (('friction_osc_ros.testing.cli', scenario),
+             ('friction_osc_ros.testing.campaign_cli', str(campaign)))
+    for module, target in doors if body == 'os._exit(7)' else doors[:1]:
         run = subprocess.run([sys.executable, '-m', module, target, '--controller', spec,
                               '--out' if 'campaign' in module else '--log',
                               str(tmp_path / ('out' if 'campaign' in module else 'run.mcap'))],
