@@ -106,8 +106,8 @@ def kills(folder: str, samples: int, trials: int) -> None:
 def long_campaign(folder: str, runs: int) -> None:
     path = campaign_file(folder, runs // 2)  # x 2 noise levels
     out = os.path.join(folder, 'long')
-    proc = psutil.Popen(command(path, out), stdout=subprocess.DEVNULL,
-                        stderr=subprocess.DEVNULL)
+    log = open(os.path.join(folder, 'long.log'), 'w')
+    proc = psutil.Popen(command(path, out), stdout=log, stderr=subprocess.STDOUT)
     samples: list[float] = []
     started = time.monotonic()
     while proc.poll() is None:
@@ -120,7 +120,11 @@ def long_campaign(folder: str, runs: int) -> None:
             samples.append(statistics.median(rss) / 2**20)
         time.sleep(1.0)
     seconds = time.monotonic() - started
+    log.close()
     done = len(table(out))
+    if done < runs:
+        with open(log.name) as f:
+            print(f'  the long campaign ended with exit {proc.returncode}: {f.read()[-2000:]}')
     head, tail = samples[:5], samples[-5:]
     first, last = statistics.median(head), statistics.median(tail)
     row('soak', f'{runs} runs on 2 workers: rows, wall time [s]', f'{done}, {seconds:.0f}')
@@ -130,12 +134,13 @@ def long_campaign(folder: str, runs: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--kills', type=int, default=20)
+    parser.add_argument('--kills', type=int, default=20)  # 0: the long campaign only
     parser.add_argument('--samples', type=int, default=16)
     parser.add_argument('--long-runs', type=int, default=2000)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        kills(folder, args.samples, args.kills)
+        if args.kills:
+            kills(folder, args.samples, args.kills)
         long_campaign(folder, args.long_runs)
 
 
