@@ -214,6 +214,7 @@ def hog() -> list[subprocess.Popen]:
 def main() -> None:
     folder = tempfile.mkdtemp(prefix='bench_realtime_')
     probe = LatencyProbe()
+    row('realtime', 'window of each configuration (BENCH_RT_SECONDS) [s]', f'{SECONDS:g}')
     for load in ('no load', 'CPU hog on every core'):
         hogs = hog() if load != 'no load' else []
         try:
