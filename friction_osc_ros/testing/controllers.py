@@ -8,11 +8,10 @@ compensation. Each is `vectorized`: called with numbers it answers a number, cal
 the same formula (a non-finite measurement gives 0 N for that plant alone).
 """
 import math
-from typing import Any, Callable, Union
+from typing import Any, Union
 
 import numpy as np
 
-Controller = Callable[..., Any]
 Number = Union[float, np.ndarray]
 
 
