@@ -358,12 +358,33 @@ def test_compare_refuses_what_is_no_run_of_the_scenario(tmp_path, capsys, damage
     assert not (tmp_path / 'c.html').exists()
 
 
-def test_one_value_per_metric_in_process_from_the_log_and_recomputed_alone(tmp_path):
-    """The window rule t >= after on every path; an independent reading of the MCAP agrees."""
+def _in_process_from_log_and_alone(tmp_path, data, controller):
+    """Run `data` in-process with a log; assert the log's verdict values equal the run's; the
+    ground truth and the reference read from the MCAP with mcap + mcap-ros2-support alone, by
+    stamp [ns]."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     from friction_osc_ros.testing.ros_run import result_from_log
+    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
+    s = Scenario.load(str(tmp_path / 's.yaml'))
+    log = str(tmp_path / 'run.mcap')
+    here = run_scenario(s, controller=controller, log_path=log)
+    logged = result_from_log(log, s, s.seed)
+    assert [a.value for a in here.assessments] == [a.value for a in logged.assessments]
+    truth, reference = {}, {}
+    with open(log, 'rb') as f:
+        for _, channel, _, decoded in make_reader(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            if channel.topic in ('/ground_truth/joint_states', '/reference'):
+                stamp = decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
+                (truth if channel.topic != '/reference' else reference)[stamp] = \
+                    decoded.position[0]
+    return here, truth, reference
+
+
+def test_one_value_per_metric_in_process_from_the_log_and_recomputed_alone(tmp_path):
+    """The window rule t >= after on every path; an independent reading of the MCAP agrees."""
     data = {'name': 'windows', 'plant': {'preset': 'moving_base_coulomb',
                                          'params': {'base_velocity': 0.0}}, 'duration': 3.0,
             'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
@@ -377,24 +398,9 @@ def test_one_value_per_metric_in_process_from_the_log_and_recomputed_alone(tmp_p
                 {'kind': 'control_effort', 'after': 1.0, 'below': 1e6},
                 {'kind': 'stick_time', 'after': 1.0, 'below': 10.0},
                 {'kind': 'settling_time', 'signal': 'x', 'tolerance': 0.01, 'below': 2.0}]}
-    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
-    s = Scenario.load(str(tmp_path / 's.yaml'))
-    log = str(tmp_path / 'run.mcap')
-    here = run_scenario(s, controller=lambda t, x, v, obs: 6.0 * (obs.reference_position - x)
-                        - 2.0 * v, log_path=log)
-    logged = result_from_log(log, s, s.seed)
-    assert [a.value for a in here.assessments] == [a.value for a in logged.assessments]
-    truth, reference = {}, {}
-    with open(log, 'rb') as f:
-        for _, channel, _, decoded in make_reader(
-                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9 \
-                if hasattr(decoded, 'header') else None
-            if channel.topic == '/ground_truth/joint_states':
-                truth[stamp] = decoded.position[0]
-            elif channel.topic == '/reference':
-                reference[stamp] = decoded.position[0]
-    errors = [abs(reference[t] - x) for t, x in truth.items() if t >= 2.0 - 1e-9]
+    here, truth, reference = _in_process_from_log_and_alone(
+        tmp_path, data, lambda t, x, v, obs: 6.0 * (obs.reference_position - x) - 2.0 * v)
+    errors = [abs(reference[k] - x) for k, x in truth.items() if k * 1e-9 >= 2.0 - 1e-9]
     assert here.assessments[0].value == pytest.approx(float(np.mean(errors)), rel=1e-12)
     assert here.assessments[2].value == pytest.approx(max(errors), rel=1e-12)
     assert len(errors) == 1001  # 2.000 ... 3.000 s: the sample at t = after is in
@@ -448,10 +454,6 @@ def test_the_overshoot_panel_draws_the_limit_and_the_peak_and_band_panels_zoom_o
 def test_the_move_metrics_are_one_value_in_process_from_the_log_and_recomputed_alone(tmp_path):
     """following_error and move_settling_time: in-process, from the run's MCAP
     (result_from_log) and recomputed from the MCAP with mcap + mcap-ros2-support alone."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    from friction_osc_ros.testing.ros_run import result_from_log
     data = {'name': 'moves', 'plant': {'preset': 'moving_base_coulomb',
                                        'params': {'base_velocity': 0.0}}, 'duration': 4.0,
             'inputs': {'reference_position': [{'at': 0.0, 'value': 0.0},
@@ -460,22 +462,9 @@ def test_the_move_metrics_are_one_value_in_process_from_the_log_and_recomputed_a
                 {'kind': 'following_error', 'signal': 'x', 'below': 1.0},
                 {'kind': 'move_settling_time', 'signal': 'x', 'tolerance': 0.015,
                  'below': 3.0}]}
-    (tmp_path / 's.yaml').write_text(yaml.safe_dump(data))
-    s = Scenario.load(str(tmp_path / 's.yaml'))
-    log = str(tmp_path / 'run.mcap')
     # a P-D: it sticks 11.5 mm short (the Coulomb dead band), inside the 15 mm band
-    here = run_scenario(s, controller=lambda t, x, v, obs: 40.0 * (obs.reference_position - x)
-                        - 6.0 * v, log_path=log)
-    logged = result_from_log(log, s, s.seed)
-    assert [a.value for a in here.assessments] == [a.value for a in logged.assessments]
-    truth, reference = {}, {}
-    with open(log, 'rb') as f:
-        for _, channel, _, decoded in make_reader(
-                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            if channel.topic in ('/ground_truth/joint_states', '/reference'):
-                stamp = round(decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec)
-                (truth if channel.topic != '/reference' else reference)[stamp] = \
-                    decoded.position[0]
+    here, truth, reference = _in_process_from_log_and_alone(
+        tmp_path, data, lambda t, x, v, obs: 40.0 * (obs.reference_position - x) - 6.0 * v)
     times = sorted(truth)
     during = [abs(reference[k] - truth[k]) for k in times if 0.5e9 <= k <= 1.5e9]
     assert here.assessments[0].value == max(during)
