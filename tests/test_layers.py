@@ -17,6 +17,7 @@ ROOT = Path(REPO) / PACKAGE
 LAYERS: tuple[tuple[str, ...], ...] = (
     ('__init__', 'startup', 'yamlfile', 'dynamics'),
     ('analysis', 'realism', 'presets', 'wire'),
+    ('realism_batch',),
     ('logs',),
     ('scenario',),
     ('identification', 'plotting'),

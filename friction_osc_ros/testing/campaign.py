@@ -39,7 +39,8 @@ from ..scenario import (
     PASSED,
 )
 from ..scenario.overrides import format_assignment
-from .campaign_run import execute_run, incomplete_row, RunTask
+from .batch_run import batch_size
+from .campaign_run import BatchTask, execute_batch, execute_run, incomplete_row, RunTask
 from .journal import assessment_columns, Journal, sorted_rows
 from .pool import RenewingPool, WORKER_MEMORY, WorkerDeathError
 from .specs import ControllerSpec, parse_controller
@@ -223,7 +224,8 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
                  resume: bool = False, workers: Optional[int] = None,
                  guard: Optional[float] = None, failure_reports: int = 5,
                  progress: Optional[Callable[[int, int], None]] = None,
-                 worker_memory: float = WORKER_MEMORY) -> CampaignResult:
+                 worker_memory: float = WORKER_MEMORY,
+                 batch: Optional[int] = None) -> CampaignResult:
     """Run every run of `campaign` against `controller` on `executor`.
 
     Parameters
@@ -255,6 +257,8 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
     worker_memory : float
         On the campaign's own pool: a run whose worker grows past this [bytes] is its row
         (exit 3); 0: unbounded.
+    batch : int, optional
+        Runs stepped together in a task (the same rows): `batch_run.batch_size`; 1: none.
 
     Returns
     -------
@@ -263,12 +267,10 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
         (an executor failed, or it was interrupted: `resume=True` continues it).
     """
     began = time.monotonic()
-    if isinstance(campaign, str):
-        campaign = Campaign.load(campaign)
-    elif isinstance(campaign, dict):
-        campaign = Campaign.from_dict(campaign)
+    campaign = _as_campaign(campaign)
     out = out or tempfile.mkdtemp(prefix=f'campaign-{campaign.name}-')
     control = parse_controller(controller)
+    size = batch_size(control, batch, campaign.runs, workers or os.cpu_count() or 1)
     spec = control.describe()
     journal = _open_journal(out, campaign, spec, resume)
     owned = executor is None
@@ -280,7 +282,7 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
                             f'and were run again (first: {journal.first_dropped})')
     try:
         _run_pending(campaign, control, executor, journal, guard, workers, progress,
-                     worker_memory)
+                     worker_memory, size)
         result.rows = sorted_rows(journal.rows)
         _failure_reports(result, control, executor, guard, failure_reports)
     except KeyboardInterrupt:
@@ -296,6 +298,13 @@ def run_campaign(campaign: Union[Campaign, str, dict], controller: CampaignContr
     result.complete = result.complete and len(result.rows) == campaign.runs
     result.wall_time = time.monotonic() - began
     return result
+
+
+def _as_campaign(campaign: Union[Campaign, str, dict]) -> Campaign:
+    """The campaign itself, from its file or from its parsed YAML."""
+    if isinstance(campaign, str):
+        return Campaign.load(campaign)
+    return Campaign.from_dict(campaign) if isinstance(campaign, dict) else campaign
 
 
 def _finish(result: CampaignResult, journal: Journal, owned: Optional[cf.Executor]) -> None:
@@ -344,17 +353,24 @@ def _write_scenario(campaign: Campaign, out: str) -> None:
 
 def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Executor,
                  journal: Journal, guard: Optional[float], workers: Optional[int],
-                 progress: Optional[Callable[[int, int], None]], memory: float) -> None:
-    pending = iter([i for i in range(campaign.runs) if i not in journal.rows])
-    running: dict[cf.Future, RunTask] = {}
+                 progress: Optional[Callable[[int, int], None]], memory: float,
+                 batch: int) -> None:
+    pending = [i for i in range(campaign.runs) if i not in journal.rows]
+    chunks = iter([tuple(pending[i:i + batch]) for i in range(0, len(pending), batch)])
+    running: dict[cf.Future, Union[RunTask, BatchTask]] = {}
     memory = memory if isinstance(executor, RenewingPool) else 0.0
 
     def submit() -> bool:
-        index = next(pending, None)
-        if index is None:
+        chunk = next(chunks, None)
+        if chunk is None:
             return False
-        task = RunTask(campaign, index, controller, guard, memory=memory)
-        running[executor.submit(execute_run, task)] = task
+        task: Union[RunTask, BatchTask]
+        if batch == 1:
+            task = RunTask(campaign, chunk[0], controller, guard, memory=memory)
+            running[executor.submit(_as_rows, task)] = task
+        else:
+            task = BatchTask(campaign, chunk, controller, guard, memory=memory)
+            running[executor.submit(execute_batch, task)] = task
         return True
 
     def journal_row(row: dict[str, Any]) -> None:
@@ -370,11 +386,11 @@ def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Ex
             for future in done:
                 task = running.pop(future)
                 try:
-                    row, _ = future.result()
+                    rows = future.result()
                 except cf.process.BrokenProcessPool:
                     if not isinstance(executor, RenewingPool):
                         raise
-                    lost = [task, *running.values()]
+                    lost = [run for t in (task, *running.values()) for run in _runs(t)]
                     running.clear()
                     for row in _rerun_alone(executor, lost):  # which one killed its worker
                         journal_row(row)
@@ -382,11 +398,21 @@ def _run_pending(campaign: Campaign, controller: ControllerSpec, executor: cf.Ex
                     while len(running) < _in_flight(executor, workers) and submit():
                         pass
                     break
-                journal_row(row)
+                for row in rows:
+                    journal_row(row)
                 submit()
     finally:
         for future in running:
             future.cancel()
+
+
+def _as_rows(task: RunTask) -> list[dict[str, Any]]:
+    """`execute_run`'s row as a list (a batch's tasks answer lists)."""
+    return [execute_run(task)[0]]
+
+
+def _runs(task: Union[RunTask, BatchTask]) -> list[RunTask]:
+    return task.runs() if isinstance(task, BatchTask) else [task]
 
 
 #: What an isolated re-run may take beyond its run's guard [s] (a process to spawn, imports).

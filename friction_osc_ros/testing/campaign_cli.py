@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--failure-reports', type=int, default=5, metavar='N',
                         help='single-run reports of the N worst failed runs (default 5)')
     parser.add_argument('--wall-timeout', type=float, help="each run's wall-clock guard [s]")
+    parser.add_argument('--batch', type=int, metavar='N', help='runs stepped together in a task '
+                        '(the same rows; default: a vectorized controller batches, others do '
+                        'not; 1: never)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     return parser
 
@@ -126,6 +129,9 @@ def _check(args: argparse.Namespace) -> None:
     # A bad spec is a bad command line, before any run: a python: spec is built once here.
     args.controller = parse_controller(args.controller)
     args.controller.instance()
+    if args.batch is not None:
+        from .batch_run import batch_size
+        batch_size(args.controller, args.batch, 1, 1)
     try:
         import pyarrow  # noqa: F401
     except ImportError:
@@ -163,7 +169,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                               executor, out=out, resume=args.resume, workers=args.workers,
                               guard=args.wall_timeout, failure_reports=args.failure_reports,
                               worker_memory=args.worker_memory * 2**30,
-                              progress=progress)
+                              progress=progress, batch=args.batch)
     except CampaignError as error:
         print(f'friction_osc_campaign: {str(error).splitlines()[0]}', file=sys.stderr)
         return BAD_SCENARIO

@@ -12,6 +12,7 @@ from typing import Any, Optional
 
 from ..campaign import Campaign
 from ..scenario import BAD_SCENARIO, INCOMPLETE, Scenario, ScenarioError, ScenarioResult
+from .batch_run import run_batch
 from .journal import assessment_columns
 from .pool import memory_bounded, MemoryExceeded
 from .run import run_scenario
@@ -73,11 +74,7 @@ def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
         except Exception as error:  # a controller spec that fails in the worker, a ROS start-up
             row['message'] = f'{error.__class__.__name__}: {error}'.splitlines()[0]
         else:
-            row.update(exit_code=result.exit_code, message=result.message)
-            for base, verdict in zip(campaign.scenario.assessments, result.assessments,
-                                     strict=True):
-                row.update(dict(zip(assessment_columns(base.name), (
-                    verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
+            fill_row(row, campaign, result)
             if task.report:
                 html = _report_html(result, {
                     'campaign': f'{campaign.name} ({campaign.path})', 'run': str(index),
@@ -86,6 +83,78 @@ def execute_run(task: RunTask) -> tuple[dict[str, Any], Optional[str]]:
                     'reproduce': task.report})
     row['wall_time'] = time.monotonic() - began
     return row, html
+
+
+def fill_row(row: dict[str, Any], campaign: Campaign, result: ScenarioResult) -> None:
+    """Put a run's exit code, message and assessment columns into its row."""
+    row.update(exit_code=result.exit_code, message=result.message)
+    for base, verdict in zip(campaign.scenario.assessments, result.assessments, strict=True):
+        row.update(dict(zip(assessment_columns(base.name), (
+            verdict.value, verdict.limit, verdict.margin, verdict.passed), strict=True)))
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """Runs of a campaign a worker runs together (`batch_run.run_batch`): one task."""
+
+    campaign: Campaign
+    indices: tuple[int, ...]
+    controller: ControllerSpec
+    guard: Optional[float] = None
+    memory: float = 0.0
+
+    def runs(self) -> list[RunTask]:
+        """The batch's runs as single-run tasks."""
+        return [RunTask(self.campaign, i, self.controller, self.guard, memory=self.memory)
+                for i in self.indices]
+
+
+def execute_batch(task: BatchTask) -> list[dict[str, Any]]:
+    """The rows of a batch's runs: the rows `execute_run` gives each (in a worker).
+
+    The runs whose draw is a valid plant are stepped together, a batch per grid; a batch that
+    raises (its worker's memory bound, a fault of the machinery) is run again run by run.
+    """
+    began = time.monotonic()
+    campaign = task.campaign
+    rows: dict[int, dict[str, Any]] = {}
+    groups: dict[tuple[int, float, int], list[tuple[int, Scenario]]] = {}
+    for run in task.runs():
+        rows[run.index] = incomplete_row(run, '')
+        try:
+            scenario = campaign.scenario_of(run.index)
+        except ScenarioError as error:
+            rows[run.index].update(exit_code=BAD_SCENARIO,
+                                   message=f'not a valid plant: {error}'.splitlines()[0])
+            continue
+        grid = (scenario.steps, scenario.step_size, scenario.steps_per_command)
+        groups.setdefault(grid, []).append((run.index, scenario))
+    for members in groups.values():
+        indices = [i for i, _ in members]
+        try:
+            with memory_bounded(task.memory):
+                results = run_batch([s for _, s in members], task.controller,
+                                    [rows[i]['seed'] for i in indices],
+                                    _batch_guard(task, members))
+        except Exception:  # (MemoryExceeded too): each run on its own, as a single run
+            for run in task.runs():
+                if run.index in indices:
+                    rows[run.index] = execute_run(run)[0]
+            continue
+        for i, result in zip(indices, results, strict=True):
+            fill_row(rows[i], campaign, result)
+    share = (time.monotonic() - began) / max(1, len(rows))
+    for row in rows.values():
+        if math.isnan(row['wall_time']):
+            row['wall_time'] = share
+    return [rows[i] for i in task.indices]
+
+
+def _batch_guard(task: BatchTask, members: list[tuple[int, Scenario]]) -> Optional[float]:
+    """The batch's wall-clock guard: the sum of its runs' guards [s]."""
+    if task.guard is None:
+        return None
+    return task.guard * len(members)
 
 
 def incomplete_row(task: RunTask, message: str) -> dict[str, Any]:

@@ -4,8 +4,9 @@
 under Coulomb friction with mu_s > mu_k (Canudas de Wit et al. 1995, section on PID hunting);
 `pid_coulomb` is a PID on the scenario's reference with Coulomb feed-forward, the usual friction
 compensation. Each is `vectorized`: called with numbers it answers a number, called with arrays
-(one entry per plant of a batch: x[N], v[N], the fields of `obs` [N]) it answers forces[N], by
-the same formula (a non-finite measurement gives 0 N for that plant alone).
+(one entry per plant asked: x[M], v[M], the fields of `obs` [M], `obs.plants` their indices in
+the batch) it answers forces[M], by the same formula, its state kept per plant (a non-finite
+measurement gives 0 N for that plant alone).
 """
 import math
 from typing import Any, Union
@@ -13,7 +14,6 @@ from typing import Any, Union
 import numpy as np
 
 Number = Union[float, np.ndarray]
-
 
 
 def _batch(*values: Any) -> bool:
@@ -32,7 +32,7 @@ class Damping:
     def __repr__(self) -> str:
         return f'damping(gain={self.gain!r})'
 
-    def __call__(self, t: float, x: Number, v: Number) -> Number:
+    def __call__(self, t: float, x: Number, v: Number, obs: Any = None) -> Number:
         """The force [N] for x [m] and x' [m/s] (numbers, or arrays of a batch)."""
         if not isinstance(v, np.ndarray):  # one plant
             return -self.gain * v if math.isfinite(v) else 0.0
@@ -61,7 +61,21 @@ class PID:
         """kp e + ki integral(e) - kd x' (for numbers and arrays alike)."""
         return self.kp * error + self.ki * integral - self.kd * v
 
-    def __call__(self, t: float, x: Number, v: Number) -> Number:
+    def integrate(self, errors: np.ndarray, obs: Any) -> np.ndarray:
+        """The integrals of the plants asked, after adding errors * period.
+
+        `obs.plants` are their indices in a batch of `obs.size`; without them, the whole arrays.
+        """
+        plants = getattr(obs, 'plants', None)
+        if plants is None:
+            self.integral = self.integral + errors * self.period
+            return np.asarray(self.integral)
+        if not isinstance(self.integral, np.ndarray) or len(self.integral) != obs.size:
+            self.integral = np.zeros(obs.size)
+        self.integral[plants] = self.integral[plants] + errors * self.period
+        return self.integral[plants]
+
+    def __call__(self, t: float, x: Number, v: Number, obs: Any = None) -> Number:
         """The force [N] for x [m] and x' [m/s] (numbers, or arrays of a batch)."""
         if not (isinstance(x, np.ndarray) or isinstance(v, np.ndarray)):  # one plant
             if not (math.isfinite(x) and math.isfinite(v)):
@@ -71,8 +85,8 @@ class PID:
             return self.law(error, self.integral, v)
         finite = np.isfinite(x) & np.isfinite(v)
         errors = np.where(finite, self.target - x, 0.0)
-        self.integral = self.integral + errors * self.period
-        return np.where(finite, self.law(errors, self.integral, np.where(finite, v, 0.0)), 0.0)
+        integral = self.integrate(errors, obs)
+        return np.where(finite, self.law(errors, integral, np.where(finite, v, 0.0)), 0.0)
 
 
 class PIDCoulomb(PID):
@@ -112,10 +126,10 @@ class PIDCoulomb(PID):
         reference = np.where(np.isfinite(r), r, self.target)
         planned = np.where(np.isfinite(vr), vr, 0.0)
         errors = np.where(finite, reference - x, 0.0)
-        self.integral = self.integral + errors * self.period
+        integral = self.integrate(errors, obs)
         drift = belt - planned
         signs = np.where(np.isfinite(drift), np.sign(drift), 0.0)
-        return np.where(finite, self.law(errors, self.integral,
+        return np.where(finite, self.law(errors, integral,
                                          np.where(finite, v, 0.0) - planned)
                         - self.coulomb * signs, 0.0)
 

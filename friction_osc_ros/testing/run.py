@@ -36,7 +36,7 @@ Controller = Callable[..., float]
 __all__ = ['CallablePort', 'Controller', 'force_of', 'Observation', 'run_scenario']
 
 
-def _with_observation(controller: Controller) -> Callable[[float, float, float, Observation],
+def with_observation(controller: Controller) -> Callable[[float, float, float, Observation],
                                                            float]:
     """`controller` as a four-argument callable: (t, x, v) ones are called without `obs`."""
     try:
@@ -71,7 +71,7 @@ class CallablePort:
     """
 
     def __init__(self, controller: Optional[Controller]) -> None:
-        self._control = None if controller is None else _with_observation(controller)
+        self._control = None if controller is None else with_observation(controller)
         self.calling = False
 
     def __call__(self, view: StepView) -> Optional[float]:
@@ -148,17 +148,22 @@ def run_scenario(scenario: Scenario,
         text = (f'the controller did not return within {GUARD_CUT} {guard:g} s (asked at '
                 f't = {at:.6g} s simulated)' if port.calling else
                 f'{GUARD_CUT} {guard:g} s ran out at t = {at:.6g} s simulated')
-    signals = trace.signals()
+    result = result_of(scenario, seed, trace.signals(), text, spec, time.monotonic() - began)
+    if log_path is not None:
+        from .record import write_log
+        write_log(result, log_path, trace)
+        result.log_path = log_path
+    return result
+
+
+def result_of(scenario: Scenario, seed: int, signals: dict[str, Any], text: str,
+              spec: ControllerSpec, wall_time: float) -> ScenarioResult:
+    """The result of a run's signals: judged, or not evaluated when `text` says why it ended."""
     log = Trajectory(signals['t'], signals['x'], signals['v'], signals['friction'],
                      signals['stick'], transitions(signals), scenario.params)
     if not text:
         results, code = judge(signals, log, scenario)
     else:
         results, code = [not_evaluated(a, text) for a in scenario.assessments], INCOMPLETE
-    result = ScenarioResult(scenario, seed, results, log, signals, code, text,
-                            controller=spec.describe(), wall_time=time.monotonic() - began)
-    if log_path is not None:
-        from .record import write_log
-        write_log(result, log_path, trace)
-        result.log_path = log_path
-    return result
+    return ScenarioResult(scenario, seed, results, log, signals, code, text,
+                          controller=spec.describe(), wall_time=wall_time)
