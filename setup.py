@@ -17,6 +17,7 @@ setup(
          + ['config/scenario.schema.json', 'config/fastdds_hil.xml']),
         ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + PACKAGE + '/config/campaigns', sorted(glob('config/campaigns/*.yaml'))),
+        ('share/' + PACKAGE + '/config/tuning', sorted(glob('config/tuning/*.yaml'))),
         ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         ('share/' + PACKAGE + '/config/ros2_control',
          sorted(glob('config/ros2_control/*.yaml'))),
@@ -61,6 +62,7 @@ setup(
             'friction_osc_test = friction_osc_ros.entry:friction_osc_test',
             'friction_osc_identify = friction_osc_ros.entry:friction_osc_identify',
             'friction_osc_campaign = friction_osc_ros.entry:friction_osc_campaign',
+            'friction_osc_tune = friction_osc_ros.entry:friction_osc_tune',
         ],
     },
 )

@@ -55,3 +55,4 @@ friction_osc_test = _entry('testing.cli', 'The `friction_osc_test` scenario runn
 friction_osc_figures = _entry('figures', 'The `friction_osc_figures` figure generator.')
 friction_osc_identify = _entry('identification.cli', 'The `friction_osc_identify` tool.')
 friction_osc_campaign = _entry('testing.campaign_cli', 'The `friction_osc_campaign` runner.')
+friction_osc_tune = _entry('testing.tune_cli', 'The `friction_osc_tune` tuner.')

@@ -25,7 +25,8 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path):
     assert result.returncode == 0, result.stdout + result.stderr
     install = tmp_path / 'install' / PACKAGE
     for executable in ('sim_node', 'replay_node', 'demo_controller', 'phase_portrait',
-                       'friction_osc_figures', 'friction_osc_test'):
+                       'friction_osc_figures', 'friction_osc_test', 'friction_osc_campaign',
+                       'friction_osc_tune'):
         path = install / 'lib' / PACKAGE / executable
         assert path.is_file() and path.stat().st_mode & stat.S_IXUSR, executable
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).exists()
@@ -33,7 +34,7 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path):
     share = install / 'share' / PACKAGE
     for data in ('config/default.yaml', 'config/scenarios/pid_hunting.yaml',
                  'config/ros2_control/controllers.yaml', 'urdf/friction_oscillator.urdf',
-                 'launch/ros2_control.launch.py'):
+                 'launch/ros2_control.launch.py', 'config/tuning/pid_coulomb_positioning.yaml'):
         assert (share / data).is_file(), data
 
 

@@ -189,6 +189,10 @@ class Campaign:
         """The scenario of run `index` (ScenarioError if its draw is no valid plant)."""
         return with_overrides(self.scenario, self.values(index), f'run {index} of {self.path}')
 
+    def with_seed(self, seed: int) -> 'Campaign':
+        """The same campaign with another seed: fresh draws and per-run seeds."""
+        return Campaign.from_dict({**self.source, 'seed': seed}, self.path)
+
     def fingerprint(self) -> str:
         """A hash of everything that decides the runs (what `--resume` checks)."""
         body = {'scenario': self.scenario.portable_source(), 'paths': self.paths,

@@ -2,7 +2,7 @@
 
     friction_osc_campaign CAMPAIGN.yaml [--controller SPEC] [--executor serial|process|
                           dask-local|tcp://SCHEDULER] [--workers N] [--out DIR] [--resume]
-                          [--report FILE.html] [--junit FILE.xml]
+                          [--report FILE.html] [--junit FILE.xml] [--seed N] [--batch N]
 
 SPEC as for friction_osc_test: `python:MODULE:FACTORY(ARGS)` (built in the worker for every
 run), a command starting a ROS 2 node (one plant per run, each on a free ROS domain; --workers
@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--failure-reports', type=int, default=5, metavar='N',
                         help='single-run reports of the N worst failed runs (default 5)')
     parser.add_argument('--wall-timeout', type=float, help="each run's wall-clock guard [s]")
+    parser.add_argument('--seed', type=int, help="the campaign's seed instead of its file's "
+                        '(fresh draws and per-run seeds: a held-out judgement)')
     parser.add_argument('--batch', type=int, metavar='N', help='runs stepped together in a task '
                         '(the same rows; default: a vectorized controller batches, others do '
                         'not; 1: never)')
@@ -145,6 +147,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     try:
         _check(args)
         campaign = Campaign.load(args.campaign)
+        if args.seed is not None:
+            if args.seed < 0:
+                raise UsageError(f'--seed {args.seed}: must be >= 0')
+            campaign = campaign.with_seed(args.seed)
         out = args.out or f'{campaign.name}.campaign'
         executor, close = make_executor(args.executor, args.workers)
     except (CampaignError, ScenarioError, UsageError) as error:

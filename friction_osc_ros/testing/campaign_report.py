@@ -105,7 +105,8 @@ def _at(campaign: Any, values: dict[str, Any]) -> Any:
         return None
 
 
-def _map_panel(result: CampaignResult, columns: dict[str, np.ndarray]) -> Optional[Panel]:
+def map_panel(result: CampaignResult, columns: dict[str, np.ndarray]) -> Optional[Panel]:
+    """The pass/fail map of a campaign's rows over two varied keys (None: fewer than two)."""
     axes = map_axes(result)
     if axes is None:
         return None
@@ -230,7 +231,7 @@ def write_campaign_report(result: CampaignResult, path: str) -> None:
     status = {0: 'REQUIREMENT MET', 1: 'REQUIREMENT NOT MET', 3: 'INCOMPLETE'}[result.exit_code]
     need = f'pass rate >= {c.pass_rate:g}' + (f' (lower end of the {c.confidence:g} Wilson '
                                               'interval)' if c.confidence else '')
-    panels = [p for p in [_map_panel(result, columns)] if p is not None] + _histograms(result)
+    panels = [p for p in [map_panel(result, columns)] if p is not None] + _histograms(result)
     try:
         with open(c.path, encoding='utf-8') as f:
             source = f.read()
