@@ -63,6 +63,7 @@ setup(
             'friction_osc_identify = friction_osc_ros.entry:friction_osc_identify',
             'friction_osc_campaign = friction_osc_ros.entry:friction_osc_campaign',
             'friction_osc_tune = friction_osc_ros.entry:friction_osc_tune',
+            'controller_node = friction_osc_ros.entry:controller_node',
         ],
     },
 )

@@ -1,7 +1,9 @@
 """Campaigns: the machinery's cost over run_scenario in a plain loop, parallel efficiency of the
-process pool and of a dask LocalCluster (2 workers against 1, pools started beforehand), and
+process pool and of a dask LocalCluster (2 workers against 1, pools started beforehand),
 BENCH_CAMPAIGN_RUNS (1000) runs of a 10 s scenario with an in-process Python controller on 2
-workers: wall time beside its target and the peak memory per worker."""
+workers: wall time beside its target and the peak memory per worker; and the batched stepper:
+the same 1000 runs batched against run by run (same rows), 10x the runs batched (time and
+memory), and one run through the batched stepper (N = 1) against run_scenario."""
 import concurrent.futures as cf
 import cProfile
 import multiprocessing
@@ -22,7 +24,10 @@ PID = 'python:friction_osc_ros.testing.controllers:pid(0.5, 20.0, 10.0, 5.0, 0.0
 SCENARIO = {'name': 'settle10', 'plant': {'params': {'base_velocity': 0.0, 'mu_static': 1.0,
                                                      'mu_kinetic': 0.6, 'normal_force': 1.0}},
             'duration': 10.0,
-            'sensors': {'position': {'noise': {'type': 'gaussian', 'stddev': 1e-4}}},
+            'sensors': {'position': {'noise': {'type': 'gaussian', 'stddev': 1e-4}},
+                        'velocity': {'noise': {'type': 'gaussian', 'stddev': 1e-3}}},
+            'actuator': {'force': {'min': -12.0, 'max': 12.0, 'time_constant': 0.005,
+                                   'delay': 0.001}},
             'assessments': [{'kind': 'settles', 'signal': 'x', 'target': 0.5, 'tolerance': 0.02,
                              'by': 5.0, 'hold': 2.0},
                             {'kind': 'max_abs', 'signal': 'force_command', 'limit': 12.0}]}
@@ -151,6 +156,64 @@ def main() -> None:
         f'<= {target:.1f} (= {runs} x {single:.3f} s / 2 x 1.25)')
     row('campaign', 'peak memory per worker after them [MiB]', f'{peak / 2**20:.0f}',
         f'(after start-up and 4 runs: {before / 2**20:.0f})')
+    batched(big, wall)
+
+
+def same_rows(a, b) -> bool:
+    """Every row equal but its wall time (nan equal to nan)."""
+    def clean(rows):
+        return [{k: ('nan' if isinstance(v, float) and v != v else v) for k, v in r.items()
+                 if k != 'wall_time'} for r in rows]
+    return clean(a) == clean(b)
+
+
+def batched(big: Campaign, per_run_wall: float) -> None:
+    """The batched stepper against the per-run path: the same campaign, the same pool kind."""
+    from friction_osc_ros.testing.batch_run import run_batch
+    runs = big.runs
+    pool, close = process_pool(2)
+    try:
+        warm(pool, 2)
+        start = time.perf_counter()
+        fast = run_campaign(big, PID, pool, out=tempfile.mkdtemp(), failure_reports=0,
+                            workers=2)
+        wall = time.perf_counter() - start
+        start = time.perf_counter()
+        slow = run_campaign(big, PID, pool, out=tempfile.mkdtemp(), failure_reports=0,
+                            workers=2, batch=1)
+        per_run = time.perf_counter() - start
+        before = max(pool.map(worker_peak_memory, range(8)))
+        huge = campaign(10 * runs)
+        start = time.perf_counter()
+        run_campaign(huge, PID, pool, out=tempfile.mkdtemp(), failure_reports=0, workers=2)
+        wall10 = time.perf_counter() - start
+        peak = max(pool.map(worker_peak_memory, range(8)))
+    finally:
+        close()
+    row('batch', f'{runs} runs of 10 s run by run, 2 workers [s wall]', f'{per_run:.1f}',
+        f'(the per-run campaign above: {per_run_wall:.1f})')
+    row('batch', f'{runs} runs of 10 s batched, 2 workers [s wall]', f'{wall:.2f}')
+    row('batch', 'speed-up of the batched campaign', f'{per_run / wall:.1f}x', '>= 25x')
+    row('batch', 'rows of the two equal (but the wall time)', str(same_rows(fast.rows,
+                                                                          slow.rows)), 'True')
+    row('batch', f'{10 * runs} runs batched, 2 workers [s wall]', f'{wall10:.1f}',
+        f'<= {10 * wall:.1f} (10x the {runs})')
+    row('batch', f'peak memory per worker after the {10 * runs} [MiB]', f'{peak / 2**20:.0f}',
+        f'(after the {runs}: {before / 2**20:.0f})')
+    scenario, seed = big.scenario_of(0), big.seed_of(0)
+    run_batch([scenario], PID, [seed])
+    one, alone = [], []
+    for _ in range(7):  # interleaved, medians
+        start = time.perf_counter()
+        run_batch([scenario], PID, [seed])
+        one.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        run_scenario(scenario, PID, seed=seed)
+        alone.append(time.perf_counter() - start)
+    n1, single = statistics.median(one), statistics.median(alone)
+    row('batch', 'one run, batched stepper N = 1 [s] (median of 7)', f'{n1:.3f}',
+        f'run_scenario: {single:.3f} s')
+    row('batch', 'N = 1 over the per-run path', f'{n1 / single - 1:+.0%}', 'within +-10 %')
 
 
 if __name__ == '__main__':

@@ -16,7 +16,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 
 BENCHMARKS = ('bench_dynamics', 'bench_logs', 'bench_node', 'bench_realtime', 'bench_sweep',
-              'bench_scenarios', 'bench_fuzz', 'bench_identify', 'bench_campaign')
+              'bench_scenarios', 'bench_fuzz', 'bench_identify', 'bench_campaign', 'bench_tune')
 
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'docs', 'benchmarks',

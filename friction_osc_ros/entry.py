@@ -56,3 +56,5 @@ friction_osc_figures = _entry('figures', 'The `friction_osc_figures` figure gene
 friction_osc_identify = _entry('identification.cli', 'The `friction_osc_identify` tool.')
 friction_osc_campaign = _entry('testing.campaign_cli', 'The `friction_osc_campaign` runner.')
 friction_osc_tune = _entry('testing.tune_cli', 'The `friction_osc_tune` tuner.')
+controller_node = _entry('testing.controller_node',
+                         '`ros2 run friction_osc_ros controller_node` (a python: controller).')

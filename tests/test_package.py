@@ -26,7 +26,7 @@ def test_colcon_build_installs_what_ros2_run_needs(tmp_path):
     install = tmp_path / 'install' / PACKAGE
     for executable in ('sim_node', 'replay_node', 'demo_controller', 'phase_portrait',
                        'friction_osc_figures', 'friction_osc_test', 'friction_osc_campaign',
-                       'friction_osc_tune'):
+                       'friction_osc_tune', 'controller_node'):
         path = install / 'lib' / PACKAGE / executable
         assert path.is_file() and path.stat().st_mode & stat.S_IXUSR, executable
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).exists()

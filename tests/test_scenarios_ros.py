@@ -472,3 +472,37 @@ def test_two_runs_in_one_folder_keep_their_own_logs(short, tmp_path):
     for name in ('a', 'b'):
         for suffix in ('.mcap', '.plant.log', '.controller.log'):
             assert (tmp_path / f'{name}{suffix}').is_file(), f'{name}{suffix}'
+
+
+def test_a_python_controller_as_a_ros_node_is_its_in_process_run_in_lockstep(tmp_path):
+    # the tuned law, over DDS: controller_node hosts the python: spec, reads the belt speed
+    # and the reference matched by stamp; in lockstep the run is the in-process run exactly
+    with open(os.path.join(REPO, 'config', 'scenarios', 'positioning.yaml')) as f:
+        data = yaml.safe_load(f)
+    data.update(duration=2.5, assessments=[
+        {'kind': 'following_error', 'signal': 'x', 'below': 0.05},
+        {'kind': 'max_abs', 'signal': 'force_command', 'limit': 8.0}])
+    path = tmp_path / 'positioning.yaml'
+    path.write_text(yaml.safe_dump(data))
+    scenario = Scenario.load(str(path))
+    spec = 'python:friction_osc_ros.testing.controllers:pid_coulomb(60.0, 10.0, 8.0, 0.001, 0.6)'
+    node = ['controller_node', '--ros-args', '-p', f'controller:={spec}', '-p',
+            'reference:=true']
+    ros = run_scenario(scenario, controller=node)
+    local = run_scenario(scenario, controller=spec)
+    assert ros.exit_code == local.exit_code != 3, ros.message
+    for name in ('x', 'v', 'force_command', 'force_applied', 'x_measured', 'reference'):
+        np.testing.assert_array_equal(ros.signals[name], local.signals[name], err_msg=name)
+    assert [a.value for a in ros.assessments] == [a.value for a in local.assessments]
+    # in realtime the plant keeps the wall clock and holds the latest answer
+    data['controller'] = {'period': 0.001, 'timing': 'realtime', 'answer_timeout': 0.5}
+    path.write_text(yaml.safe_dump(data))
+    realtime = run_scenario(Scenario.load(str(path)), controller=node)
+    assert realtime.exit_code in (0, 1), realtime.message
+    assert realtime.answers is not None and realtime.answers['steps'] >= 2000
+    assert realtime.answers['stale_steps'] < realtime.answers['steps']  # it answered
+    assert realtime.wall_time >= 2.5
+    # a spec that is not python: is refused at start, the run ends as 3 naming it
+    bad = run_scenario(scenario, controller=['controller_node', '--ros-args', '-p',
+                                             'controller:=pid'])
+    assert bad.exit_code == 3

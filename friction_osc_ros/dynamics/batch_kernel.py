@@ -68,7 +68,7 @@ def _step_parallel(t, x, y, mode, h, stiffness, models, V, fc, t_end, alive, adv
 
 
 if njit is not None:
-    _step_one = njit(cache=True)(_step_one)
+    _step_one = njit(cache=True, inline='always')(_step_one)
     _STEP_SERIAL = njit(cache=True)(_step_batch)
     _STEP_PARALLEL = njit(cache=True, parallel=True)(_step_parallel)
 

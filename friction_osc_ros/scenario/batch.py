@@ -10,7 +10,7 @@ own `ScenarioPlant`. Each variant's numbers are its single run's (tests/test_bat
 Pure: no ROS.
 """
 import math
-from typing import NamedTuple, Optional, Protocol, Sequence
+from typing import Any, NamedTuple, Optional, Protocol, Sequence
 
 import numpy as np
 
@@ -119,17 +119,20 @@ class BatchStepper:
                                              self.times)
         compiled = [batchable(p.engine) and _on_grid(s, p)
                     for s, p in zip(scenarios, self.plants, strict=True)]
-        self._compiled = np.flatnonzero(compiled)
+        self._compiled: Any = np.flatnonzero(compiled)
         self._own = [int(i) for i in np.flatnonzero(~np.array(compiled, bool))]
-        self.batch = (PlantBatch([self.plants[i].engine for i in self._compiled],  # type: ignore[misc]
-                                 parallel)
-                      if len(self._compiled) else None)
+        if not self._own:
+            self._compiled = slice(None)  # every variant: views, no gathers
+        self._batched = np.flatnonzero(compiled)  # the batch's plants' variants
+        engines = [self.plants[i].engine for i in self._batched]
+        self.batch = PlantBatch(engines, parallel) if engines else None  # type: ignore[arg-type]
         #: The next step's index; where each variant still runs, its length and its failure.
         self.k = 0
         self.alive = np.ones(n, dtype=bool)
         self.length = np.full(n, self.steps + 1)
         self.failures: dict[int, str] = {}
         self.command = np.zeros(n)
+        self._applied = np.zeros(n)
         self._measured = (np.full(n, math.nan), np.full(n, math.nan))
         shape = (n, self.steps + 1)  # a variant's signal is a row: contiguous
         self.rows = {name: np.full(shape, math.nan) for name in Trace.NAMES if name != 't'}
@@ -146,6 +149,8 @@ class BatchStepper:
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         """Every variant's true (x [m], x' [m/s]) now."""
+        if not self._own and self.batch is not None:
+            return self.batch.x.copy(), self.batch.v
         x, v = np.empty(self.n), np.empty(self.n)
         if self.batch is not None:
             x[self._compiled], v[self._compiled] = self.batch.x, self.batch.v
@@ -179,7 +184,9 @@ class BatchStepper:
             if not final:
                 self._ask(k, t, delivered & self.alive, position, velocity)
         belt = self.belt.at(k)
-        applied = self.actuators.apply(k, self.command)
+        # at the last state: the force that acted over the last step (as `ScenarioStepper`)
+        applied = self._applied if final else self.actuators.apply(k, self.command)
+        self._applied = applied
         self._advance(k, None if final else (k + 1) * self.dt, belt, applied)
         rows = self.rows
         rows['x'][:, k], rows['v'][:, k] = x, v
@@ -201,9 +208,9 @@ class BatchStepper:
             self.stick[c, k] = self.batch.stick  # (the state at k dt, before the advance)
             failed = self.batch.step(self.alive[c], t1, belt[c], total)
             rows['friction'][c, k] = self.batch.friction
-            for j in np.flatnonzero(failed):
-                self._fail(int(c[j]), k, f'the plant failed at t = {t:.6g} s: '
-                                         f'{self.batch.failure(int(j))}')
+            for j in np.flatnonzero(failed) if failed.any() else ():
+                self._fail(int(self._batched[j]), k, f'the plant failed at t = {t:.6g} s: '
+                                                     f'{self.batch.failure(int(j))}')
         for i in self._own:
             if not self.alive[i]:
                 continue

@@ -62,7 +62,8 @@ class StepRecord(NamedTuple):
     """What happened at one step: the state at `t`, what the controller got and answered.
 
     `measured` is the measurement the controller holds (x_measured, v_measured; NaN before
-    the first sample), `command` the command in effect, `applied` the actuator's force,
+    the first sample), `command` the command in effect, `applied` the actuator's force (at
+    the last state: the force that acted over the last step),
     `events` the transitions of the advance to the next step, `failure` why the run stops
     here (its state then is not part of the run).
     """
@@ -93,6 +94,7 @@ class ScenarioStepper:
         #: The next step's index; the run is over once `done`.
         self.k = 0
         self.command = 0.0
+        self._applied = 0.0
         self._measured = (math.nan, math.nan)
         self._arriving: list[Event] = []
         self.failure: Optional[str] = None
@@ -124,7 +126,13 @@ class ScenarioStepper:
         engine, command = plant.engine, self.command  # the state at t, before the advance
         x, v, friction, stick, bristle = (engine.x, engine.v, engine.friction, engine.stick,
                                           engine.bristle)
-        applied = command if failure is not None else plant.actuator.apply(t, self._dt, command)
+        if failure is not None:
+            applied = command
+        elif final:  # the force that acted over the last step (none acts after the run)
+            applied = self._applied
+        else:
+            applied = plant.actuator.apply(t, self._dt, command)
+        self._applied = applied
         events = _NO_EVENTS
         if failure is None and not final:
             events, plant_failure = plant.advance(t, (k + 1) * self._dt, applied)
