@@ -47,14 +47,14 @@ def plain_loop(c: Campaign) -> None:
 
 
 def machinery(c: Campaign) -> None:
-    run_campaign(c, PID, SerialExecutor(), out=tempfile.mkdtemp(), failure_reports=0)
+    run_campaign(c, PID, SerialExecutor(), out=tempfile.mkdtemp(), failure_reports=0, batch=1)
 
 
 def timed(fn, *args) -> float:
     start = time.perf_counter()
     if fn is run_campaign:  # (campaign, controller, executor, out, workers)
         c, controller, executor, out, workers = args
-        fn(c, controller, executor, out=out, workers=workers, failure_reports=0)
+        fn(c, controller, executor, out=out, workers=workers, failure_reports=0, batch=1)
     else:
         fn(*args)
     return time.perf_counter() - start
@@ -67,8 +67,9 @@ def _nothing(_: int) -> int:
 def warm(executor: cf.Executor, workers: int) -> None:
     """Start every worker (imports included) before the clock runs."""
     list(executor.map(_nothing, range(4 * workers)))
-    run_campaign(campaign(2 * workers), PID, executor, out=tempfile.mkdtemp(),
-                 failure_reports=0, workers=workers)
+    for batch in (1, None):  # both paths loaded (the batch kernel too)
+        run_campaign(campaign(2 * workers), PID, executor, out=tempfile.mkdtemp(),
+                     failure_reports=0, workers=workers, batch=batch)
 
 
 def efficiency(make, label: str, c: Campaign) -> None:
@@ -146,8 +147,10 @@ def main() -> None:
     try:
         warm(pool, 2)
         before = max(pool.map(worker_peak_memory, range(8)))
-        wall = timed(lambda: run_campaign(big, PID, pool, out=tempfile.mkdtemp(),
-                                          failure_reports=0, workers=2))
+        start = time.perf_counter()
+        slow = run_campaign(big, PID, pool, out=tempfile.mkdtemp(), failure_reports=0,
+                            workers=2, batch=1)
+        wall = time.perf_counter() - start
         peak = max(pool.map(worker_peak_memory, range(8)))
     finally:
         close()
@@ -156,7 +159,7 @@ def main() -> None:
         f'<= {target:.1f} (= {runs} x {single:.3f} s / 2 x 1.25)')
     row('campaign', 'peak memory per worker after them [MiB]', f'{peak / 2**20:.0f}',
         f'(after start-up and 4 runs: {before / 2**20:.0f})')
-    batched(big, wall)
+    batched(big, wall, slow.rows)
 
 
 def same_rows(a, b) -> bool:
@@ -167,8 +170,8 @@ def same_rows(a, b) -> bool:
     return clean(a) == clean(b)
 
 
-def batched(big: Campaign, per_run_wall: float) -> None:
-    """The batched stepper against the per-run path: the same campaign, the same pool kind."""
+def batched(big: Campaign, per_run: float, per_run_rows: list) -> None:
+    """The batched stepper against the per-run campaign above: the same runs, pool kind."""
     from friction_osc_ros.testing.batch_run import run_batch
     runs = big.runs
     pool, close = process_pool(2)
@@ -178,10 +181,6 @@ def batched(big: Campaign, per_run_wall: float) -> None:
         fast = run_campaign(big, PID, pool, out=tempfile.mkdtemp(), failure_reports=0,
                             workers=2)
         wall = time.perf_counter() - start
-        start = time.perf_counter()
-        slow = run_campaign(big, PID, pool, out=tempfile.mkdtemp(), failure_reports=0,
-                            workers=2, batch=1)
-        per_run = time.perf_counter() - start
         before = max(pool.map(worker_peak_memory, range(8)))
         huge = campaign(10 * runs)
         start = time.perf_counter()
@@ -190,12 +189,12 @@ def batched(big: Campaign, per_run_wall: float) -> None:
         peak = max(pool.map(worker_peak_memory, range(8)))
     finally:
         close()
-    row('batch', f'{runs} runs of 10 s run by run, 2 workers [s wall]', f'{per_run:.1f}',
-        f'(the per-run campaign above: {per_run_wall:.1f})')
-    row('batch', f'{runs} runs of 10 s batched, 2 workers [s wall]', f'{wall:.2f}')
+    row('batch', f'{runs} runs of 10 s batched, 2 workers [s wall]', f'{wall:.2f}',
+        f'(run by run, above: {per_run:.1f})')
     row('batch', 'speed-up of the batched campaign', f'{per_run / wall:.1f}x', '>= 25x')
     row('batch', 'rows of the two equal (but the wall time)', str(same_rows(fast.rows,
-                                                                          slow.rows)), 'True')
+                                                                          per_run_rows)),
+        'True')
     row('batch', f'{10 * runs} runs batched, 2 workers [s wall]', f'{wall10:.1f}',
         f'<= {10 * wall:.1f} (10x the {runs})')
     row('batch', f'peak memory per worker after the {10 * runs} [MiB]', f'{peak / 2**20:.0f}',

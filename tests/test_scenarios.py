@@ -235,6 +235,15 @@ def test_cli_exit_codes_and_junit_counts(tmp_path):
     assert wrong.returncode == 2 and '`assesments`' in wrong.stderr and 'bad.yaml' in wrong.stderr
     assert len(wrong.stderr.strip().splitlines()) == 1
     assert cli(str(bad), '--controller', 'python:no.such:thing').returncode == 2
+    # an existing log is refused before the run (it had run the whole scenario, then crashed)
+    existing = tmp_path / 'run.mcap'
+    existing.write_bytes(b'kept')
+    again = cli(os.path.join(SCENARIOS, 'pid_hunting.yaml'), '--log', str(existing))
+    assert again.returncode == 2 and 'exists' in again.stderr, again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1 and existing.read_bytes() == b'kept'
+    with pytest.raises(FileExistsError):
+        run_scenario(Scenario.load(os.path.join(SCENARIOS, 'pid_hunting.yaml')),
+                     log_path=str(existing))
 
 
 

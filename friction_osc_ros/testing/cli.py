@@ -47,6 +47,9 @@ def check_arguments(args: argparse.Namespace) -> None:
         if not os.access(folder, os.W_OK) or (os.path.exists(path)
                                               and not os.access(path, os.W_OK)):
             raise UsageError(f'{flag} {show(path)}: not writable')
+        if flag == '--log' and os.path.lexists(path):
+            raise UsageError(f'--log {show(path)}: exists (a log is never overwritten: remove '
+                             'it or give another path)')
 
 
 def _assignment(text: str) -> tuple[str, Any]:

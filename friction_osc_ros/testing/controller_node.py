@@ -17,6 +17,7 @@ import math
 from typing import Any, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
@@ -57,7 +58,8 @@ class ControllerNode(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point of `ros2 run friction_osc_ros controller_node`."""
-    spin(ControllerNode, args, 'controller_node', fatal=(UsageError,), exit_code=2)
+    spin(ControllerNode, args, 'controller_node', fatal=(UsageError,), exit_code=2,
+         executor=EventsExecutor)  # (callbacks dispatched from rmw's events: demo_controller)
 
 
 if __name__ == '__main__':

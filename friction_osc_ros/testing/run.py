@@ -8,6 +8,7 @@ controller give identical arrays.
 import inspect
 import math
 import numbers
+import os
 import time
 from typing import Any, Callable, Optional, Sequence, Union
 
@@ -129,6 +130,8 @@ def run_scenario(scenario: Scenario,
         return run_ros_scenario(scenario, spec.command, seed=seed, log_path=log_path,
                                 guard=guard, verbose=False,
                                 command_wait_timeout=command_wait_timeout)
+    if log_path is not None and os.path.lexists(log_path):  # before the run, not after it
+        raise FileExistsError(f'{log_path}: exists (a log is never overwritten)')
     began = time.monotonic()
     guard = default_guard(scenario) if guard is None else guard
     seed = scenario.seed if seed is None else seed
