@@ -200,11 +200,11 @@ def batched(big: Campaign, per_run: float, per_run_rows: list) -> None:
     row('batch', f'peak memory per worker after the {10 * runs} [MiB]', f'{peak / 2**20:.0f}',
         f'(after the {runs}: {before / 2**20:.0f})')
     scenario, seed = big.scenario_of(0), big.seed_of(0)
-    run_batch([scenario], PID, [seed])
+    run_batch([scenario], PID, [seed], scalar_below=1)
     one, alone = [], []
     for _ in range(7):  # interleaved, medians
         start = time.perf_counter()
-        run_batch([scenario], PID, [seed])
+        run_batch([scenario], PID, [seed], scalar_below=1)  # the array stepper, N = 1
         one.append(time.perf_counter() - start)
         start = time.perf_counter()
         run_scenario(scenario, PID, seed=seed)
@@ -212,7 +212,8 @@ def batched(big: Campaign, per_run: float, per_run_rows: list) -> None:
     n1, single = statistics.median(one), statistics.median(alone)
     row('batch', 'one run, batched stepper N = 1 [s] (median of 7)', f'{n1:.3f}',
         f'run_scenario: {single:.3f} s')
-    row('batch', 'N = 1 over the per-run path', f'{n1 / single - 1:+.0%}', 'within +-10 %')
+    row('batch', 'N = 1 over the per-run path', f'{n1 / single - 1:+.0%}',
+        'within +-10 % (run_batch of 1 runs the scalar stepper)')
 
 
 if __name__ == '__main__':

@@ -11,7 +11,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .realism import ActuatorSpec, DUE_TOLERANCE, Sensor, SensorSpec
+from .realism import ActuatorSpec, DUE_TOLERANCE, Sensor, StateSensors
 
 #: Steps of random draws taken at once per plant.
 BLOCK = 1024
@@ -20,14 +20,13 @@ BLOCK = 1024
 class SensorBank:
     """One sensor (position or velocity) of N plants: `measure(k, values)` per grid step.
 
-    Returns (delivered value [N], delivered mask [N]) as N `Sensor.measure(k dt, value)`.
+    Returns (delivered value [N], delivered mask [N]) as the N `Sensor.measure(k dt, value)`
+    would, drawing from those sensors' own generators (which it takes over).
     """
 
-    def __init__(self, specs: Sequence[SensorSpec], seeds: Sequence[int], name: str,
-                 step_size: float) -> None:
-        self.sensors = [Sensor(spec, seed, name) for spec, seed in zip(specs, seeds,
-                                                                       strict=True)]
-        self.dt = step_size
+    def __init__(self, sensors: Sequence[Sensor], step_size: float) -> None:
+        self.sensors = list(sensors)  # (their generators and biases; their `measure` for
+        self.dt = step_size           # a dynamic bias)
         n = len(self.sensors)
         scalar = [s.spec.noise.type != 'none' and s.spec.noise.dynamic_bias_stddev > 0
                   and s.spec.noise.dynamic_bias_correlation_time > 0 for s in self.sensors]
@@ -46,6 +45,7 @@ class SensorBank:
         self._delay = np.array([s.spec.delay for s in self.sensors])
         self._delay[self._scalar] = 0.0
         self._delayed = bool(self._delay.any())
+        self._all_noisy = bool(self._noisy.all())
         self._ideal = not (self._noisy.any() or self._drops or self._delayed
                            or len(self._scalar))
         depth = int(math.ceil(self._delay.max(initial=0.0) / step_size)) + 3
@@ -73,11 +73,12 @@ class SensorBank:
         if k // BLOCK != self._block:
             self._refill(k // BLOCK)
         row = k % BLOCK
-        samples = np.where(self._noisy, (values + self._bias) + self._white[row], values)
+        noisy = (values + self._bias) + self._white[row]
+        samples = noisy if self._all_noisy else np.where(self._noisy, noisy, values)
         q = self._quantized
         if len(q):
             samples[q] = np.round(samples[q] / self._precision[q]) * self._precision[q]
-        kept = ~(self._uniform[row] < self._dropout)
+        kept = ~(self._uniform[row] < self._dropout) if self._drops else np.ones(n, dtype=bool)
         t = k * self.dt
         if not self._delayed:
             out, delivered = samples, kept
@@ -104,20 +105,17 @@ class SensorBank:
 
 
 class StateSensorBank:
-    """The position and velocity sensors of N plants (as N `realism.StateSensors`).
+    """The position and velocity sensors of N plants (N `realism.StateSensors`, taken over).
 
     `measure(k, x, v)` -> (position [N], velocity [N], message mask [N]): a message goes out
     where the position sensor delivers and the velocity sensor has delivered (its latest).
     """
 
-    def __init__(self, specs: Sequence[dict[str, SensorSpec]], seeds: Sequence[int],
-                 step_size: float) -> None:
-        self.position = SensorBank([s.get('position', SensorSpec()) for s in specs], seeds,
-                                   'position', step_size)
-        self.velocity = SensorBank([s.get('velocity', SensorSpec()) for s in specs], seeds,
-                                   'velocity', step_size)
-        self._velocity = np.full(len(seeds), math.nan)
-        self._has_velocity = np.zeros(len(seeds), dtype=bool)
+    def __init__(self, sensors: Sequence[StateSensors], step_size: float) -> None:
+        self.position = SensorBank([s.position for s in sensors], step_size)
+        self.velocity = SensorBank([s.velocity for s in sensors], step_size)
+        self._velocity = np.full(len(sensors), math.nan)
+        self._has_velocity = np.zeros(len(sensors), dtype=bool)
 
     def measure(self, k: int, x: np.ndarray,
                 v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -154,11 +152,16 @@ class ActuatorBank:
                                for s, lag in zip(specs, lags, strict=True)])
         delays = np.array([s.delay for s in specs])
         self._delayed = np.flatnonzero(delays > 0)
+        #: Every plant delayed alike: one source step for all (the common case, no gathers).
+        self._one_delay = len(self._delayed) == n and bool(np.all(delays == delays[0]))
+        self._deadbands = bool(np.any(self._deadband > 0))
+        self._saturates = bool(np.isfinite(self._min).any() or np.isfinite(self._max).any())
+        self._all_lag = bool(self._lag.all())
         self._held = np.zeros(n)
         self._commands: Optional[np.ndarray] = None
         if len(self._delayed):
             times = np.arange(steps + 1) * step_size
-            self._commands = np.zeros((steps + 1, len(self._delayed)))
+            self._commands = np.zeros((steps + 1, n if self._one_delay else len(self._delayed)))
             # The newest command whose time + delay is due at each step (-1: none yet).
             self._source = np.stack([np.searchsorted(times + d, times + DUE_TOLERANCE,
                                                      side='right') - 1
@@ -169,21 +172,30 @@ class ActuatorBank:
         if self._ideal:
             self.force = command.copy()
             return self.force
-        u = command.copy()
         d = self._delayed
-        if self._commands is not None:
-            self._commands[k] = command[d]
-            source = self._source[k]
-            fresh = source >= 0
-            self._held[d[fresh]] = self._commands[source[fresh], fresh.nonzero()[0]]
-            u[d] = self._held[d]
-        u[np.abs(u) < self._deadband] = 0.0
-        u = np.minimum(np.maximum(u, self._min), self._max)
+        if self._one_delay and self._commands is not None:
+            self._commands[k] = command
+            source = int(self._source[k, 0])
+            u = self._commands[source].copy() if source >= 0 else self._held.copy()
+        else:
+            u = command.copy()
+            if self._commands is not None:
+                self._commands[k] = command[d]
+                source = self._source[k]
+                fresh = source >= 0
+                self._held[d[fresh]] = self._commands[source[fresh], fresh.nonzero()[0]]
+                u[d] = self._held[d]
+        if self._deadbands:
+            u[np.abs(u) < self._deadband] = 0.0
+        if self._saturates:
+            u = np.minimum(np.maximum(u, self._min), self._max)
         r = self._limits
         if len(r):
             u[r] = np.minimum(np.maximum(u[r], self._limited[r] - self._rate_step[r]),
                               self._limited[r] + self._rate_step[r])
         self._limited = u
-        lag = self._lag
-        self.force = np.where(lag, self.force + self._gain * (u - self.force), u)
+        if self._all_lag:
+            self.force = self.force + self._gain * (u - self.force)
+        else:
+            self.force = np.where(self._lag, self.force + self._gain * (u - self.force), u)
         return self.force

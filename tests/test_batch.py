@@ -193,7 +193,9 @@ def test_the_plant_batch_is_each_engine_bit_for_bit():
 #: The controller each shipped campaign is run against (its file's header names it).
 SHIPPED = {'belt_stick_boundary': 'none',
            'pid_hunting_robustness': 'python:friction_osc_ros.testing.controllers:'
-                                     'pid(0.8, 3.0, 4.0, 6.0, 0.001)'}
+                                     'pid(0.8, 3.0, 4.0, 6.0, 0.001)',
+           'positioning_robustness': 'python:friction_osc_ros.testing.controllers:'
+                                     'pid_coulomb(20.0, 5.0, 6.0, 0.001, 0.6)'}
 
 
 def read_table(out):
@@ -258,6 +260,10 @@ def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_camp
     assert serial.returncode == batched.returncode, (serial.stderr, batched.stderr)
     one, many = read_table(tmp_path / 'one'), read_table(tmp_path / 'many')
     same_rows(one, many)
+    dask = cli('--batch', '4', '--executor', 'dask-local', '--workers', '2', '--out',
+               str(tmp_path / 'dask'))  # each batch one task on any executor
+    assert dask.returncode == serial.returncode, dask.stderr
+    same_rows(one, read_table(tmp_path / 'dask'))
     # a journal cut short resumes to the same table, batched
     journal = tmp_path / 'many' / 'runs.jsonl'
     lines = journal.read_text().splitlines()
@@ -266,3 +272,9 @@ def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_camp
     again = cli('--batch', '5', '--resume', '--out', str(tmp_path / 'many'))
     assert again.returncode == serial.returncode, again.stderr
     same_rows(one, read_table(tmp_path / 'many'))
+
+
+def test_one_variant_on_the_array_stepper_and_the_threaded_kernel_are_the_single_run():
+    runs = [scenario(**REALISM[4])]
+    both_ways(runs, PID, scalar_below=1)  # (run_batch of one runs the scalar stepper)
+    both_ways([scenario(**keys) for keys in REALISM[:4]], PID, parallel=True)

@@ -1,5 +1,6 @@
 """friction_osc_tune: the file, the optimiser against brute force, outputs, resume, exits."""
 import math
+import os
 import shlex
 import subprocess
 import sys
@@ -159,3 +160,16 @@ def test_objectives_count_a_crashed_run_as_the_worst():
     assert Objective('maximize', 'pass_rate').value(rows, 0.95) == pytest.approx(1 / 3)
     assert Objective('maximize', 'pass_rate_lower').value(rows, 0.95) < 1 / 3
     assert Objective('minimize', 'x.p95', 'x', 'p95').value(rows[:2], 0.95) == 3.0
+
+
+def test_the_shipped_tuning_files_load_and_build_their_controller():
+    import glob
+
+    from friction_osc_ros.testing.specs import python_controller
+    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
+    files = glob.glob(os.path.join(root, 'tuning', '*.yaml'))
+    assert files
+    for path in files:
+        spec = TuneSpec.load(path)
+        controller = python_controller(spec.controller(spec.gains_at([0.5] * len(spec.gains))))
+        assert getattr(controller, 'vectorized', False) is True  # its campaigns batch

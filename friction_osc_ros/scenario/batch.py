@@ -39,7 +39,8 @@ class BatchObservation(NamedTuple):
 class BatchPort(Protocol):
     """Where the batch stepper asks for forces: the forces [M] of the plants asked.
 
-    Returns (forces, failures): a failure (plant index -> why) stops that variant alone.
+    Returns (forces, failures): a failure (plant index -> why) stops that variant alone;
+    `forces` is a new array (the stepper keeps it).
     """
 
     def __call__(self, t: float, x: np.ndarray, v: np.ndarray,
@@ -110,7 +111,7 @@ class BatchStepper:
         n = self.n = len(scenarios)
         self.times = np.arange(self.steps + 1) * self.dt
         self.plants = [ScenarioPlant(s, seed) for s, seed in zip(scenarios, seeds, strict=True)]
-        self.sensors = StateSensorBank([s.sensors for s in scenarios], seeds, self.dt)
+        self.sensors = StateSensorBank([p.sensors for p in self.plants], self.dt)
         self.actuators = ActuatorBank([s.actuator for s in scenarios], self.dt, self.steps)
         self.belt = GridInputs([s.base_velocity for s in scenarios], self.times)
         self.disturbance = GridInputs([s.disturbance_force for s in scenarios], self.times)
@@ -134,9 +135,13 @@ class BatchStepper:
         self.command = np.zeros(n)
         self._applied = np.zeros(n)
         self._measured = (np.full(n, math.nan), np.full(n, math.nan))
-        shape = (n, self.steps + 1)  # a variant's signal is a row: contiguous
-        self.rows = {name: np.full(shape, math.nan) for name in Trace.NAMES if name != 't'}
-        self.stick = np.zeros(shape, dtype=bool)
+        shape = (self.steps + 1, n)  # a step's values contiguous; transposed once at the end
+        # (every step writes each row of a running variant; a step a failure ends is not read)
+        self.rows = {name: np.empty(shape) for name in Trace.NAMES if name != 't'}
+        self.rows['bristle'][:] = math.nan  # (a compiled plant has none)
+        self.stick = np.empty(shape, dtype=bool)
+        self._by_variant: Optional[dict[str, np.ndarray]] = None
+        self._everyone = np.arange(n)
 
     @property
     def done(self) -> bool:
@@ -161,14 +166,22 @@ class BatchStepper:
 
     def _ask(self, k: int, t: float, asked: np.ndarray, position: np.ndarray,
              velocity: np.ndarray) -> None:
-        plants = np.flatnonzero(asked)
-        if self.port is None or not len(plants):
+        if self.port is None:
             return
-        obs = BatchObservation(self.reference.at(k)[plants],
-                               self.reference_velocity.at(k)[plants],
-                               self.belt.at(k)[plants], plants, self.n)
-        forces, failures = self.port(t, position[plants], velocity[plants], obs)
-        self.command[plants] = forces
+        if asked.all():  # (the common case: no gathers)
+            obs = BatchObservation(self.reference.at(k), self.reference_velocity.at(k),
+                                   self.belt.at(k), self._everyone, self.n)
+            forces, failures = self.port(t, position, velocity, obs)
+            self.command = forces  # (the port's own array)
+        else:
+            plants = np.flatnonzero(asked)
+            if not len(plants):
+                return
+            obs = BatchObservation(self.reference.at(k)[plants],
+                                   self.reference_velocity.at(k)[plants],
+                                   self.belt.at(k)[plants], plants, self.n)
+            forces, failures = self.port(t, position[plants], velocity[plants], obs)
+            self.command[plants] = forces
         for i, why in failures.items():
             self._fail(i, k, why)
 
@@ -178,9 +191,12 @@ class BatchStepper:
         x, v = self._state()
         position, velocity, delivered = self.sensors.measure(k, x, v)
         if k % self.every == 0:
-            mx, mv = self._measured
-            self._measured = (np.where(delivered, position, mx), np.where(delivered, velocity,
-                                                                           mv))
+            if delivered.all():
+                self._measured = (position, velocity)
+            else:
+                mx, mv = self._measured
+                self._measured = (np.where(delivered, position, mx),
+                                  np.where(delivered, velocity, mv))
             if not final:
                 self._ask(k, t, delivered & self.alive, position, velocity)
         belt = self.belt.at(k)
@@ -189,10 +205,10 @@ class BatchStepper:
         self._applied = applied
         self._advance(k, None if final else (k + 1) * self.dt, belt, applied)
         rows = self.rows
-        rows['x'][:, k], rows['v'][:, k] = x, v
-        rows['force_command'][:, k], rows['force_applied'][:, k] = self.command, applied
-        rows['x_measured'][:, k], rows['v_measured'][:, k] = self._measured
-        rows['base_velocity'][:, k] = belt
+        rows['x'][k], rows['v'][k] = x, v
+        rows['force_command'][k], rows['force_applied'][k] = self.command, applied
+        rows['x_measured'][k], rows['v_measured'][k] = self._measured
+        rows['base_velocity'][k] = belt
         self.k = k + 1
 
     def _advance(self, k: int, t1: Optional[float], belt: np.ndarray,
@@ -205,9 +221,9 @@ class BatchStepper:
         if self.batch is not None:
             c = self._compiled
             total = applied[c] + self.disturbance.at(k)[c]
-            self.stick[c, k] = self.batch.stick  # (the state at k dt, before the advance)
+            self.stick[k, c] = self.batch.stick  # (the state at k dt, before the advance)
             failed = self.batch.step(self.alive[c], t1, belt[c], total)
-            rows['friction'][c, k] = self.batch.friction
+            rows['friction'][k, c] = self.batch.friction
             for j in np.flatnonzero(failed) if failed.any() else ():
                 self._fail(int(self._batched[j]), k, f'the plant failed at t = {t:.6g} s: '
                                                      f'{self.batch.failure(int(j))}')
@@ -216,8 +232,8 @@ class BatchStepper:
                 continue
             plant = self.plants[i]
             engine = plant.engine
-            rows['friction'][i, k], self.stick[i, k] = engine.friction, engine.stick
-            rows['bristle'][i, k] = math.nan if engine.bristle is None else engine.bristle
+            rows['friction'][k, i], self.stick[k, i] = engine.friction, engine.stick
+            rows['bristle'][k, i] = math.nan if engine.bristle is None else engine.bristle
             if t1 is not None:
                 _, failure = plant.advance(t, t1, float(applied[i]))
                 if failure is not None:
@@ -226,9 +242,12 @@ class BatchStepper:
     def signals(self, i: int) -> dict[str, np.ndarray]:
         """Variant i's signals over the steps it kept (as `Trace.signals`)."""
         end = int(self.length[i])
+        if self._by_variant is None:  # one transpose per signal, after the last step
+            self.rows['stick'] = self.stick
+            self._by_variant = {name: np.ascontiguousarray(self.rows.pop(name).T)
+                                for name in list(self.rows)}
         out = {'t': self.times[:end]}
-        out.update((name, rows[i, :end]) for name, rows in self.rows.items())
-        out['stick'] = self.stick[i, :end]
+        out.update((name, rows[i, :end]) for name, rows in self._by_variant.items())
         position = self.reference.column(i, end)
         velocity = self.reference_velocity.column(i, end)
         out.update(reference=position.copy(), reference_velocity=velocity.copy(),

@@ -47,11 +47,12 @@ class VectorPort:
         if (not isinstance(answer, np.ndarray) or answer.shape != x.shape
                 or answer.dtype.kind not in 'fiu'):
             raise BatchCallError(f'answered {type(answer).__name__}, not {len(x)} forces')
-        forces = answer.astype(float)
-        bad = np.flatnonzero(~np.isfinite(forces))
+        forces = answer.astype(float)  # (a copy: the stepper keeps it)
+        finite = np.isfinite(forces)
+        bad = () if finite.all() else np.flatnonzero(~finite)
         failures = {int(obs.plants[j]): f'controller returned a non-finite force '
                                         f'{float(forces[j])!r} at t = {t:.6g} s'
-                    for j in bad.tolist()}
+                    for j in bad}
         return forces, failures
 
 
@@ -76,18 +77,25 @@ class PerPlantPort:
         return forces, failures
 
 
+#: Fewer variants than this run on the scalar stepper (`ScenarioStepper`): the arrays'
+#: per-step cost (tens of microseconds a step) is paid back only over several plants
+#: (bench_campaign's `batch` rows measure one run each way).
+SCALAR_BELOW = 2
+
+
 def run_batch(scenarios: Sequence[Scenario], controller: Any, seeds: Sequence[int],
-              guard: Optional[float] = None, parallel: bool = False) -> list[ScenarioResult]:
+              guard: Optional[float] = None, parallel: bool = False,
+              scalar_below: int = SCALAR_BELOW) -> list[ScenarioResult]:
     """Run every scenario (one grid) against its own copy of `controller`: their results.
 
     The same results as `run_scenario(s, controller, seed)` for each (tests/test_batch.py).
-    `guard` bounds the batch's wall time [s] (default: the sum of the runs' guards).
-    A ROS command never batches: each runs on its own (`run_scenario`).
+    `guard` bounds the batch's wall time [s] (default: the sum of the runs' guards);
+    `parallel` spreads the plants over numba's threads. Fewer than `scalar_below` scenarios
+    run one by one on the scalar stepper, as a ROS command always does.
     """
     spec = parse_controller(controller)
-    if spec.kind is ControlKind.ROS_COMMAND:
-        return [run_scenario(s, spec, seed=seed) for s, seed in zip(scenarios, seeds,
-                                                                     strict=True)]
+    if spec.kind is ControlKind.ROS_COMMAND or len(scenarios) < scalar_below:
+        return [_alone(s, spec, seed) for s, seed in zip(scenarios, seeds, strict=True)]
     began = time.monotonic()
     port = _port(spec, len(scenarios))
     stepper = BatchStepper(scenarios, seeds, port, parallel)
@@ -105,7 +113,8 @@ def run_batch(scenarios: Sequence[Scenario], controller: Any, seeds: Sequence[in
 
 def _alone(scenario: Scenario, spec: ControllerSpec, seed: int) -> ScenarioResult:
     """One run with a fresh controller (an object copied), named as the batch names it."""
-    result = run_scenario(scenario, spec.fresh(), seed=seed)
+    control = spec if spec.kind is ControlKind.ROS_COMMAND else spec.fresh()
+    result = run_scenario(scenario, control, seed=seed)
     result.controller = spec.describe()
     return result
 

@@ -1,17 +1,15 @@
 """controller_node: an in-process controller (`python:MODULE:FACTORY(ARGS)`) as a ROS 2 node.
 
-    ros2 run friction_osc_ros controller_node --ros-args -p reference:=true -p controller:=
-        "python:friction_osc_ros.testing.controllers:pid_coulomb(20.0, 5.0, 6.0, 0.001, 0.6)"
+    ros2 run friction_osc_ros controller_node --ros-args -p reference:=true -p controller:=\
+    "python:friction_osc_ros.testing.controllers:pid_coulomb(20.0, 5.0, 6.0, 0.001, 0.6)"
 
-(one line in a shell).
 The same law over DDS that `friction_osc_test --controller python:...` runs in-process: each
 measured state (`joint_states`), matched by its stamp with the belt speed in effect
 (`base_velocity/state`) and, with `reference:=true`, the scenario's reference (`reference`),
 is answered with `force = controller(t, x, v, obs)` on `force_command` (t the state's stamp
 [s]). Against sim_node in lockstep it is the in-process run step for step
-(tests/test_scenarios_ros.py);
-in realtime it is judged on the wall clock. A controller that raises ends the node (exit 1):
-the plant then ends the run as 3.
+(tests/test_scenarios_ros.py); in realtime it is judged on the wall clock. A controller that
+raises ends the node (exit 1): the plant then ends the run as 3.
 """
 import math
 from typing import Any, Optional
