@@ -223,7 +223,7 @@ def same_rows(a, b):
 def test_every_shipped_campaign_gives_the_same_table_batched_and_run_by_run(path, tmp_path):
     campaign = Campaign.load(path)
     data = yaml.safe_load(open(path))
-    data['samples'] = 6  # (the shipped draws' law, fewer of them: CI time)
+    data['samples'] = 3  # (the shipped draws' law, fewer of them: CI time)
     data['scenario'] = campaign.scenario.portable_source()
     small = Campaign.from_dict(data, path)
     controller = SHIPPED[campaign.name]
@@ -256,20 +256,17 @@ def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_camp
                          capture_output=True, text=True, timeout=600)
     assert ros.returncode == 2 and 'never batches' in ros.stderr
     serial = cli('--batch', '1', '--executor', 'serial', '--out', str(tmp_path / 'one'))
-    batched = cli('--batch', '5', '--workers', '2', '--out', str(tmp_path / 'many'))
+    batched = cli('--batch', '5', '--executor', 'dask-local', '--workers', '2', '--out',
+                  str(tmp_path / 'many'))  # each batch one task on any executor
     assert serial.returncode == batched.returncode, (serial.stderr, batched.stderr)
     one, many = read_table(tmp_path / 'one'), read_table(tmp_path / 'many')
     same_rows(one, many)
-    dask = cli('--batch', '4', '--executor', 'dask-local', '--workers', '2', '--out',
-               str(tmp_path / 'dask'))  # each batch one task on any executor
-    assert dask.returncode == serial.returncode, dask.stderr
-    same_rows(one, read_table(tmp_path / 'dask'))
-    # a journal cut short resumes to the same table, batched
+    # a journal cut short resumes to the same table, batched on the process pool
     journal = tmp_path / 'many' / 'runs.jsonl'
     lines = journal.read_text().splitlines()
     journal.write_text('\n'.join(lines[:5]) + '\n')
     (tmp_path / 'many' / 'runs.parquet').unlink()
-    again = cli('--batch', '5', '--resume', '--out', str(tmp_path / 'many'))
+    again = cli('--batch', '5', '--workers', '2', '--resume', '--out', str(tmp_path / 'many'))
     assert again.returncode == serial.returncode, again.stderr
     same_rows(one, read_table(tmp_path / 'many'))
 

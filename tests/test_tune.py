@@ -136,12 +136,20 @@ def test_no_candidate_meeting_the_requirement_is_exit_1(tmp_path):
     ({'seed': -1}, 'seed'),
     ({'bogus': 1}, 'bogus'),
 ])
-def test_a_bad_tuning_file_is_one_line_naming_the_key_and_exit_2(tmp_path, keys, message):
+def test_a_bad_tuning_file_is_one_line_naming_the_key(tmp_path, keys, message):
     path = tune_file(tmp_path, **keys)
     with pytest.raises(TuneError) as caught:
         TuneSpec.load(path)
     assert caught.value.key.startswith(message) or message in str(caught.value)
-    done = cli(path, '--out', str(tmp_path / 'out'))
+    assert len(str(caught.value).splitlines()) == 1 and 'tune.yaml' in str(caught.value)
+
+
+@pytest.mark.parametrize(('keys', 'message'), [
+    ({'gains': {'kp': {'range': [0.0, 1.0], 'scale': 'log'}}}, 'gains.kp.range'),
+    ({'objective': {'minimize': 'nothing.mean'}}, 'objective.minimize'),
+    ({'campaign': {'scenario': SCENARIO}}, 'campaign')])
+def test_the_command_line_says_a_bad_file_in_one_line_and_exits_2(tmp_path, keys, message):
+    done = cli(tune_file(tmp_path, **keys), '--out', str(tmp_path / 'out'))
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert message in done.stderr
 
