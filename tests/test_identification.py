@@ -255,7 +255,7 @@ HONEST_RIG = OscillatorParams(mass=1.0, stiffness=2.0, normal_force=1.0, mu_stat
                               mu_kinetic=0.8, base_velocity=0.4)
 
 
-@pytest.mark.timeout(1200)  # 20 fits: 134 s on an idle 2-core machine, twice that under load
+@pytest.mark.timeout(1200)  # 20 fits: 79 s on an idle 2-core machine, twice that under load
 def test_the_95_percent_intervals_cover_the_truth_over_20_rigs():
     """Each rig has its own excitation and independent noise; an honest 95 % interval covers
     the truth 17-20 times of 20 (probability 0.98). Before: standard errors 27-93x too small

@@ -6,6 +6,7 @@ residuals are the position and velocity errors of every segment and the continui
 """
 from dataclasses import dataclass, field
 import math
+from typing import Optional
 import warnings as python_warnings
 
 import numpy as np
@@ -50,6 +51,10 @@ class ShootingProblem:
     sigma_v: float
     method: str
     failures: list[str] = field(default_factory=list)
+    #: The last `residuals` point and its pieces (the Jacobian at the same point reuses them).
+    _last: Optional[tuple[np.ndarray, Optional[tuple[list, list]]]] = field(
+        default=None, repr=False, compare=False)
+    _pattern: Optional[sparse.csr_matrix] = field(default=None, repr=False, compare=False)
 
     @property
     def n_global(self) -> int:
@@ -177,28 +182,64 @@ class ShootingProblem:
             vs = np.concatenate((vs, np.full(b - a - len(vs), vs[-1] if len(vs) else v0)))
         return np.concatenate(([x0], xs)), np.concatenate(([v0], vs))
 
-    def residuals(self, z: np.ndarray) -> np.ndarray:
-        """Every segment's weighted errors and continuity gaps at `z` (unknowns, states)."""
-        p_theta, states = z[:self.n_global], z[self.n_global:].reshape(-1, 2)
-        try:
-            p, delay = self.to_params(p_theta)
-        except ValueError:  # e.g. mu_s < mu_k from rounding at a bound
-            return np.full(self.n_residuals, 1e6)
+    def _segment(self, p: OscillatorParams, delay: float, s: int,
+                 states: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
+        """Segment s's weighted errors (positions, then velocities) and its rollout's end."""
         rec = self.recording
+        a = self.starts[s]
+        b = self.starts[s + 1] if s + 1 < len(self.starts) else self.stop
+        x, v = self.rollout(p, delay, a, b, states[s, 0], states[s, 1])
+        last = b if s == len(self.starts) - 1 else b - 1  # a boundary sample counts once
+        out = [(x[:last - a + 1] - rec.x[a:last + 1]) / self.sigma_x]
+        if rec.v is not None:
+            out.append((v[:last - a + 1] - rec.v[a:last + 1]) / self.sigma_v)
+        return np.concatenate(out), (x[-1], v[-1])
+
+    def _gap(self, end: tuple[float, float], start: np.ndarray) -> np.ndarray:
+        """The weighted continuity gap between a segment's end and the next one's start."""
+        return CONTINUITY_WEIGHT * np.array([(end[0] - start[0]) / self.sigma_x,
+                                             (end[1] - start[1]) / self.sigma_v])
+
+    def _pieces(self, z: np.ndarray) -> Optional[tuple[list, list]]:
+        """(every segment's errors, every segment's end) at z; None if z is no plant."""
+        try:
+            p, delay = self.to_params(z[:self.n_global])
+        except ValueError:  # e.g. mu_s < mu_k from rounding at a bound
+            return None
+        states = z[self.n_global:].reshape(-1, 2)
+        pieces = [self._segment(p, delay, s, states) for s in range(len(self.starts))]
+        return [e for e, _ in pieces], [end for _, end in pieces]
+
+    def _assemble(self, z: np.ndarray, errors: list, ends: list) -> np.ndarray:
+        states = z[self.n_global:].reshape(-1, 2)
         out = []
-        ends = list(self.starts[1:]) + [self.stop]
-        for s, (a, b) in enumerate(zip(self.starts, ends, strict=True)):
-            x, v = self.rollout(p, delay, a, b, states[s, 0], states[s, 1])
-            last = b if s == len(self.starts) - 1 else b - 1  # a boundary sample counts once
-            out.append((x[:last - a + 1] - rec.x[a:last + 1]) / self.sigma_x)
-            if rec.v is not None:
-                out.append((v[:last - a + 1] - rec.v[a:last + 1]) / self.sigma_v)
+        for s, block in enumerate(errors):
+            out.append(block)
             if s + 1 < len(self.starts):
-                out.append(CONTINUITY_WEIGHT * np.array(
-                    [(x[-1] - states[s + 1, 0]) / self.sigma_x,
-                     (v[-1] - states[s + 1, 1]) / self.sigma_v]))
+                out.append(self._gap(ends[s], states[s + 1]))
         r = np.concatenate(out)
         return np.where(np.isfinite(r), r, 1e6)
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        """Every segment's weighted errors and continuity gaps at `z` (unknowns, states)."""
+        pieces = self._pieces(z)
+        self._last = (z.copy(), pieces)  # (the Jacobian at the same z starts from them)
+        if pieces is None:
+            return np.full(self.n_residuals, 1e6)
+        return self._assemble(z, *pieces)
+
+    def _shifted_states(self, z: np.ndarray, shifted: np.ndarray, errors: list, ends: list,
+                        segments: list[int]) -> np.ndarray:
+        """The residuals at `shifted`, which moves only the start states of `segments`.
+
+        Those segments (no two adjacent) are rolled out again; every other block is kept.
+        """
+        p, delay = self.to_params(z[:self.n_global])
+        states = shifted[self.n_global:].reshape(-1, 2)
+        errors, ends = list(errors), list(ends)
+        for s in segments:
+            errors[s], ends[s] = self._segment(p, delay, s, states)
+        return self._assemble(shifted, errors, ends)
 
     @property
     def n_residuals(self) -> int:
@@ -243,7 +284,12 @@ class ShootingProblem:
         direction (mass, stiffness and mu together) for hundreds of iterations where the exact
         one converges in tens.
         """
-        base = self.residuals(z)
+        if self._last is None or not np.array_equal(self._last[0], z):
+            self.residuals(z)
+        assert self._last is not None
+        pieces = self._last[1]
+        base = (self._assemble(z, *pieces) if pieces is not None
+                else np.full(self.n_residuals, 1e6))
         n = len(z)
         h = step * np.where(z >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(z))
         h = np.where(z + h > high, -np.abs(h), h)
@@ -251,33 +297,51 @@ class ShootingProblem:
         J = np.zeros((len(base), n))
         k = self.n_global
         groups = [[j] for j in range(k)] + [list(range(k + first, n, 4)) for first in range(4)]
-        for group in (g for g in groups if g):
+        for number, group in enumerate(groups):
+            if not group:
+                continue
             shifted = z.copy()
             shifted[group] += h[group]
-            difference = self.residuals(shifted) - base
+            if number < k or pieces is None:  # a global unknown: every segment moves
+                moved = self.residuals(shifted)
+            else:  # one start state of every other segment: only those move
+                moved = self._shifted_states(z, shifted, *pieces,
+                                             [(j - k) // 2 for j in group])
+            difference = moved - base
             for j in group:
                 rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
                 J[rows, j] = difference[rows] / h[j]
         return J
 
     def sparsity(self) -> sparse.csr_matrix:
-        """Which unknowns each residual depends on (for the sparse finite differences)."""
+        """Which unknowns each residual depends on (for the sparse finite differences).
+
+        Built once per problem (its structure does not change), as coordinates.
+        """
+        if self._pattern is not None:
+            return self._pattern
         per = 2 if self.recording.v is not None else 1
         ends = list(self.starts[1:]) + [self.stop]
-        structure = sparse.lil_matrix((self.n_residuals, self.n_global + 2 * len(self.starts)),
-                                      dtype=np.int8)
+        rows, columns = [], []
+
+        def block(first: int, count: int, states: range) -> None:
+            wanted = np.concatenate((np.arange(self.n_global), np.asarray(states)))
+            rows.append(np.repeat(np.arange(first, first + count), len(wanted)))
+            columns.append(np.tile(wanted, count))
         row = 0
         for s, (a, b) in enumerate(zip(self.starts, ends, strict=True)):
             last = b if s == len(self.starts) - 1 else b - 1
             count = (last - a + 1) * per
-            structure[row:row + count, :self.n_global] = 1
-            structure[row:row + count, self.n_global + 2 * s:self.n_global + 2 * s + 2] = 1
+            block(row, count, range(self.n_global + 2 * s, self.n_global + 2 * s + 2))
             row += count
             if s + 1 < len(self.starts):
-                structure[row:row + 2, :self.n_global] = 1
-                structure[row:row + 2, self.n_global + 2 * s:self.n_global + 2 * s + 4] = 1
+                block(row, 2, range(self.n_global + 2 * s, self.n_global + 2 * s + 4))
                 row += 2
-        return structure.tocsr()
+        shape = (self.n_residuals, self.n_global + 2 * len(self.starts))
+        r, c = np.concatenate(rows), np.concatenate(columns)
+        self._pattern = sparse.csr_matrix((np.ones(len(r), dtype=np.int8), (r, c)),
+                                          shape=shape)
+        return self._pattern
 
 
 def _damping_scale(p: OscillatorParams) -> float:
