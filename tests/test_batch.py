@@ -223,7 +223,7 @@ def same_rows(a, b):
 def test_every_shipped_campaign_gives_the_same_table_batched_and_run_by_run(path, tmp_path):
     campaign = Campaign.load(path)
     data = yaml.safe_load(open(path))
-    data['samples'] = 3  # (the shipped draws' law, fewer of them: CI time)
+    data['samples'] = 2  # (the shipped draws' law, fewer of them: CI time)
     data['scenario'] = campaign.scenario.portable_source()
     small = Campaign.from_dict(data, path)
     controller = SHIPPED[campaign.name]
@@ -237,7 +237,8 @@ def test_every_shipped_campaign_gives_the_same_table_batched_and_run_by_run(path
 
 
 @pytest.mark.slow
-def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_campaign(tmp_path):
+def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_campaign(tmp_path,
+                                                                                     capsys):
     data = {'scenario': BASE, 'samples': 6, 'seed': 3, 'require': {'pass_rate': 0.1},
             'vary': {'plant.params.mu_static': {'uniform': [0.7, 1.6]},
                      'sensors.position.noise.stddev': {'grid': [1e-5, 1e-3]}}}
@@ -248,13 +249,12 @@ def test_the_command_line_batches_refuses_a_bad_batch_and_resumes_a_batched_camp
         return subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli',
                                str(path), '--quiet', '--controller', PID, *args],
                               capture_output=True, text=True, timeout=600)
-    for bad in ('0', '-3'):
-        done = cli('--batch', bad, '--out', str(tmp_path / 'bad'))
-        assert done.returncode == 2 and '--batch' in done.stderr, done.stderr
-    ros = subprocess.run([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli',
-                          str(path), '--quiet', '--controller', 'ros2 run x y', '--batch', '4'],
-                         capture_output=True, text=True, timeout=600)
-    assert ros.returncode == 2 and 'never batches' in ros.stderr
+    from friction_osc_ros.testing.campaign_cli import main
+    for argv, needle in (([PID, '--batch', '0'], '--batch'), ([PID, '--batch', '-3'], '--batch'),
+                         (['ros2 run x y', '--batch', '4'], 'never batches')):
+        assert main([str(path), '--quiet', '--out', str(tmp_path / 'bad'),
+                     '--controller', *argv]) == 2
+        assert needle in capsys.readouterr().err
     serial = cli('--batch', '1', '--executor', 'serial', '--out', str(tmp_path / 'one'))
     batched = cli('--batch', '5', '--executor', 'dask-local', '--workers', '2', '--out',
                   str(tmp_path / 'many'))  # each batch one task on any executor

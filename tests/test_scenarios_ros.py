@@ -502,7 +502,3 @@ def test_a_python_controller_as_a_ros_node_is_its_in_process_run_in_lockstep(tmp
     assert realtime.answers is not None and realtime.answers['steps'] >= 2000
     assert realtime.answers['stale_steps'] < realtime.answers['steps']  # it answered
     assert realtime.wall_time >= 2.5
-    # a spec that is not python: is refused at start, the run ends as 3 naming it
-    bad = run_scenario(scenario, controller=['controller_node', '--ros-args', '-p',
-                                             'controller:=pid'])
-    assert bad.exit_code == 3

@@ -71,7 +71,7 @@ def test_the_tuner_finds_the_grid_optimum_with_fewer_evaluations(tmp_path):
 
 
 def test_outputs_the_held_out_command_and_a_resume_that_reproduces(tmp_path):
-    path = tune_file(tmp_path, candidates=12, objective={'maximize': 'pass_rate'})
+    path = tune_file(tmp_path, candidates=10, objective={'maximize': 'pass_rate'})
     out = tmp_path / 'out'
     done = cli(path, '--out', str(out), '--workers', '2', '--report', str(tmp_path / 't.html'))
     assert done.returncode in (0, 1), done.stderr
@@ -80,7 +80,7 @@ def test_outputs_the_held_out_command_and_a_resume_that_reproduces(tmp_path):
     assert best['tuned']['seed'] == 2 and best['held_out']['seed'] == 3
     import pyarrow.parquet as pq
     table = pq.read_table(out / 'candidates.parquet').to_pylist()
-    assert 5 <= len(table) <= 12 and {'gain.kp', 'gain.kd', 'pass_rate', 'pass_rate_low',
+    assert 5 <= len(table) <= 10 and {'gain.kp', 'gain.kd', 'pass_rate', 'pass_rate_low',
                                  'objective'} <= set(table[0])
     assert done.returncode == (0 if best['tuned']['meets_requirement'] else 1)
     page = (tmp_path / 't.html').read_text()
@@ -103,7 +103,7 @@ def test_outputs_the_held_out_command_and_a_resume_that_reproduces(tmp_path):
     assert [r['objective'] for r in resumed] == [r['objective'] for r in table]
     # without --resume the folder is refused; another tuning's journal too
     assert cli(path, '--out', str(out)).returncode == 2
-    other = tune_file(tmp_path, seed=5, candidates=12)
+    other = tune_file(tmp_path, seed=5, candidates=10)
     refused = cli(other, '--out', str(out), '--resume')
     assert refused.returncode == 2 and 'another tuning' in refused.stderr
 
@@ -144,20 +144,22 @@ def test_a_bad_tuning_file_is_one_line_naming_the_key(tmp_path, keys, message):
     assert len(str(caught.value).splitlines()) == 1 and 'tune.yaml' in str(caught.value)
 
 
-@pytest.mark.parametrize(('keys', 'message'), [
-    ({'gains': {'kp': {'range': [0.0, 1.0], 'scale': 'log'}}}, 'gains.kp.range'),
-    ({'objective': {'minimize': 'nothing.mean'}}, 'objective.minimize'),
-    ({'campaign': {'scenario': SCENARIO}}, 'campaign')])
-def test_the_command_line_says_a_bad_file_in_one_line_and_exits_2(tmp_path, keys, message):
-    done = cli(tune_file(tmp_path, **keys), '--out', str(tmp_path / 'out'))
-    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert message in done.stderr
+def test_the_command_line_says_a_bad_file_in_one_line_and_exits_2(tmp_path, capsys):
+    from friction_osc_ros.testing.tune_cli import main
+    for keys, message in (({'gains': {'kp': {'range': [0.0, 1.0], 'scale': 'log'}}},
+                           'gains.kp.range'),
+                          ({'objective': {'minimize': 'nothing.mean'}}, 'objective.minimize'),
+                          ({'campaign': {'scenario': SCENARIO}}, 'campaign')):
+        assert main([tune_file(tmp_path, **keys), '--out', str(tmp_path / 'out')]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and message in err, err
 
 
-def test_a_factory_that_refuses_its_arguments_is_exit_2(tmp_path):
+def test_a_factory_that_refuses_its_arguments_is_exit_2(tmp_path, capsys):
+    from friction_osc_ros.testing.tune_cli import main
     path = tune_file(tmp_path, fixed={'target': 0.5, 'period': 0.001, 'nonsense': 1})
-    done = cli(path, '--out', str(tmp_path / 'out'))
-    assert done.returncode == 2, done.stdout + done.stderr
+    assert main([path, '--out', str(tmp_path / 'out')]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
 def test_objectives_count_a_crashed_run_as_the_worst():

@@ -9,7 +9,6 @@ import math
 from typing import Any, Callable, Optional
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .constants import (
     ARGMAX_SAMPLES,
@@ -405,6 +404,8 @@ class HybridEngine(ABC):
         # Event times carry a rounding error ~ eps |t|: so do guard values at a mode's start.
         tol = self._graze * max(1.0, abs(ta))
         rate_tol = RATE_TOLERANCE_FACTOR * tol
+
+        from scipy.optimize import brentq  # (here: a plant's start-up needs no optimiser)
 
         def value(t: float) -> float:
             return guard.value(t, *dense(t))
