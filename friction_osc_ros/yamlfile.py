@@ -59,6 +59,16 @@ class FileError(ValueError):
         return cls(first.path, first.reason, first.key, first.line, errors)
 
 
+def beside(base: str, name: str) -> str:
+    """The path of the file `name` that the file `base` names.
+
+    Beside `base` if it is there (or absolute), else as given (the working folder's).
+    """
+    here = os.path.join(os.path.dirname(os.path.abspath(base)), name)
+    return here if os.path.exists(here) or os.path.isabs(name) or not os.path.exists(name) \
+        else name
+
+
 def regular_file(path: str, what: str, error: type[FileError] = FileError) -> None:
     """Refuse what is no regular file, naming `what` (a FIFO or a device would block)."""
     try:

@@ -35,7 +35,7 @@ from scipy.stats import qmc
 from ..identification.uncertainty import FitFileError, read_uncertainty
 from ..scenario import Scenario, ScenarioError
 from ..scenario.overrides import path_tokens, with_overrides
-from ..yamlfile import FileError, KeyedParser, read_yaml
+from ..yamlfile import beside, FileError, KeyedParser, read_yaml
 
 #: Top-level keys of a campaign file.
 KEYS = ('name', 'description', 'scenario', 'vary', 'from_fit', 'samples', 'sampling', 'seeds',
@@ -277,9 +277,7 @@ class _CampaignParser(KeyedParser):
             if not isinstance(value, str):
                 raise self.fail('scenario', f'must be a file name or a mapping, got '
                                 f'{value!r:.40}')
-            here = os.path.join(os.path.dirname(os.path.abspath(self.path)), value)
-            return Scenario.load(here if os.path.exists(here) or os.path.isabs(value)
-                                 or not os.path.exists(value) else value)
+            return Scenario.load(beside(self.path, value))
         except CampaignError:
             raise
         except ScenarioError as error:

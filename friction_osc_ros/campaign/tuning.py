@@ -30,7 +30,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from ..yamlfile import FileError, KeyedParser, read_yaml, show
+from ..yamlfile import beside, FileError, KeyedParser, read_yaml, show
 from .spec import Campaign, CampaignError
 from .stats import wilson_interval
 
@@ -221,9 +221,7 @@ class _TuneParser(KeyedParser):
             if not isinstance(value, str):
                 raise self.fail('campaign', f'must be a file name or a mapping, got '
                                 f'{show(value)}')
-            here = os.path.join(os.path.dirname(os.path.abspath(self.path)), value)
-            return Campaign.load(here if os.path.exists(here) or os.path.isabs(value)
-                                 or not os.path.exists(value) else value)
+            return Campaign.load(beside(self.path, value))
         except CampaignError as error:
             raise self.fail('campaign', f'is not a valid campaign: {error}') from None
 
