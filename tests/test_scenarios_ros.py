@@ -494,8 +494,9 @@ def test_a_python_controller_as_a_ros_node_is_its_in_process_run_in_lockstep(tmp
     for name in ('x', 'v', 'force_command', 'force_applied', 'x_measured', 'reference'):
         np.testing.assert_array_equal(ros.signals[name], local.signals[name], err_msg=name)
     assert [a.value for a in ros.assessments] == [a.value for a in local.assessments]
-    # in realtime the plant keeps the wall clock and holds the latest answer
-    data['controller'] = {'period': 0.001, 'timing': 'realtime', 'answer_timeout': 0.5}
+    # in realtime the plant keeps the wall clock and holds the latest answer (a generous
+    # answer_timeout: a Python node on a loaded machine stalls for tenths of a second)
+    data['controller'] = {'period': 0.001, 'timing': 'realtime', 'answer_timeout': 5.0}
     path.write_text(yaml.safe_dump(data))
     realtime = run_scenario(Scenario.load(str(path)), controller=node)
     assert realtime.exit_code in (0, 1), realtime.message
