@@ -265,7 +265,7 @@ def _campaign_running(path, out, lines, **popen):
     """The campaign CLI on 2 workers, once its journal has `lines` lines (a count, not a time)."""
     proc = subprocess.Popen([sys.executable, '-m', 'friction_osc_ros.testing.campaign_cli', path,
                              '--controller', PID, '--quiet', '--out', str(out), '--workers', '2',
-                             '--failure-reports', '0'], stdout=subprocess.DEVNULL,
+                             '--failure-reports', '0', '--batch', '1'], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, **popen)
     journal = out / 'runs.jsonl'
     deadline = time.monotonic() + 300
@@ -280,7 +280,8 @@ def test_a_campaign_killed_with_sigkill_resumes_to_the_same_table(tmp_path):
     whole = cli(path, '--controller', PID, '--quiet', '--out', str(tmp_path / 'whole'),
                 '--workers', '2', '--failure-reports', '0')
     assert whole.returncode in (0, 1), whole.stderr
-    out = tmp_path / 'killed'
+    out = tmp_path / 'killed'  # (run by run: a batch of 16 journals its 16 rows at once, and
+    # the kill must land mid-campaign)
     proc, journal = _campaign_running(path, out, lines=8, start_new_session=True)
     os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its workers
     proc.wait(30)
